@@ -1,0 +1,103 @@
+//! What an episode's world is: terrain, disturbances and randomized dynamics.
+//!
+//! A scenario plus a seed fixes everything random in an episode: the heightfield heights and the
+//! dynamics draws come from [`crate::seed`] streams keyed by that seed.
+
+use serde::{Deserialize, Serialize};
+
+/// The ground.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Terrain {
+    /// A flat plane at z = 0.
+    Flat,
+    /// A plane through the origin rising along +x by `slope_rad` (the robot faces uphill, so
+    /// standing on it the GRF resultant leans forward by `slope_rad` in the base frame).
+    Incline { slope_rad: f64 },
+    /// A seeded random heightfield with heights in [0, `max_height_m`], flat around the start
+    /// (paper: 0.104 m for training, 0.128 m for adaptability).
+    Rough { max_height_m: f64 },
+    /// The slope course of Table IV: flat 0–1 m, 8° up to 1.5 m, 8° down to 2 m, flat after.
+    Slope,
+}
+
+/// A ball launched at the robot's base (paper §V-D: 0.5 kg at 3.5 m/s along +y).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BallLaunch {
+    /// Sim time at which the ball is released (s).
+    pub time_s: f64,
+    /// Ball mass (kg).
+    pub mass_kg: f64,
+    /// Ball radius (m).
+    pub radius_m: f64,
+    /// Launch speed along +y (m/s).
+    pub speed_m_s: f64,
+    /// Distance from the base along −y at release (m).
+    pub distance_m: f64,
+}
+
+impl Default for BallLaunch {
+    fn default() -> Self {
+        Self {
+            time_s: 3.0,
+            mass_kg: 0.5,
+            radius_m: 0.04,
+            speed_m_s: 3.5,
+            distance_m: 0.4,
+        }
+    }
+}
+
+/// Per-episode dynamics randomization (paper §IV: "robot dynamics ... randomized").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DynamicsRandomization {
+    /// Each link's mass is scaled by a factor drawn uniformly in [1 − s, 1 + s] (default 0.2).
+    pub mass_scale: f64,
+    /// Ground friction drawn uniformly in this range (default [0.6, 1.0]).
+    pub friction_range: [f64; 2],
+}
+
+impl Default for DynamicsRandomization {
+    fn default() -> Self {
+        Self {
+            mass_scale: 0.2,
+            friction_range: [0.6, 1.0],
+        }
+    }
+}
+
+/// An episode's world.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// The ground.
+    pub terrain: Terrain,
+    /// A ball launched at the robot, if any.
+    #[serde(default)]
+    pub ball: Option<BallLaunch>,
+    /// Randomized dynamics, if any.
+    #[serde(default)]
+    pub dynamics: Option<DynamicsRandomization>,
+}
+
+impl Scenario {
+    /// Flat ground, nothing else.
+    pub const fn flat() -> Self {
+        Self {
+            terrain: Terrain::Flat,
+            ball: None,
+            dynamics: None,
+        }
+    }
+
+    /// The given terrain, nothing else.
+    pub const fn on(terrain: Terrain) -> Self {
+        Self {
+            terrain,
+            ball: None,
+            dynamics: None,
+        }
+    }
+}

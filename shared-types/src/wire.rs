@@ -1,0 +1,1 @@
+//! The `#[repr(C)]` samples exchanged over shared memory.
