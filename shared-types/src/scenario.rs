@@ -101,3 +101,93 @@ impl Scenario {
         }
     }
 }
+
+/// A terrain spec on the command line could not be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("terrain '{spec}': {reason} (expected flat, slope, rough:HEIGHT_M or incline:DEG)")]
+pub struct TerrainParseError {
+    /// What was given.
+    pub spec: String,
+    /// What is wrong with it.
+    pub reason: &'static str,
+}
+
+impl std::str::FromStr for Terrain {
+    type Err = TerrainParseError;
+
+    /// `flat`, `slope`, `rough:HEIGHT_M` (metres) or `incline:DEG` (degrees: the CLI's unit).
+    fn from_str(spec: &str) -> Result<Self, Self::Err> {
+        let err = |reason| TerrainParseError {
+            spec: spec.to_string(),
+            reason,
+        };
+        let (kind, arg) = match spec.split_once(':') {
+            Some((k, a)) => (k, Some(a)),
+            None => (spec, None),
+        };
+        let number = |a: Option<&str>| -> Result<f64, TerrainParseError> {
+            let a = a.ok_or_else(|| err("missing value after ':'"))?;
+            let v: f64 = a.parse().map_err(|_| err("value is not a number"))?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(err("value is not finite"))
+            }
+        };
+        match kind {
+            "flat" if arg.is_none() => Ok(Terrain::Flat),
+            "slope" if arg.is_none() => Ok(Terrain::Slope),
+            "rough" => {
+                let h = number(arg)?;
+                if h < 0.0 || h > 0.5 {
+                    return Err(err("height must be within 0..0.5 m"));
+                }
+                Ok(Terrain::Rough { max_height_m: h })
+            }
+            "incline" => {
+                let d = number(arg)?;
+                if d.abs() >= 45.0 {
+                    return Err(err("angle must be below 45 degrees"));
+                }
+                Ok(Terrain::Incline {
+                    slope_rad: d.to_radians(),
+                })
+            }
+            "flat" | "slope" => Err(err("takes no value")),
+            _ => Err(err("unknown terrain")),
+        }
+    }
+}
+
+impl std::fmt::Display for Terrain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Terrain::Flat => write!(f, "flat"),
+            Terrain::Slope => write!(f, "slope"),
+            Terrain::Rough { max_height_m } => write!(f, "rough:{max_height_m}"),
+            Terrain::Incline { slope_rad } => write!(f, "incline:{}", slope_rad.to_degrees()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn terrain_specs_round_trip() {
+        for s in ["flat", "slope", "rough:0.104", "incline:5"] {
+            let t: Terrain = s.parse().unwrap();
+            assert_eq!(t.to_string().parse::<Terrain>().unwrap(), t);
+        }
+        assert_eq!(
+            "rough:0.128".parse::<Terrain>().unwrap(),
+            Terrain::Rough {
+                max_height_m: 0.128
+            }
+        );
+        let e = "rough:abc".parse::<Terrain>().unwrap_err().to_string();
+        assert!(e.contains("rough:abc") && e.contains("not a number"), "{e}");
+        assert!("hills".parse::<Terrain>().is_err());
+    }
+}

@@ -1,1 +1,23 @@
+//! The quadruped's world: rapier3d physics, the robot from its URDF, terrain, disturbances,
+//! servos and the emulated sensors of the paper (§II–III).
+//!
+//! - [`robot`]: the rapier bodies and joints built from the robot description (and why the
+//!   joints are multibody with impulse-jointed feet).
+//! - [`terrain`]: flat, incline, seeded heightfield, slope course.
+//! - [`sensors`]: IMU, joint angles, GRF from the foot joints (eq. 1–2), contact bits (eq. 3),
+//!   contact-impulse ground truth.
+//! - [`reward`]: the per-step reward (eq. 4) and the fall detector.
+//! - [`sim`]: the step API.
+//! - [`stand`]: the GRF verification of Tables I–II.
+//! - [`bench`]: control steps per second.
 
+pub mod bench;
+pub mod convert;
+pub mod reward;
+pub mod robot;
+pub mod sensors;
+pub mod sim;
+pub mod stand;
+pub mod terrain;
+
+pub use sim::{Sim, StepError};

@@ -1,1 +1,151 @@
-fn main() {}
+//! `sim-server`: the quadruped's world as a command.
+//!
+//! - `stand`: the GRF verification of paper Tables I–II.
+//! - `bench`: single-thread control steps per second (physics + sensors).
+//! - `serve`: the long-running shared-memory service (see `serve` module docs).
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use shared_types::config::SimConfig;
+use shared_types::robot::RobotDescription;
+use shared_types::scenario::Terrain;
+use sim_server::{bench, stand, Sim};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "sim-server",
+    version,
+    about = "quadsim's simulated quadruped: physics, terrain and emulated sensors"
+)]
+struct Cli {
+    #[command(flatten)]
+    common: Common,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args, Clone)]
+struct Common {
+    /// Robot URDF file (default: the bundled quadsim_minimal robot).
+    #[arg(long, global = true)]
+    urdf: Option<PathBuf>,
+    /// Simulation config, JSON (default: built-in; unknown fields are refused).
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Drop the robot, let it settle, and print the per-foot GRFs like the paper's Table I/II.
+    Stand {
+        /// Tilt the ground by DEG about the y axis (the robot faces uphill).
+        #[arg(long, default_value_t = 0.0)]
+        incline: f64,
+        /// How long to stand (s); forces are averaged over the last 0.5 s.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure control steps per second (physics + sensors) on flat ground and on the
+    /// 0.104 m heightfield, with gait-like joint targets.
+    Bench {
+        /// Control steps per terrain.
+        #[arg(long, default_value_t = 5000)]
+        steps: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn load(common: &Common) -> Result<Sim> {
+    let desc = RobotDescription::load(common.urdf.as_deref()).context("loading the robot")?;
+    let cfg = SimConfig::load(common.config.as_deref()).context("loading the config")?;
+    Ok(Sim::new(desc, cfg)?)
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Stand {
+            incline,
+            seconds,
+            json,
+        } => {
+            anyhow::ensure!(
+                incline.is_finite() && incline.abs() < 45.0,
+                "--incline {incline}: must be a finite angle below 45 degrees"
+            );
+            anyhow::ensure!(
+                seconds.is_finite() && seconds > 0.0,
+                "--seconds {seconds}: must be > 0"
+            );
+            let mut sim = load(&cli.common)?;
+            let r = stand::stand(&mut sim, incline.to_radians(), seconds);
+            if json {
+                let feet: serde_json::Map<String, serde_json::Value> = shared_types::LEGS
+                    .iter()
+                    .map(|l| (l.name().to_string(), serde_json::json!(r.feet_n[l.index()])))
+                    .collect();
+                let v = serde_json::json!({
+                    "weight_n": r.weight_n,
+                    "feet": feet,
+                    "total_n": r.total_n,
+                    "resultant_n": r.resultant_n,
+                    "angle_deg": r.angle_deg,
+                    "contact_total_n": r.contact_total_n,
+                    "base_height_m": r.base_height_m,
+                });
+                println!("{v}");
+            } else {
+                let title = if incline == 0.0 {
+                    "GRFs for the robot standing on flat ground (cf. paper Table I)".to_string()
+                } else {
+                    format!(
+                        "GRFs for the robot standing on a {incline}° incline (cf. paper Table II)"
+                    )
+                };
+                print!("{}", r.table(&title));
+            }
+        }
+        Command::Bench { steps, json } => {
+            let mut sim = load(&cli.common)?;
+            let flat = bench::steps_per_second(&mut sim, Terrain::Flat, 1, steps);
+            let rough = bench::steps_per_second(
+                &mut sim,
+                Terrain::Rough {
+                    max_height_m: 0.104,
+                },
+                1,
+                steps,
+            );
+            let real_time = 1.0 / sim.config().control_dt_s;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({
+                        "flat_steps_per_s": flat,
+                        "rough_steps_per_s": rough,
+                        "real_time_steps_per_s": real_time,
+                    })
+                );
+            } else {
+                println!(
+                    "control steps per second (physics + sensors, one thread, {steps} steps each)"
+                );
+                println!(
+                    "  flat ground        {flat:>10.0}  = {:>6.1} x real time",
+                    flat / real_time
+                );
+                println!(
+                    "  rough 0.104 m      {rough:>10.0}  = {:>6.1} x real time",
+                    rough / real_time
+                );
+            }
+        }
+    }
+    Ok(())
+}

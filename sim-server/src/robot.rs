@@ -1,0 +1,293 @@
+//! The robot in rapier: bodies, colliders and joints built from the [`RobotDescription`] alone.
+//!
+//! # Joint types, chosen by measurement
+//! The 12 revolute joints are **multibody** (reduced-coordinate) joints rooted at the base; each
+//! foot is a separate 5 g body on an **impulse** fixed joint to its lower leg.
+//! - All-impulse joints fold or flip the robot at the 100 Hz control rate unless the solver runs
+//!   ≥ 32 passes per step (`DESIGN.md`, probe): an articulated chain of 1.375 kg → 0.05 kg links
+//!   is too ill-conditioned for an iterative solver at affordable iteration counts. Multibody
+//!   joints solve the chain exactly, so 4 solver iterations suffice (see `SolverConfig`).
+//! - Multibody joints report no reaction force, and the paper's GRF sensor *is* the reaction of
+//!   the fixed foot joint (eq. 1–2). An impulse joint does report it: `ImpulseJoint::impulses`
+//!   holds the last solver substep's impulse in joint frame 1, so the force is
+//!   `impulses × num_solver_iterations / dt`. Hence the hybrid: the foot is its own body, hung on
+//!   an impulse fixed joint, read as a force/torque sensor. The tests in `sim` hold this reading
+//!   to the contact-impulse truth within 2 % of the weight.
+//! - Measured here with the default config: the robot stands within a millimetre, reads its
+//!   weight to better than 1 %, and 5.0° on a 5° incline; see the `stand` tests and `bench`.
+//!
+//! Collision groups: robot colliders belong to [`ROBOT_GROUP`] and collide only with the
+//! environment, never with each other (the legs overlap the base at the hips by design).
+
+use crate::convert::{pose_to_rapier, vec_to_rapier};
+use nalgebra::{Isometry3, UnitQuaternion};
+use rapier3d::math::Vector;
+use rapier3d::prelude::*;
+use shared_types::robot::{JointKind, RobotDescription, Shape};
+use shared_types::{NUM_JOINTS, NUM_LEGS};
+
+/// Membership group of every robot collider.
+pub const ROBOT_GROUP: Group = Group::GROUP_1;
+/// Membership group of the ground and of thrown objects.
+pub const ENVIRONMENT_GROUP: Group = Group::GROUP_2;
+
+/// Per-link physical parameters for one episode (randomized dynamics scale them).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkScales {
+    /// Mass (and inertia) factor of each link, in description order.
+    pub mass: Vec<f64>,
+    /// Friction coefficient of every robot collider (the ground's is combined with it by
+    /// rapier's default rule, the average).
+    pub friction: f64,
+}
+
+/// Handles of the robot's parts in a [`PhysicsWorld`].
+#[derive(Clone, Debug)]
+pub struct RobotModel {
+    /// One body per description link, in description order.
+    pub link_bodies: Vec<RigidBodyHandle>,
+    /// The base body (multibody root).
+    pub base: RigidBodyHandle,
+    /// The 12 revolute joints, `[leg][hip, upper, lower]` flattened in `[FL, FR, BL, BR]` order.
+    pub joints: [MultibodyJointHandle; NUM_JOINTS],
+    /// The fixed foot joints (the force sensors), by leg.
+    pub foot_joints: [ImpulseJointHandle; NUM_LEGS],
+    /// The foot bodies, by leg.
+    pub foot_bodies: [RigidBodyHandle; NUM_LEGS],
+    /// The first collider of each foot body, by leg.
+    pub foot_colliders: [ColliderHandle; NUM_LEGS],
+    /// Position limits `[lower, upper]` of each revolute joint (rad), same order as `joints`.
+    pub limits_rad: [[f64; 2]; NUM_JOINTS],
+    /// Torque limit of each revolute joint: min(URDF effort, servo config) (N·m).
+    pub max_torque_nm: [f64; NUM_JOINTS],
+}
+
+/// Pose of every link in the world when the revolute joints are at `q_joint` (description
+/// joint index → angle) and the root link is at `root_f_world`.
+pub fn link_poses_f_world(
+    desc: &RobotDescription,
+    root_f_world: &Isometry3<f64>,
+    q_of_joint: impl Fn(usize) -> f64,
+) -> Vec<Isometry3<f64>> {
+    let mut poses: Vec<Option<Isometry3<f64>>> = vec![None; desc.links.len()];
+    poses[desc.root] = Some(*root_f_world);
+    // Joints may be listed in any order; sweep until every link is placed (the tree has been
+    // validated, so each sweep places at least one more link).
+    let mut placed = 1;
+    while placed < desc.links.len() {
+        for (ji, j) in desc.joints.iter().enumerate() {
+            if let (Some(parent), None) = (poses[j.parent], poses[j.child]) {
+                let motion = match j.kind {
+                    JointKind::Revolute { axis_f_joint, .. } => {
+                        UnitQuaternion::from_axis_angle(&axis_f_joint, q_of_joint(ji))
+                    }
+                    JointKind::Fixed => UnitQuaternion::identity(),
+                };
+                poses[j.child] = Some(parent * j.origin_f_parent * motion);
+                placed += 1;
+            }
+        }
+    }
+    poses.into_iter().map(|p| p.unwrap_or_default()).collect()
+}
+
+fn collider_for(shape: &Shape) -> ColliderBuilder {
+    match *shape {
+        Shape::Cuboid { half_extents: h } => {
+            ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
+        }
+        Shape::Sphere { radius } => ColliderBuilder::ball(radius as f32),
+        // URDF cylinders and capsules run along local z; parry's along local y.
+        Shape::Cylinder { radius, length } => {
+            ColliderBuilder::cylinder(length as f32 / 2.0, radius as f32)
+        }
+        Shape::Capsule { radius, length } => {
+            ColliderBuilder::capsule_z(length as f32 / 2.0, radius as f32)
+        }
+    }
+}
+
+fn cylinder_fix(shape: &Shape) -> Isometry3<f64> {
+    match shape {
+        Shape::Cylinder { .. } => {
+            Isometry3::rotation(nalgebra::Vector3::x() * std::f64::consts::FRAC_PI_2)
+        }
+        _ => Isometry3::identity(),
+    }
+}
+
+/// Inserts the robot with its base at `root_f_world` and its revolute joints at `q_init`
+/// (`[leg][hip, upper, lower]`), at rest.
+pub fn spawn(
+    world: &mut PhysicsWorld,
+    desc: &RobotDescription,
+    root_f_world: &Isometry3<f64>,
+    q_init: &[f64; NUM_JOINTS],
+    scales: &LinkScales,
+    servo_max_torque_nm: f64,
+) -> RobotModel {
+    let mut q_of_joint = vec![0.0; desc.joints.len()];
+    for lj in &desc.legs {
+        for (k, &ji) in lj.revolute.iter().enumerate() {
+            q_of_joint[ji] = q_init[3 * lj.leg.index() + k];
+        }
+    }
+    let poses = link_poses_f_world(desc, root_f_world, |ji| q_of_joint[ji]);
+
+    let groups = InteractionGroups::new(ROBOT_GROUP, ENVIRONMENT_GROUP, InteractionTestMode::And);
+    let mut link_bodies = Vec::with_capacity(desc.links.len());
+    let mut first_collider = Vec::with_capacity(desc.links.len());
+    for (li, link) in desc.links.iter().enumerate() {
+        let scale = scales.mass[li];
+        let mass = (link.mass_kg * scale) as f32;
+        let inertia = link.inertia_f_inertial * scale;
+        let com = vec_to_rapier(&link.inertial_f_link.translation.vector);
+        let is_diagonal = inertia.m12 == 0.0 && inertia.m13 == 0.0 && inertia.m23 == 0.0;
+        let mprops = if is_diagonal {
+            MassProperties::with_principal_inertia_frame(
+                com,
+                mass,
+                Vector::new(inertia.m11 as f32, inertia.m22 as f32, inertia.m33 as f32),
+                pose_to_rapier(&link.inertial_f_link).rotation,
+            )
+        } else {
+            let r = link.inertial_f_link.rotation.to_rotation_matrix();
+            let i_link = r.matrix() * inertia * r.matrix().transpose();
+            let m = rapier3d::math::Matrix::from_cols_array(&[
+                i_link.m11 as f32,
+                i_link.m21 as f32,
+                i_link.m31 as f32,
+                i_link.m12 as f32,
+                i_link.m22 as f32,
+                i_link.m32 as f32,
+                i_link.m13 as f32,
+                i_link.m23 as f32,
+                i_link.m33 as f32,
+            ]);
+            MassProperties::with_inertia_matrix(com, mass, m)
+        };
+        let body = RigidBodyBuilder::dynamic()
+            .pose(pose_to_rapier(&poses[li]))
+            .additional_mass_properties(mprops)
+            .can_sleep(false)
+            .build();
+        let h = world.bodies.insert(body);
+        let mut first = None;
+        for c in &link.collisions {
+            let collider = collider_for(&c.shape)
+                .position(pose_to_rapier(&(c.origin_f_link * cylinder_fix(&c.shape))))
+                .density(0.0)
+                .friction(scales.friction as f32)
+                .collision_groups(groups)
+                .build();
+            let ch = world
+                .colliders
+                .insert_with_parent(collider, h, &mut world.bodies);
+            first.get_or_insert(ch);
+        }
+        link_bodies.push(h);
+        first_collider.push(first);
+    }
+
+    let mut revolute_handles: Vec<Option<MultibodyJointHandle>> = vec![None; desc.joints.len()];
+    let mut fixed_handles: Vec<Option<ImpulseJointHandle>> = vec![None; desc.joints.len()];
+    for (ji, j) in desc.joints.iter().enumerate() {
+        let (b1, b2) = (link_bodies[j.parent], link_bodies[j.child]);
+        match j.kind {
+            JointKind::Revolute {
+                axis_f_joint,
+                lower_rad,
+                upper_rad,
+                effort_nm,
+                ..
+            } => {
+                // rapier's revolute joint turns about joint-frame x: align x with the URDF axis
+                // in both frames, so the relative motion is a rotation about that axis.
+                let align =
+                    UnitQuaternion::rotation_between(&nalgebra::Vector3::x(), &axis_f_joint)
+                        .unwrap_or_else(|| {
+                            UnitQuaternion::from_axis_angle(
+                                &nalgebra::Vector3::z_axis(),
+                                std::f64::consts::PI,
+                            )
+                        });
+                let frame1 = j.origin_f_parent * align;
+                let frame2 = Isometry3::from_parts(Default::default(), align);
+                let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                    .local_frame1(pose_to_rapier(&frame1))
+                    .local_frame2(pose_to_rapier(&frame2))
+                    .limits(JointAxis::AngX, [lower_rad as f32, upper_rad as f32])
+                    .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+                    .motor_max_force(JointAxis::AngX, effort_nm.min(servo_max_torque_nm) as f32)
+                    .contacts_enabled(false)
+                    .build();
+                revolute_handles[ji] = world.multibody_joints.insert(b1, b2, joint, true);
+            }
+            JointKind::Fixed => {
+                let joint = FixedJointBuilder::new()
+                    .local_frame1(pose_to_rapier(&j.origin_f_parent))
+                    .local_frame2(Pose::IDENTITY)
+                    .contacts_enabled(false)
+                    .build();
+                fixed_handles[ji] = Some(world.impulse_joints.insert(b1, b2, joint, true));
+            }
+        }
+    }
+
+    // Multibody coordinates start at 0, not at the posed angles: set them, then let rapier's
+    // forward kinematics agree with the poses the bodies were created at.
+    for (ji, h) in revolute_handles.iter().enumerate() {
+        if let Some(h) = h {
+            if let Some((mb, link)) = world.multibody_joints.get_mut(*h) {
+                if let Some(l) = mb.link_mut(link) {
+                    l.joint.apply_displacement(&[q_of_joint[ji] as f32]);
+                }
+            }
+        }
+    }
+    let base = link_bodies[desc.root];
+    if let Some(id) = world.multibody_joints.rigid_body_link(base).copied() {
+        if let Some(mb) = world.multibody_joints.get_multibody_mut(id.multibody) {
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, true);
+        }
+    }
+
+    let mut joints = [MultibodyJointHandle::invalid(); NUM_JOINTS];
+    let mut limits_rad = [[0.0; 2]; NUM_JOINTS];
+    let mut max_torque_nm = [0.0; NUM_JOINTS];
+    let mut foot_joints = [ImpulseJointHandle::invalid(); NUM_LEGS];
+    let mut foot_bodies = [RigidBodyHandle::invalid(); NUM_LEGS];
+    let mut foot_colliders = [ColliderHandle::invalid(); NUM_LEGS];
+    for lj in &desc.legs {
+        let leg = lj.leg.index();
+        for (k, &ji) in lj.revolute.iter().enumerate() {
+            let slot = 3 * leg + k;
+            joints[slot] = revolute_handles[ji].expect("validated chains insert as multibody");
+            if let JointKind::Revolute {
+                lower_rad,
+                upper_rad,
+                effort_nm,
+                ..
+            } = desc.joints[ji].kind
+            {
+                limits_rad[slot] = [lower_rad, upper_rad];
+                max_torque_nm[slot] = effort_nm.min(servo_max_torque_nm);
+            }
+        }
+        foot_joints[leg] = fixed_handles[lj.foot].expect("foot joints are fixed joints");
+        let foot_link = desc.joints[lj.foot].child;
+        foot_bodies[leg] = link_bodies[foot_link];
+        foot_colliders[leg] = first_collider[foot_link].unwrap_or(ColliderHandle::invalid());
+    }
+    RobotModel {
+        base,
+        link_bodies,
+        joints,
+        foot_joints,
+        foot_bodies,
+        foot_colliders,
+        limits_rad,
+        max_torque_nm,
+    }
+}

@@ -1,0 +1,179 @@
+//! The simulation core against the paper's Tables I–II and the determinism contract.
+
+use shared_types::config::{GrfMode, SimConfig};
+use shared_types::robot::RobotDescription;
+use shared_types::scenario::{Scenario, Terrain};
+use sim_server::bench::gait_like_targets;
+use sim_server::stand::{stand, StandReport};
+use sim_server::terrain::TerrainLayout;
+use sim_server::{Sim, StepError};
+
+fn sim() -> Sim {
+    let layout = TerrainLayout {
+        x_max_m: 8.0,
+        ..TerrainLayout::default()
+    };
+    Sim::with_layout(RobotDescription::bundled(), SimConfig::default(), layout).unwrap()
+}
+
+fn stand_on(incline_deg: f64) -> StandReport {
+    stand(&mut sim(), incline_deg.to_radians(), 3.0)
+}
+
+#[test]
+fn weight_is_the_papers() {
+    let r = stand_on(0.0);
+    assert!((r.weight_n - 28.6).abs() <= 0.3, "weight {}", r.weight_n);
+}
+
+#[test]
+fn flat_ground_grf_sums_to_weight() {
+    let r = stand_on(0.0);
+    let w = r.weight_n;
+    let [fx, fy, fz] = r.total_n;
+    assert!((fz - w).abs() <= 0.02 * w, "Fz {fz} vs W {w}");
+    assert!(
+        fx.abs() <= 0.02 * w && fy.abs() <= 0.02 * w,
+        "Fx {fx} Fy {fy}"
+    );
+    // Every foot carries load, and it stands still.
+    assert!(r.feet_n.iter().all(|f| f[2] > 3.0), "{:?}", r.feet_n);
+    assert!(r.creep_last_s_m < 1e-3, "creep {} m/s", r.creep_last_s_m);
+}
+
+#[test]
+fn five_degree_incline_leans_five_degrees() {
+    let r = stand_on(5.0);
+    let w = r.weight_n;
+    assert!(
+        (r.resultant_n - w).abs() <= 0.02 * w,
+        "F {} vs W {w}",
+        r.resultant_n
+    );
+    assert!((r.angle_deg - 5.0).abs() <= 0.3, "theta {}", r.angle_deg);
+}
+
+#[test]
+fn foot_joint_grf_matches_contact_truth() {
+    for deg in [0.0, 5.0] {
+        let r = stand_on(deg);
+        let w = r.weight_n;
+        for a in 0..3 {
+            let d = r.total_n[a] - r.contact_total_n[a];
+            assert!(d.abs() <= 0.02 * w, "{deg}°, axis {a}: {d} N");
+        }
+    }
+}
+
+#[test]
+fn contact_mode_reads_the_same_forces() {
+    let cfg = SimConfig {
+        grf_mode: GrfMode::Contacts,
+        ..SimConfig::default()
+    };
+    let mut s = Sim::new(RobotDescription::bundled(), cfg).unwrap();
+    let r = stand(&mut s, 5f64.to_radians(), 3.0);
+    assert!((r.angle_deg - 5.0).abs() <= 0.3, "theta {}", r.angle_deg);
+    for a in 0..3 {
+        assert!((r.total_n[a] - r.contact_total_n[a]).abs() < 1e-9);
+    }
+}
+
+fn run(sim: &mut Sim, scenario: &Scenario, seed: u64, steps: u64) -> u64 {
+    sim.reset(scenario, seed);
+    let stand = sim.stand_targets();
+    for k in 0..steps {
+        sim.step(&gait_like_targets(&stand, k, 0.01)).unwrap();
+    }
+    sim.state_hash()
+}
+
+#[test]
+fn same_inputs_same_state_hash() {
+    let rough = Scenario::on(Terrain::Rough {
+        max_height_m: 0.104,
+    });
+    let mut a = sim();
+    let h1 = run(&mut a, &rough, 42, 2000);
+    let h2 = run(&mut a, &rough, 42, 2000);
+    let h3 = run(&mut sim(), &rough, 42, 2000);
+    assert_eq!(h1, h2, "same sim, reset");
+    assert_eq!(h1, h3, "fresh sim");
+    let other = run(&mut a, &rough, 43, 2000);
+    assert_ne!(h1, other, "another seed builds another terrain");
+}
+
+#[test]
+fn non_finite_target_is_refused_before_physics() {
+    let mut s = sim();
+    s.reset(&Scenario::flat(), 1);
+    let before = s.state_hash();
+    let mut q = s.stand_targets();
+    q[4] = f64::NAN;
+    let e = s.step(&q).unwrap_err();
+    let StepError::NonFiniteTarget { index, joint, .. } = &e;
+    assert_eq!(*index, 4);
+    assert_eq!(joint, "FR_upper_joint");
+    assert!(e.to_string().contains("FR_upper_joint"), "{e}");
+    assert_eq!(s.state_hash(), before, "nothing was stepped");
+    q[4] = f64::INFINITY;
+    assert!(s.step(&q).is_err());
+}
+
+#[test]
+fn out_of_limit_targets_are_clipped_and_counted() {
+    let mut s = sim();
+    s.reset(&Scenario::flat(), 1);
+    let mut q = s.stand_targets();
+    q[2] = 10.0; // FL knee, upper limit 2.8 rad
+    q[0] = -3.0; // FL hip, lower limit -0.6 rad
+    let sample = s.step(&q).unwrap();
+    assert_eq!(sample.clipped_targets, 2);
+}
+
+#[test]
+fn ball_hits_the_robot() {
+    let mut s = sim();
+    let scenario = Scenario {
+        terrain: Terrain::Flat,
+        ball: Some(shared_types::scenario::BallLaunch {
+            time_s: 1.0,
+            ..Default::default()
+        }),
+        dynamics: None,
+    };
+    s.reset(&scenario, 3);
+    let stand = s.stand_targets();
+    let mut peak_roll: f64 = 0.0;
+    let mut vy_after = 0.0;
+    for k in 0..200 {
+        let smp = s.step(&stand).unwrap();
+        if k > 100 {
+            peak_roll = peak_roll.max(smp.imu.roll_rad.abs());
+        }
+        if k == 115 {
+            vy_after = smp.truth.base_linvel_f_world[1];
+        }
+    }
+    // The ball travels along +y: it must push the base that way and roll it.
+    assert!(vy_after > 0.02, "base vy after impact {vy_after}");
+    assert!(peak_roll > 0.02, "peak roll {peak_roll}");
+}
+
+#[test]
+fn randomized_dynamics_change_mass_deterministically() {
+    let mut s = sim();
+    let scenario = Scenario {
+        terrain: Terrain::Flat,
+        ball: None,
+        dynamics: Some(Default::default()),
+    };
+    s.reset(&scenario, 5);
+    let m5 = s.robot_mass_kg();
+    s.reset(&scenario, 6);
+    let m6 = s.robot_mass_kg();
+    s.reset(&scenario, 5);
+    assert_eq!(m5, s.robot_mass_kg());
+    assert_ne!(m5, m6);
+    assert!((m5 - 2.915).abs() < 0.2 * 2.915 + 1e-9, "mass {m5} {m6}");
+}
