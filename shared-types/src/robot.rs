@@ -161,7 +161,7 @@ pub struct RobotDescription {
 #[derive(Debug, thiserror::Error)]
 pub enum UrdfError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read the file")]
     Io {
         file: String,
         #[source]

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
-use shared_types::scenario::Terrain;
+use shared_types::scenario::{Scenario, Terrain};
 use sim_server::{bench, stand, Sim};
 use std::path::PathBuf;
 
@@ -55,6 +55,22 @@ enum Command {
         /// Control steps per terrain.
         #[arg(long, default_value_t = 5000)]
         steps: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run one headless episode with gait-like joint targets (no controller) and print its
+    /// final state hash: the sim's determinism check across runs and processes.
+    Run {
+        /// Episode seed (terrain, randomized dynamics).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Control steps.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// flat, slope, rough:HEIGHT_M or incline:DEG.
+        #[arg(long, default_value = "flat")]
+        terrain: Terrain,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -143,6 +159,45 @@ fn main() -> Result<()> {
                 println!(
                     "  rough 0.104 m      {rough:>10.0}  = {:>6.1} x real time",
                     rough / real_time
+                );
+            }
+        }
+        Command::Run {
+            seed,
+            steps,
+            terrain,
+            json,
+        } => {
+            let mut sim = load(&cli.common)?;
+            sim.reset(&Scenario::on(terrain), seed);
+            let stand = sim.stand_targets();
+            let dt = sim.config().control_dt_s;
+            for k in 0..steps {
+                sim.step(&bench::gait_like_targets(&stand, k, dt))?;
+            }
+            let s = sim.sample();
+            let hash = shared_types::hash::hex(sim.state_hash());
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({
+                        "terrain": terrain.to_string(),
+                        "seed": seed,
+                        "steps": s.step,
+                        "state_hash": hash,
+                        "base_pos_m": s.truth.base_pos_f_world,
+                        "fallen": s.has_fallen(),
+                    })
+                );
+            } else {
+                let p = s.truth.base_pos_f_world;
+                println!(
+                    "{terrain} seed {seed}: {} steps, base at ({:.3}, {:.3}, {:.3}) m, fallen {}, state hash {hash}",
+                    s.step,
+                    p[0],
+                    p[1],
+                    p[2],
+                    s.has_fallen()
                 );
             }
         }
