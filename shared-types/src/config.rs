@@ -237,17 +237,29 @@ impl SimConfig {
             return bad("solver.contact_natural_frequency_hz", v, "must be > 0");
         }
         if !pos(self.servo.max_torque_nm) {
-            return bad("servo.max_torque_nm", self.servo.max_torque_nm.to_string(), "must be > 0");
+            return bad(
+                "servo.max_torque_nm",
+                self.servo.max_torque_nm.to_string(),
+                "must be > 0",
+            );
         }
         if !(self.ground_friction.is_finite() && self.ground_friction >= 0.0) {
-            return bad("ground_friction", self.ground_friction.to_string(), "must be ≥ 0");
+            return bad(
+                "ground_friction",
+                self.ground_friction.to_string(),
+                "must be ≥ 0",
+            );
         }
         if !(self.contact_threshold_n.is_finite() && self.contact_threshold_n >= 0.0) {
             let v = self.contact_threshold_n.to_string();
             return bad("contact_threshold_n", v, "must be ≥ 0");
         }
         if self.stand_q_joint.iter().any(|q| !q.is_finite()) {
-            return bad("stand_q_joint", format!("{:?}", self.stand_q_joint), "must be finite");
+            return bad(
+                "stand_q_joint",
+                format!("{:?}", self.stand_q_joint),
+                "must be finite",
+            );
         }
         Ok(())
     }
@@ -261,7 +273,10 @@ mod tests {
     fn unknown_field_is_named() {
         let e = SimConfig::from_json_str(r#"{"servo": {"kp": 3}}"#, "c.json").unwrap_err();
         let m = e.to_string();
-        assert!(m.contains("c.json") && m.contains("unknown field `kp`"), "{m}");
+        assert!(
+            m.contains("c.json") && m.contains("unknown field `kp`"),
+            "{m}"
+        );
     }
 
     #[test]

@@ -34,8 +34,7 @@ impl RevoluteKinematics {
 
     /// Pose of the child link in the parent link at angle `q_rad`.
     pub fn child_f_parent(&self, q_rad: f64) -> Isometry3<f64> {
-        self.origin_f_parent
-            * UnitQuaternion::from_axis_angle(&self.axis_f_joint, q_rad)
+        self.origin_f_parent * UnitQuaternion::from_axis_angle(&self.axis_f_joint, q_rad)
     }
 }
 
@@ -96,8 +95,8 @@ impl LegChain {
         // Joint k's frame is its parent's frame times its origin; the axis is fixed in it.
         let parents = [Isometry3::identity(), f.hip_f_base, f.upper_f_base];
         let mut jac = Matrix3::zeros();
-        for k in 0..3 {
-            let joint_f_base = parents[k] * self.joints[k].origin_f_parent;
+        for (k, parent_f_base) in parents.iter().enumerate() {
+            let joint_f_base = parent_f_base * self.joints[k].origin_f_parent;
             let axis_f_base = joint_f_base.rotation * self.joints[k].axis_f_joint.into_inner();
             let r = p_foot - joint_f_base.translation.vector;
             jac.set_column(k, &axis_f_base.cross(&r));
@@ -182,9 +181,15 @@ mod tests {
         let k = RobotKinematics::from_description(&RobotDescription::bundled());
         let p = k.leg(LegId::FL).foot_f_base(&[0.0; 3]);
         // hip (0.115, 0.0375, 0) + lateral 0.055 + upper 0.107 + lower 0.145 straight down.
-        assert!((p - Vector3::new(0.115, 0.0925, -0.252)).norm() < 1e-12, "{p}");
+        assert!(
+            (p - Vector3::new(0.115, 0.0925, -0.252)).norm() < 1e-12,
+            "{p}"
+        );
         let p = k.leg(LegId::BR).foot_f_base(&[0.0; 3]);
-        assert!((p - Vector3::new(-0.115, -0.0925, -0.252)).norm() < 1e-12, "{p}");
+        assert!(
+            (p - Vector3::new(-0.115, -0.0925, -0.252)).norm() < 1e-12,
+            "{p}"
+        );
         assert!((k.leg(LegId::BR).foot_radius_m - 0.011).abs() < 1e-12);
     }
 

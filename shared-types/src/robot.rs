@@ -526,7 +526,12 @@ fn find_legs(
     joints: &[JointDesc],
     root: usize,
 ) -> Result<[LegJoints; 4], UrdfError> {
-    let children = |link: usize| joints.iter().enumerate().filter(move |(_, j)| j.parent == link);
+    let children = |link: usize| {
+        joints
+            .iter()
+            .enumerate()
+            .filter(move |(_, j)| j.parent == link)
+    };
     let mut found: [Option<LegJoints>; 4] = [None; 4];
     for (hip, hip_joint) in children(root) {
         let leg_err = |message: String| UrdfError::Leg {
