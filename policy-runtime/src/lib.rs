@@ -1,1 +1,9 @@
+//! The quadruped's controller (paper §IV), as it would run on the robot's embedded computer.
+//!
+//! - [`gait`]: the Bezier trot gait generator (foot offsets from the nominal stance, gait phases).
+//!
+//! Frames: base frame x forward, y left, z up. Units: SI; angles in radians.
 
+pub mod gait;
+
+pub use gait::{BezierGait, GaitConfig, GaitOutput, StepShape};
