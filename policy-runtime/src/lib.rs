@@ -2,11 +2,17 @@
 //!
 //! - [`gait`]: the Bezier trot gait generator (foot offsets from the nominal stance, gait phases).
 //! - [`ik`]: analytic-plus-refinement inverse kinematics of each leg, read from the URDF chain.
+//! - [`observation`]: the observation vector of the paper's three spaces, built without allocating.
+//! - [`policy`]: the linear policy `a = θ · normalize(o)`, the normalizer, the action scaling.
 //!
 //! Frames: base frame x forward, y left, z up. Units: SI; angles in radians.
 
 pub mod gait;
 pub mod ik;
+pub mod observation;
+pub mod policy;
 
 pub use gait::{BezierGait, GaitConfig, GaitOutput, StepShape};
 pub use ik::{IkError, IkSolution, LegIk, RobotIk};
+pub use observation::Observation;
+pub use policy::{ActionScaling, LinearPolicy, Normalizer, Policy, PolicyError, NUM_ACTIONS};

@@ -1,0 +1,545 @@
+//! The linear policy of paper §IV: `a = θ · normalize(o)`, θ ∈ R^{14×n}, with its online
+//! observation normalizer and the scaling that turns the 14 unit-less actions into gait
+//! modulations in metres.
+//!
+//! # Actions
+//!
+//! | index | action | physical value |
+//! | --- | --- | --- |
+//! | 0 | clearance height | `gait.clearance_height_m + clip(a0, −1, 1) · clearance_range_m`, ≥ 0 |
+//! | 1 | penetration depth | `gait.penetration_depth_m + clip(a1, −1, 1) · penetration_range_m`, ≥ 0 |
+//! | 2 + 3k + i | Δ of foot k (FL, FR, BL, BR), axis i (x, y, z) | `clip(a, −1, 1) · residual_range_m[i]` (m, base frame) |
+//!
+//! θ = 0 gives a = 0, hence exactly the open-loop gait.
+
+use crate::gait::{GaitConfig, StepShape};
+use serde::{Deserialize, Serialize};
+use shared_types::observation::{ObservationSpace, MAX_OBS_DIM};
+use shared_types::NUM_LEGS;
+
+/// Number of actions: clearance, penetration, and Δx, Δy, Δz of four feet.
+pub const NUM_ACTIONS: usize = 2 + 3 * NUM_LEGS;
+
+/// A policy part that does not fit its observation space or holds a bad value.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PolicyError {
+    /// θ has the wrong number of values.
+    #[error("theta has {got} values but observation space {space} needs 14×{} = {}", .space.dim(), 14 * .space.dim())]
+    ThetaShape {
+        /// The observation space.
+        space: ObservationSpace,
+        /// Number of values given.
+        got: usize,
+    },
+    /// The normalizer has the wrong dimension.
+    #[error("normalizer has dimension {got} but observation space {space} needs {}", .space.dim())]
+    NormalizerShape {
+        /// The observation space.
+        space: ObservationSpace,
+        /// Dimension given.
+        got: usize,
+    },
+    /// A value is NaN, infinite or out of its range.
+    #[error("{field}: {reason}")]
+    Invalid {
+        /// Which value.
+        field: &'static str,
+        /// What it must be.
+        reason: &'static str,
+    },
+}
+
+/// θ ∈ R^{14×n}, row-major (`theta[row · n + col]`, row = action, col = observation slot).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearPolicy {
+    space: ObservationSpace,
+    theta: Vec<f64>,
+}
+
+impl LinearPolicy {
+    /// θ = 0 for `space`.
+    pub fn zeros(space: ObservationSpace) -> Self {
+        Self {
+            space,
+            theta: vec![0.0; NUM_ACTIONS * space.dim()],
+        }
+    }
+
+    /// θ from row-major values; they must be `14 × space.dim()` finite numbers.
+    pub fn from_theta(space: ObservationSpace, theta: Vec<f64>) -> Result<Self, PolicyError> {
+        check_theta(space, &theta)?;
+        Ok(Self { space, theta })
+    }
+
+    /// The observation space θ reads.
+    pub fn space(&self) -> ObservationSpace {
+        self.space
+    }
+
+    /// Number of columns n (observation dimension).
+    pub fn cols(&self) -> usize {
+        self.space.dim()
+    }
+
+    /// Row-major θ.
+    pub fn theta(&self) -> &[f64] {
+        &self.theta
+    }
+
+    /// Replaces θ in place without allocating (the trainer perturbs θ every rollout).
+    pub fn set_theta(&mut self, theta: &[f64]) -> Result<(), PolicyError> {
+        check_theta(self.space, theta)?;
+        self.theta.copy_from_slice(theta);
+        Ok(())
+    }
+
+    /// `out = θ · x` for a normalized observation `x` of length n.
+    pub fn act(&self, x: &[f64], out: &mut [f64; NUM_ACTIONS]) {
+        let n = self.cols();
+        for (row, a) in self.theta.chunks_exact(n).zip(out.iter_mut()) {
+            *a = row.iter().zip(x).map(|(t, o)| t * o).sum();
+        }
+    }
+}
+
+fn check_theta(space: ObservationSpace, theta: &[f64]) -> Result<(), PolicyError> {
+    if theta.len() != NUM_ACTIONS * space.dim() {
+        return Err(PolicyError::ThetaShape {
+            space,
+            got: theta.len(),
+        });
+    }
+    if !theta.iter().all(|t| t.is_finite()) {
+        return Err(PolicyError::Invalid {
+            field: "theta",
+            reason: "every value must be finite",
+        });
+    }
+    Ok(())
+}
+
+/// Default ε added to the variance before the square root.
+pub const DEFAULT_NORMALIZER_EPSILON: f64 = 1e-8;
+/// Default minimum standard deviation used to normalize (units of the slot).
+pub const DEFAULT_NORMALIZER_MIN_STD: f64 = 1e-2;
+
+/// Running mean and variance of the observations (Welford's update, Chan's merge), in f64.
+///
+/// `normalize(o)_i = (o_i − mean_i) / max(√(var_i + epsilon), min_std)` with the population
+/// variance `var = m2 / count`. The floor `min_std` keeps slots that never change (a contact bit
+/// always 1 on flat ground, the phase of a foot sampled at one instant) from dividing by ~0 when
+/// they do change later. With no sample yet the mean is 0 and the divisor 1, so
+/// `normalize(o) = o`.
+///
+/// Determinism: [`Normalizer::push`] and [`Normalizer::merge`] are plain f64 arithmetic with no
+/// reordering, so the state depends only on the sequence of calls. Callers that gather statistics
+/// from several workers merge them in a fixed order (the trainer: direction order, never arrival
+/// order); the same sequence of calls gives the same bits.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Normalizer {
+    /// Number of observations seen.
+    pub count: u64,
+    /// Mean of each slot.
+    pub mean: Vec<f64>,
+    /// Sum of squared deviations from the mean of each slot (`var = m2 / count`).
+    pub m2: Vec<f64>,
+    /// ε under the square root.
+    pub epsilon: f64,
+    /// Floor of the standard deviation.
+    pub min_std: f64,
+}
+
+impl Normalizer {
+    /// Empty statistics of dimension `dim` with the default ε and floor.
+    pub fn new(dim: usize) -> Self {
+        Self {
+            count: 0,
+            mean: vec![0.0; dim],
+            m2: vec![0.0; dim],
+            epsilon: DEFAULT_NORMALIZER_EPSILON,
+            min_std: DEFAULT_NORMALIZER_MIN_STD,
+        }
+    }
+
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Forgets every sample (keeps ε, floor and the allocation).
+    pub fn clear(&mut self) {
+        self.count = 0;
+        self.mean.fill(0.0);
+        self.m2.fill(0.0);
+    }
+
+    /// Adds one observation (Welford). `o` must have length `dim()`; extra values are ignored.
+    pub fn push(&mut self, o: &[f64]) {
+        self.count += 1;
+        let n = self.count as f64;
+        for ((mean, m2), &x) in self.mean.iter_mut().zip(self.m2.iter_mut()).zip(o) {
+            let d = x - *mean;
+            *mean += d / n;
+            *m2 += d * (x - *mean);
+        }
+    }
+
+    /// Adds `other`'s samples as if they had been pushed after this one's (Chan et al.). The
+    /// result depends on the order of merges; see the type's documentation.
+    pub fn merge(&mut self, other: &Normalizer) {
+        if other.count == 0 {
+            return;
+        }
+        if self.count == 0 {
+            self.count = other.count;
+            self.mean.copy_from_slice(&other.mean);
+            self.m2.copy_from_slice(&other.m2);
+            return;
+        }
+        let na = self.count as f64;
+        let nb = other.count as f64;
+        let n = na + nb;
+        for i in 0..self.mean.len() {
+            let d = other.mean[i] - self.mean[i];
+            self.mean[i] += d * (nb / n);
+            self.m2[i] += other.m2[i] + d * d * (na * nb / n);
+        }
+        self.count += other.count;
+    }
+
+    /// Population variance of slot `i` (0 with fewer than one sample).
+    pub fn variance(&self, i: usize) -> f64 {
+        if self.count == 0 {
+            0.0
+        } else {
+            self.m2[i] / self.count as f64
+        }
+    }
+
+    /// The divisor used for slot `i`.
+    pub fn std(&self, i: usize) -> f64 {
+        if self.count == 0 {
+            1.0
+        } else {
+            (self.variance(i) + self.epsilon).sqrt().max(self.min_std)
+        }
+    }
+
+    /// Writes `normalize(o)` into `out[..dim()]`.
+    pub fn normalize(&self, o: &[f64], out: &mut [f64]) {
+        for (i, (x, y)) in o.iter().zip(out.iter_mut()).take(self.dim()).enumerate() {
+            *y = (x - self.mean[i]) / self.std(i);
+        }
+    }
+
+    /// Checks dimension and finiteness against `space`.
+    pub fn validate(&self, space: ObservationSpace) -> Result<(), PolicyError> {
+        if self.mean.len() != space.dim() || self.m2.len() != space.dim() {
+            return Err(PolicyError::NormalizerShape {
+                space,
+                got: self.mean.len().max(self.m2.len()),
+            });
+        }
+        if !self.mean.iter().chain(&self.m2).all(|v| v.is_finite()) {
+            return Err(PolicyError::Invalid {
+                field: "normalizer",
+                reason: "mean and m2 must be finite",
+            });
+        }
+        if self.m2.iter().any(|&v| v < 0.0) {
+            return Err(PolicyError::Invalid {
+                field: "normalizer.m2",
+                reason: "must be ≥ 0",
+            });
+        }
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            return Err(PolicyError::Invalid {
+                field: "normalizer.epsilon",
+                reason: "must be finite and ≥ 0",
+            });
+        }
+        if !(self.min_std.is_finite() && self.min_std > 0.0) {
+            return Err(PolicyError::Invalid {
+                field: "normalizer.min_std",
+                reason: "must be finite and > 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// How the 14 unit-less actions become metres (see the module's table). Serde, unknown fields
+/// refused, missing fields take the defaults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActionScaling {
+    /// Clearance height change at |a0| = 1 (m, default 0.02: 0.04 ± 0.02 with the default gait).
+    pub clearance_range_m: f64,
+    /// Penetration depth change at |a1| = 1 (m, default 0.005: 0.005 ± 0.005).
+    pub penetration_range_m: f64,
+    /// Foot residual Δ at |a| = 1 along base x, y, z (m, default 0.03, 0.02, 0.02).
+    pub residual_range_m: [f64; 3],
+}
+
+impl Default for ActionScaling {
+    fn default() -> Self {
+        Self {
+            clearance_range_m: 0.02,
+            penetration_range_m: 0.005,
+            residual_range_m: [0.03, 0.02, 0.02],
+        }
+    }
+}
+
+/// The 14 actions turned into gait modulations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScaledActions {
+    /// Clearance height and penetration depth for the gait (m).
+    pub shape: StepShape,
+    /// Residual Δ of each foot, base frame (m).
+    pub residual_f_base: [[f64; 3]; NUM_LEGS],
+    /// How many raw actions were outside [−1, 1] and clipped.
+    pub clipped: u32,
+}
+
+impl ActionScaling {
+    /// Checks that every range is finite and ≥ 0.
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        let ranges = [self.clearance_range_m, self.penetration_range_m];
+        if ranges
+            .iter()
+            .chain(&self.residual_range_m)
+            .all(|r| r.is_finite() && *r >= 0.0)
+        {
+            Ok(())
+        } else {
+            Err(PolicyError::Invalid {
+                field: "action_scaling",
+                reason: "every range must be finite and ≥ 0",
+            })
+        }
+    }
+
+    /// Clips and scales raw actions around the gait's nominal shape.
+    pub fn apply(&self, raw: &[f64; NUM_ACTIONS], gait: &GaitConfig) -> ScaledActions {
+        let mut clipped = 0;
+        let mut unit = [0.0; NUM_ACTIONS];
+        for (u, &a) in unit.iter_mut().zip(raw) {
+            if !(-1.0..=1.0).contains(&a) {
+                clipped += 1;
+            }
+            *u = a.clamp(-1.0, 1.0);
+        }
+        let shape = StepShape {
+            clearance_height_m: (gait.clearance_height_m + unit[0] * self.clearance_range_m)
+                .max(0.0),
+            penetration_depth_m: (gait.penetration_depth_m + unit[1] * self.penetration_range_m)
+                .max(0.0),
+        };
+        let mut residual_f_base = [[0.0; 3]; NUM_LEGS];
+        for (leg, r) in residual_f_base.iter_mut().enumerate() {
+            for (axis, v) in r.iter_mut().enumerate() {
+                *v = unit[2 + 3 * leg + axis] * self.residual_range_m[axis];
+            }
+        }
+        ScaledActions {
+            shape,
+            residual_f_base,
+            clipped,
+        }
+    }
+}
+
+/// θ, the normalizer and the action scaling: everything the controller needs besides the gait.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Policy {
+    /// θ.
+    pub linear: LinearPolicy,
+    /// Observation statistics used to normalize (frozen while the controller runs).
+    pub normalizer: Normalizer,
+    /// Action scaling.
+    pub scaling: ActionScaling,
+}
+
+impl Policy {
+    /// θ = 0, empty normalizer, default scaling: the open-loop gait.
+    pub fn zero(space: ObservationSpace) -> Self {
+        Self {
+            linear: LinearPolicy::zeros(space),
+            normalizer: Normalizer::new(space.dim()),
+            scaling: ActionScaling::default(),
+        }
+    }
+
+    /// Assembles and validates the parts.
+    pub fn new(
+        linear: LinearPolicy,
+        normalizer: Normalizer,
+        scaling: ActionScaling,
+    ) -> Result<Self, PolicyError> {
+        normalizer.validate(linear.space())?;
+        scaling.validate()?;
+        Ok(Self {
+            linear,
+            normalizer,
+            scaling,
+        })
+    }
+
+    /// The observation space.
+    pub fn space(&self) -> ObservationSpace {
+        self.linear.space()
+    }
+
+    /// Raw actions `θ · normalize(o)` for an observation of the policy's space (no allocation).
+    pub fn raw_actions(&self, o: &[f64], out: &mut [f64; NUM_ACTIONS]) {
+        let mut x = [0.0; MAX_OBS_DIM];
+        let n = self.linear.cols();
+        self.normalizer.normalize(o, &mut x[..n]);
+        self.linear.act(&x[..n], out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic, badly-centred sequence (offset 1e3 tests the conditioning of the update).
+    fn samples(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
+        let mut state = seed;
+        (0..n)
+            .map(|_| {
+                (0..dim)
+                    .map(|i| {
+                        state = state
+                            .wrapping_mul(6_364_136_223_846_793_005)
+                            .wrapping_add(1_442_695_040_888_963_407);
+                        let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+                        1e3 * (i as f64) + (u - 0.5) * (1.0 + i as f64)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300)
+    }
+
+    #[test]
+    fn merge_equals_pushing_in_order() {
+        let xs = samples(1000, 5, 7);
+        let mut all = Normalizer::new(5);
+        xs.iter().for_each(|x| all.push(x));
+        let mut a = Normalizer::new(5);
+        let mut b = Normalizer::new(5);
+        let mut c = Normalizer::new(5);
+        xs[..300].iter().for_each(|x| a.push(x));
+        xs[300..301].iter().for_each(|x| b.push(x));
+        xs[301..].iter().for_each(|x| c.push(x));
+        let mut merged = Normalizer::new(5);
+        merged.merge(&a);
+        merged.merge(&b);
+        merged.merge(&c);
+        merged.merge(&Normalizer::new(5));
+        assert_eq!(merged.count, all.count);
+        for i in 0..5 {
+            assert!(close(merged.mean[i], all.mean[i]), "mean {i}");
+            assert!(close(merged.variance(i), all.variance(i)), "var {i}");
+        }
+    }
+
+    #[test]
+    fn same_sequence_gives_identical_bits() {
+        let run = || {
+            let mut parts = Vec::new();
+            for (k, chunk) in samples(500, 4, 3).chunks(37).enumerate() {
+                let mut n = Normalizer::new(4);
+                chunk.iter().for_each(|x| n.push(x));
+                if k % 2 == 0 {
+                    n.push(&[1.0, 2.0, 3.0, 4.0]);
+                }
+                parts.push(n);
+            }
+            let mut total = Normalizer::new(4);
+            parts.iter().for_each(|p| total.merge(p));
+            total
+        };
+        let (a, b) = (run(), run());
+        let bits = |n: &Normalizer| -> Vec<u64> {
+            n.mean.iter().chain(&n.m2).map(|v| v.to_bits()).collect()
+        };
+        assert_eq!(bits(&a), bits(&b));
+        assert_eq!(a.count, b.count);
+    }
+
+    #[test]
+    fn constant_slot_is_floored_and_empty_normalizer_is_identity() {
+        let mut n = Normalizer::new(2);
+        let mut out = [0.0; 2];
+        n.normalize(&[3.0, -4.0], &mut out);
+        assert_eq!(out, [3.0, -4.0]);
+        for k in 0..10 {
+            n.push(&[1.0, k as f64]);
+        }
+        assert_eq!(n.std(0), DEFAULT_NORMALIZER_MIN_STD);
+        n.normalize(&[0.0, 4.5], &mut out);
+        assert!((out[0] + 1.0 / DEFAULT_NORMALIZER_MIN_STD).abs() < 1e-9);
+        assert!(out[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn zero_theta_gives_the_nominal_gait() {
+        for space in ObservationSpace::ALL {
+            let p = Policy::zero(space);
+            let mut raw = [1.0; NUM_ACTIONS];
+            p.raw_actions(&[5.0; MAX_OBS_DIM][..space.dim()], &mut raw);
+            assert_eq!(raw, [0.0; NUM_ACTIONS]);
+            let gait = GaitConfig::default();
+            let s = p.scaling.apply(&raw, &gait);
+            assert_eq!(s.shape.clearance_height_m, gait.clearance_height_m);
+            assert_eq!(s.shape.penetration_depth_m, gait.penetration_depth_m);
+            assert_eq!(s.residual_f_base, [[0.0; 3]; 4]);
+            assert_eq!(s.clipped, 0);
+        }
+    }
+
+    #[test]
+    fn actions_are_clipped_to_their_ranges() {
+        let scaling = ActionScaling::default();
+        let gait = GaitConfig::default();
+        let mut raw = [0.0; NUM_ACTIONS];
+        raw[0] = 5.0;
+        raw[1] = -5.0;
+        raw[2] = 0.5;
+        raw[NUM_ACTIONS - 1] = -3.0;
+        let s = scaling.apply(&raw, &gait);
+        assert_eq!(s.clipped, 3);
+        assert!((s.shape.clearance_height_m - 0.06).abs() < 1e-15);
+        assert_eq!(s.shape.penetration_depth_m, 0.0);
+        assert!((s.residual_f_base[0][0] - 0.015).abs() < 1e-15);
+        assert_eq!(s.residual_f_base[3][2], -0.02);
+    }
+
+    #[test]
+    fn theta_row_major_and_shape_checked() {
+        let space = ObservationSpace::Imu;
+        let mut theta = vec![0.0; 14 * 12];
+        theta[12 + 3] = 2.0; // row 1 (penetration), column 3 (omega_y)
+        let p = LinearPolicy::from_theta(space, theta).unwrap();
+        let mut x = [0.0; 12];
+        x[3] = 0.25;
+        let mut out = [0.0; NUM_ACTIONS];
+        p.act(&x, &mut out);
+        assert_eq!(out[1], 0.5);
+        assert_eq!(out.iter().filter(|&&a| a != 0.0).count(), 1);
+        let e = LinearPolicy::from_theta(ObservationSpace::ImuForce, vec![0.0; 168]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "theta has 168 values but observation space imu-force needs 14×24 = 336"
+        );
+        let e = LinearPolicy::from_theta(space, vec![f64::NAN; 168]).unwrap_err();
+        assert!(matches!(e, PolicyError::Invalid { field: "theta", .. }));
+    }
+}
