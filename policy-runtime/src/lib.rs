@@ -4,6 +4,7 @@
 //! - [`ik`]: analytic-plus-refinement inverse kinematics of each leg, read from the URDF chain.
 //! - [`observation`]: the observation vector of the paper's three spaces, built without allocating.
 //! - [`policy`]: the linear policy `a = θ · normalize(o)`, the normalizer, the action scaling.
+//! - [`policy_file`]: the JSON policy file (θ, normalizer, gait, scaling, provenance).
 //!
 //! Frames: base frame x forward, y left, z up. Units: SI; angles in radians.
 
@@ -11,8 +12,10 @@ pub mod gait;
 pub mod ik;
 pub mod observation;
 pub mod policy;
+pub mod policy_file;
 
 pub use gait::{BezierGait, GaitConfig, GaitOutput, StepShape};
 pub use ik::{IkError, IkSolution, LegIk, RobotIk};
 pub use observation::Observation;
 pub use policy::{ActionScaling, LinearPolicy, Normalizer, Policy, PolicyError, NUM_ACTIONS};
+pub use policy_file::{PolicyFile, PolicyFileError, Provenance};
