@@ -5,15 +5,18 @@
 //! - [`observation`]: the observation vector of the paper's three spaces, built without allocating.
 //! - [`policy`]: the linear policy `a = θ · normalize(o)`, the normalizer, the action scaling.
 //! - [`policy_file`]: the JSON policy file (θ, normalizer, gait, scaling, provenance).
+//! - [`controller`]: sensor sample → 12 joint targets, every control step, allocation-free.
 //!
 //! Frames: base frame x forward, y left, z up. Units: SI; angles in radians.
 
+pub mod controller;
 pub mod gait;
 pub mod ik;
 pub mod observation;
 pub mod policy;
 pub mod policy_file;
 
+pub use controller::{bench_steps, Controller, ControllerCounters, ControllerError, NominalStance};
 pub use gait::{BezierGait, GaitConfig, GaitOutput, StepShape};
 pub use ik::{IkError, IkSolution, LegIk, RobotIk};
 pub use observation::Observation;
