@@ -1,1 +1,24 @@
+//! The quadruped's controller (paper §IV), as it would run on the robot's embedded computer.
+//!
+//! - [`gait`]: the Bezier trot gait generator (foot offsets from the nominal stance, gait phases).
+//! - [`ik`]: analytic-plus-refinement inverse kinematics of each leg, read from the URDF chain.
+//! - [`observation`]: the observation vector of the paper's three spaces, built without allocating.
+//! - [`policy`]: the linear policy `a = θ · normalize(o)`, the normalizer, the action scaling.
+//! - [`policy_file`]: the JSON policy file (θ, normalizer, gait, scaling, provenance).
+//! - [`controller`]: sensor sample → 12 joint targets, every control step, allocation-free.
+//!
+//! Frames: base frame x forward, y left, z up. Units: SI; angles in radians.
 
+pub mod controller;
+pub mod gait;
+pub mod ik;
+pub mod observation;
+pub mod policy;
+pub mod policy_file;
+
+pub use controller::{bench_steps, Controller, ControllerCounters, ControllerError, NominalStance};
+pub use gait::{BezierGait, GaitConfig, GaitOutput, StepShape};
+pub use ik::{IkError, IkSolution, LegIk, RobotIk};
+pub use observation::Observation;
+pub use policy::{ActionScaling, LinearPolicy, Normalizer, Policy, PolicyError, NUM_ACTIONS};
+pub use policy_file::{PolicyFile, PolicyFileError, Provenance};

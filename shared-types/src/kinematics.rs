@@ -95,8 +95,8 @@ impl LegChain {
         // Joint k's frame is its parent's frame times its origin; the axis is fixed in it.
         let parents = [Isometry3::identity(), f.hip_f_base, f.upper_f_base];
         let mut jac = Matrix3::zeros();
-        for k in 0..3 {
-            let joint_f_base = parents[k] * self.joints[k].origin_f_parent;
+        for (k, parent_f_base) in parents.iter().enumerate() {
+            let joint_f_base = parent_f_base * self.joints[k].origin_f_parent;
             let axis_f_base = joint_f_base.rotation * self.joints[k].axis_f_joint.into_inner();
             let r = p_foot - joint_f_base.translation.vector;
             jac.set_column(k, &axis_f_base.cross(&r));
