@@ -139,7 +139,7 @@ impl std::str::FromStr for Terrain {
             "slope" if arg.is_none() => Ok(Terrain::Slope),
             "rough" => {
                 let h = number(arg)?;
-                if h < 0.0 || h > 0.5 {
+                if !(0.0..=0.5).contains(&h) {
                     return Err(err("height must be within 0..0.5 m"));
                 }
                 Ok(Terrain::Rough { max_height_m: h })

@@ -59,10 +59,13 @@ pub fn stand(sim: &mut Sim, incline_rad: f64, seconds: f64) -> StandReport {
         }
         if k >= avg_from {
             n += 1.0;
-            for leg in 0..NUM_LEGS {
+            for (foot, (grf, contact)) in feet
+                .iter_mut()
+                .zip(s.grf_f_base.iter().zip(&s.truth.grf_contacts_f_base))
+            {
                 for a in 0..3 {
-                    feet[leg][a] += s.grf_f_base[leg][a];
-                    truth[a] += s.truth.grf_contacts_f_base[leg][a];
+                    foot[a] += grf[a];
+                    truth[a] += contact[a];
                 }
             }
         }
