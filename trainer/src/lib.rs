@@ -1,5 +1,13 @@
 //! Training and evaluation of the paper's linear policies.
 //!
 //! - [`rollout`]: one episode in process, the pure definition every other path must match.
+//! - [`ars`]: Augmented Random Search V2-t: noise, update, normalizer merge, seeds.
+//! - [`pool`]: rollout workers; batches in, outcomes out in task order.
+//! - [`train`]: the training run: iterations, run folder, checkpoints, resume.
+//! - [`checkpoint`]: atomic files and the checksummed bincode container.
 
+pub mod ars;
+pub mod checkpoint;
+pub mod pool;
 pub mod rollout;
+pub mod train;

@@ -52,6 +52,58 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Train a policy with ARS (paper §IV). With no arguments: the imu-contacts policy on the
+    /// 0.104 m heightfield, a short run (about 5 minutes on 2 cores).
+    Train(TrainArgs),
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// Observation space: imu, imu-force or imu-contacts.
+    #[arg(long, default_value = "imu-contacts")]
+    obs: ObservationSpace,
+    /// ARS iterations (updates).
+    #[arg(long, default_value_t = 8)]
+    iterations: u64,
+    /// Rollout workers (sim-server processes with --via ipc).
+    #[arg(long, default_value_t = 2)]
+    workers: usize,
+    /// Base seed: the run's result depends on it and the settings, not on --workers.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Control steps per training episode (paper: 5000 = 50 s).
+    #[arg(long, default_value_t = 2000)]
+    episode_steps: u64,
+    /// Perturbation directions per iteration (paper: 16).
+    #[arg(long, default_value_t = 16)]
+    directions: usize,
+    /// Directions kept for the update (paper: 16).
+    #[arg(long, default_value_t = 16)]
+    top_b: usize,
+    /// Step size α (paper: 0.03).
+    #[arg(long, default_value_t = 0.03)]
+    step_size: f64,
+    /// Exploration noise ν (paper: 0.05).
+    #[arg(long, default_value_t = 0.05)]
+    noise: f64,
+    /// Max height of the training heightfield (m; paper: 0.104; 0 trains on flat ground).
+    #[arg(long, default_value_t = 0.104)]
+    terrain_height: f64,
+    /// Do not randomize masses and friction between episodes.
+    #[arg(long)]
+    no_randomize: bool,
+    /// Run folder (default: runs/<obs>-seed<seed>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Stop after this many completed iterations, as if killed (tests of --resume).
+    #[arg(long, hide = true)]
+    stop_after: Option<u64>,
+    /// No progress bar; print one JSON summary.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Loads `zero` or a policy file, checking the requested observation space against it.
@@ -115,6 +167,121 @@ fn main() -> Result<()> {
                 );
             }
         }
+        Command::Train(args) => train(args, desc, cfg, cli.urdf.as_deref())?,
+    }
+    Ok(())
+}
+
+fn train(
+    args: TrainArgs,
+    desc: RobotDescription,
+    cfg: SimConfig,
+    urdf: Option<&std::path::Path>,
+) -> Result<()> {
+    use indicatif::{ProgressBar, ProgressStyle};
+    use trainer::ars::ArsConfig;
+    use trainer::pool::{ControllerSetup, InProcessPool};
+    use trainer::train::{self, TrainPlan};
+
+    let plan = TrainPlan {
+        ars: ArsConfig {
+            obs: args.obs,
+            directions: args.directions,
+            top_b: args.top_b,
+            step_size: args.step_size,
+            noise: args.noise,
+            episode_steps: args.episode_steps,
+            terrain_height_m: args.terrain_height,
+            randomize_dynamics: !args.no_randomize,
+            seed: args.seed,
+        },
+        iterations: args.iterations,
+        gait: Default::default(),
+        sim: cfg.clone(),
+        robot: urdf.map_or_else(
+            || shared_types::robot::BUNDLED_URDF_NAME.to_string(),
+            |p| p.display().to_string(),
+        ),
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", args.obs, args.seed)));
+    let (folder, mut state) = train::open(&out, plan.clone(), args.resume)?;
+    let setup = ControllerSetup {
+        robot: desc,
+        sim: cfg,
+        obs: plan.ars.obs,
+        gait: plan.gait.clone(),
+    };
+    let mut backend = InProcessPool::new(&setup, args.workers)?;
+    let bar = if args.json {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(plan.iterations);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} iteration {pos}/{len} [{bar:30}] {msg} (ETA {eta})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        b.set_position(state.iterations_done);
+        b.enable_steady_tick(std::time::Duration::from_millis(200));
+        b
+    };
+    if !args.json {
+        bar.println(format!(
+            "training {} on {} ({} directions x 2 rollouts x {} steps per iteration, {} workers) into {}",
+            plan.ars.obs,
+            train::training_scenario(&plan.ars).terrain,
+            plan.ars.directions,
+            plan.ars.episode_steps,
+            args.workers,
+            out.display()
+        ));
+    }
+    let started = std::time::Instant::now();
+    train::run(&mut backend, &folder, &mut state, args.stop_after, |p| {
+        bar.set_position(p.done);
+        bar.set_message(format!(
+            "eval return/step {:+.4}, {:.0} sim steps/s",
+            p.row.eval_return_per_step, p.steps_per_s
+        ));
+    })?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let best = state.best.as_ref();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "out": out.display().to_string(),
+                "iterations": state.iterations_done,
+                "final_eval_return_per_step": state.curve.last().map(|r| r.eval_return_per_step),
+                "best_iteration": best.map(|b| b.iteration),
+                "best_eval_return_per_step": best.map(|b| b.eval_return_per_step),
+                "theta_hash": shared_types::hash::hex({
+                    let mut h = shared_types::hash::StateHasher::new();
+                    h.bytes(&train::theta_bytes(&state.theta));
+                    h.finish()
+                }),
+                "wall_s": wall,
+            })
+        );
+    } else {
+        for r in &state.curve {
+            println!(
+                "iteration {:>3}: eval return/step {:+.4}, eval distance {:6.2} m",
+                r.iteration, r.eval_return_per_step, r.eval_distance_m
+            );
+        }
+        println!(
+            "done in {wall:.1} s; best iteration {} (return/step {:+.4}); files in {}",
+            best.map_or(0, |b| b.iteration),
+            best.map_or(f64::NAN, |b| b.eval_return_per_step),
+            out.display()
+        );
     }
     Ok(())
 }

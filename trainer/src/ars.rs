@@ -1,0 +1,320 @@
+//! Augmented Random Search, V2-t (Mania et al. 2018), as the paper trains its policies.
+//!
+//! One iteration, from θ and the running observation normalizer N:
+//! 1. draw `directions` perturbations δ_k ~ N(0, I) of θ's shape;
+//! 2. roll out θ + ν δ_k and θ − ν δ_k (ν = `noise`), every rollout normalizing with the same
+//!    frozen N, and collect returns r_k+ and r_k−;
+//! 3. keep the `top_b` directions by max(r_k+, r_k−); σ_R = std of their 2b returns;
+//! 4. θ ← θ + α / (b σ_R) Σ_k (r_k+ − r_k−) δ_k (α = `step_size`);
+//! 5. merge every rollout's observation statistics into N, in (direction, sign) order.
+//!
+//! Every random draw is keyed by `(base seed, iteration, direction)` (see [`crate::ars`]'s
+//! seed functions): which worker ran a rollout, when it finished, or whether the run was resumed
+//! in between changes nothing. The two rollouts of a direction share their episode seed — the
+//! same terrain and dynamics — so that r_k+ − r_k− measures the policy, not the ground.
+
+use policy_runtime::{Normalizer, NUM_ACTIONS};
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+use shared_types::observation::ObservationSpace;
+use shared_types::seed::{self, Stream};
+
+/// ARS hyperparameters (paper §IV defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArsConfig {
+    /// Observation space of the policy.
+    pub obs: ObservationSpace,
+    /// Perturbation directions per iteration (paper 16).
+    pub directions: usize,
+    /// Directions kept for the update (paper 16: all).
+    pub top_b: usize,
+    /// Step size α (paper 0.03).
+    pub step_size: f64,
+    /// Exploration noise ν (paper 0.05).
+    pub noise: f64,
+    /// Control steps per training episode (paper 5000 = 50 s).
+    pub episode_steps: u64,
+    /// Max height of the training heightfield (m, paper 0.104).
+    pub terrain_height_m: f64,
+    /// Randomize masses and friction per episode (paper: yes).
+    pub randomize_dynamics: bool,
+    /// Base seed.
+    pub seed: u64,
+}
+
+impl Default for ArsConfig {
+    fn default() -> Self {
+        Self {
+            obs: ObservationSpace::ImuContacts,
+            directions: 16,
+            top_b: 16,
+            step_size: 0.03,
+            noise: 0.05,
+            episode_steps: 5000,
+            terrain_height_m: 0.104,
+            randomize_dynamics: true,
+            seed: 0,
+        }
+    }
+}
+
+/// A hyperparameter that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("ARS setting '{field}' = {value}: {reason}")]
+pub struct ArsConfigError {
+    /// The setting.
+    pub field: &'static str,
+    /// Its value.
+    pub value: String,
+    /// Why not.
+    pub reason: &'static str,
+}
+
+impl ArsConfig {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), ArsConfigError> {
+        let bad = |field, value: String, reason| {
+            Err(ArsConfigError {
+                field,
+                value,
+                reason,
+            })
+        };
+        if self.directions == 0 {
+            return bad("directions", "0".into(), "must be ≥ 1");
+        }
+        if self.top_b == 0 || self.top_b > self.directions {
+            return bad(
+                "top_b",
+                self.top_b.to_string(),
+                "must be within 1..=directions",
+            );
+        }
+        if !(self.step_size.is_finite() && self.step_size > 0.0) {
+            return bad("step_size", self.step_size.to_string(), "must be > 0");
+        }
+        if !(self.noise.is_finite() && self.noise > 0.0) {
+            return bad("noise", self.noise.to_string(), "must be > 0");
+        }
+        if self.episode_steps == 0 {
+            return bad("episode_steps", "0".into(), "must be ≥ 1");
+        }
+        if !(self.terrain_height_m.is_finite() && (0.0..=0.5).contains(&self.terrain_height_m)) {
+            return bad(
+                "terrain_height_m",
+                self.terrain_height_m.to_string(),
+                "must be within 0..0.5 m",
+            );
+        }
+        Ok(())
+    }
+
+    /// Number of θ entries: 14 × observation dimension.
+    pub fn theta_len(&self) -> usize {
+        NUM_ACTIONS * self.obs.dim()
+    }
+}
+
+/// Which of a direction's two rollouts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Sign {
+    /// θ + ν δ.
+    Plus,
+    /// θ − ν δ.
+    Minus,
+}
+
+/// Episode seed of direction `k` of `iteration` (both signs share it).
+pub fn direction_episode_seed(base: u64, iteration: u64, direction: u64) -> u64 {
+    seed::derive(base, Stream::Scenario, &[iteration, direction])
+}
+
+/// Episode seed of the evaluation rollouts: one terrain for the whole run, so that the curve's
+/// rows differ by the policy alone (the training rollouts never see this seed).
+pub fn evaluation_episode_seed(base: u64) -> u64 {
+    seed::derive(base, Stream::Scenario, &[u64::MAX])
+}
+
+/// Standard normal draws by Box–Muller from the direction's ChaCha stream.
+pub fn direction_noise(base: u64, iteration: u64, direction: u64, out: &mut [f64]) {
+    let mut rng = seed::rng(base, Stream::Exploration, &[iteration, direction]);
+    let mut i = 0;
+    while i < out.len() {
+        // u1 in (0, 1]: ln(u1) is finite.
+        let u1: f64 = 1.0 - rng.random_range(0.0..1.0);
+        let u2: f64 = rng.random_range(0.0..1.0);
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (2.0 * std::f64::consts::PI * u2).sin_cos();
+        out[i] = r * c;
+        if i + 1 < out.len() {
+            out[i + 1] = r * s;
+        }
+        i += 2;
+    }
+}
+
+/// The returns of one direction's pair of rollouts.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DirectionReturns {
+    /// Return per step of θ + ν δ.
+    pub plus: f64,
+    /// Return per step of θ − ν δ.
+    pub minus: f64,
+}
+
+/// What an update did.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    /// Std of the kept directions' returns (σ_R).
+    pub reward_std: f64,
+    /// Mean of all 2 × directions returns.
+    pub mean_return: f64,
+    /// Max of all returns.
+    pub max_return: f64,
+}
+
+/// Step 3–4: applies the V2-t update to `theta` in place. `noise[k]` is δ_k.
+pub fn update(
+    cfg: &ArsConfig,
+    theta: &mut [f64],
+    noise: &[Vec<f64>],
+    returns: &[DirectionReturns],
+) -> UpdateStats {
+    let n = returns.len();
+    let all: Vec<f64> = returns.iter().flat_map(|r| [r.plus, r.minus]).collect();
+    let mean_return = all.iter().sum::<f64>() / all.len().max(1) as f64;
+    let max_return = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // Rank directions by their better rollout; ties keep direction order (stable sort), so the
+    // choice never depends on anything but the returns.
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        let ka = returns[a].plus.max(returns[a].minus);
+        let kb = returns[b].plus.max(returns[b].minus);
+        kb.total_cmp(&ka)
+    });
+    let kept = &order[..cfg.top_b.min(n)];
+    let kept_returns: Vec<f64> = kept
+        .iter()
+        .flat_map(|&k| [returns[k].plus, returns[k].minus])
+        .collect();
+    let m = kept_returns.iter().sum::<f64>() / kept_returns.len() as f64;
+    let var =
+        kept_returns.iter().map(|r| (r - m) * (r - m)).sum::<f64>() / kept_returns.len() as f64;
+    let reward_std = var.sqrt();
+    // A flat batch (all returns equal) carries no gradient; guard the division.
+    let scale = cfg.step_size / (kept.len() as f64 * reward_std.max(1e-8));
+    // Sum in direction order, not rank order, so the floating-point sum is order-fixed.
+    let mut kept_sorted = kept.to_vec();
+    kept_sorted.sort_unstable();
+    for &k in &kept_sorted {
+        let w = scale * (returns[k].plus - returns[k].minus);
+        for (t, d) in theta.iter_mut().zip(&noise[k]) {
+            *t += w * d;
+        }
+    }
+    UpdateStats {
+        reward_std,
+        mean_return,
+        max_return,
+    }
+}
+
+/// Step 5: merges per-rollout observation statistics into the running normalizer, in the given
+/// (direction, sign) order.
+pub fn merge_observations(running: &mut Normalizer, batch: &[Normalizer]) {
+    for b in batch {
+        running.merge(b);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_is_standard_normal_and_keyed() {
+        let mut a = vec![0.0; 20000];
+        direction_noise(3, 1, 2, &mut a);
+        let mean = a.iter().sum::<f64>() / a.len() as f64;
+        let var = a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / a.len() as f64;
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "{mean} {var}"
+        );
+        let mut b = vec![0.0; 20000];
+        direction_noise(3, 1, 2, &mut b);
+        assert_eq!(a, b);
+        direction_noise(3, 1, 3, &mut b);
+        assert_ne!(a, b);
+    }
+
+    #[test]
+    fn update_moves_theta_toward_the_better_side() {
+        let cfg = ArsConfig {
+            directions: 2,
+            top_b: 2,
+            ..ArsConfig::default()
+        };
+        let mut theta = vec![0.0; 2];
+        let noise = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+        let returns = [
+            DirectionReturns {
+                plus: 1.0,
+                minus: 0.0,
+            },
+            DirectionReturns {
+                plus: 0.0,
+                minus: 1.0,
+            },
+        ];
+        let s = update(&cfg, &mut theta, &noise, &returns);
+        assert!(theta[0] > 0.0 && theta[1] < 0.0, "{theta:?}");
+        assert!((s.reward_std - 0.5).abs() < 1e-12);
+        // α / (b σ) (r+ − r−) = 0.03 / (2 · 0.5) · 1.
+        assert!((theta[0] - 0.03).abs() < 1e-12);
+    }
+
+    #[test]
+    fn top_b_keeps_the_best_directions() {
+        let cfg = ArsConfig {
+            directions: 3,
+            top_b: 1,
+            ..ArsConfig::default()
+        };
+        let mut theta = vec![0.0; 3];
+        let noise = vec![
+            vec![1.0, 0.0, 0.0],
+            vec![0.0, 1.0, 0.0],
+            vec![0.0, 0.0, 1.0],
+        ];
+        let returns = [
+            DirectionReturns {
+                plus: 0.1,
+                minus: 0.0,
+            },
+            DirectionReturns {
+                plus: 5.0,
+                minus: 1.0,
+            },
+            DirectionReturns {
+                plus: 0.2,
+                minus: 0.3,
+            },
+        ];
+        update(&cfg, &mut theta, &noise, &returns);
+        assert_eq!(theta[0], 0.0);
+        assert!(theta[1] > 0.0);
+        assert_eq!(theta[2], 0.0);
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let cfg = ArsConfig {
+            top_b: 20,
+            ..ArsConfig::default()
+        };
+        let e = cfg.validate().unwrap_err();
+        assert_eq!(e.field, "top_b");
+    }
+}

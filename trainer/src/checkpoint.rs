@@ -1,0 +1,231 @@
+//! Files that must never be half-written: atomic writes, and the checksummed bincode container
+//! used for training checkpoints (and episode traces).
+//!
+//! Container layout, all little-endian:
+//! `magic (8 bytes) | format version u32 | payload length u64 | FNV-1a 64 of payload u64 |
+//!  payload (bincode 2, serde, standard config)`.
+//! A file with another magic is foreign, one shorter than its header says is truncated, and one
+//! whose payload hash differs has been altered; each is refused with its own error.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use shared_types::hash::StateHasher;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+const HEADER_LEN: usize = 8 + 4 + 8 + 8;
+
+/// Why a container file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum ContainerError {
+    /// An I/O error on the file.
+    #[error("{file}: {action}: {source}")]
+    Io {
+        file: PathBuf,
+        action: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not of this kind.
+    #[error("{file}: not a quadsim {kind} file (magic bytes differ)")]
+    Foreign { file: PathBuf, kind: &'static str },
+    /// Another format version.
+    #[error("{file}: {kind} format version {got}, this build reads version {want}")]
+    Version {
+        file: PathBuf,
+        kind: &'static str,
+        got: u32,
+        want: u32,
+    },
+    /// Shorter than its header says.
+    #[error("{file}: truncated: {got} bytes, the header promises {want}")]
+    Truncated { file: PathBuf, got: u64, want: u64 },
+    /// The payload's checksum does not match.
+    #[error("{file}: checksum mismatch (stored {stored:016x}, computed {computed:016x}): the file was altered or corrupted")]
+    Checksum {
+        file: PathBuf,
+        stored: u64,
+        computed: u64,
+    },
+    /// The payload does not decode.
+    #[error("{file}: payload does not decode: {message}")]
+    Decode { file: PathBuf, message: String },
+    /// The value does not encode.
+    #[error("{file}: cannot encode: {message}")]
+    Encode { file: PathBuf, message: String },
+}
+
+/// The kind of a container: its magic, version and name for messages.
+#[derive(Clone, Copy, Debug)]
+pub struct Kind {
+    /// 8 magic bytes.
+    pub magic: [u8; 8],
+    /// Format version.
+    pub version: u32,
+    /// Name in messages ("checkpoint", "trace").
+    pub name: &'static str,
+}
+
+/// Training checkpoints.
+pub const CHECKPOINT: Kind = Kind {
+    magic: *b"QSIMCKPT",
+    version: 1,
+    name: "checkpoint",
+};
+
+fn payload_hash(bytes: &[u8]) -> u64 {
+    let mut h = StateHasher::new();
+    h.bytes(bytes);
+    h.finish()
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename over
+/// the target, fsync of the folder. A crash leaves either the old file or the new one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
+    let io = |action| {
+        move |source| ContainerError::Io {
+            file: path.to_path_buf(),
+            action,
+            source,
+        }
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
+    let tmp = dir.join(format!(".{name}.tmp"));
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io("create temporary file"))?;
+        f.write_all(bytes).map_err(io("write"))?;
+        f.sync_all().map_err(io("fsync"))?;
+    }
+    std::fs::rename(&tmp, path).map_err(io("rename into place"))?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        // Persist the rename; not all filesystems support fsync on a directory.
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Encodes `value` into a container of `kind`.
+pub fn encode<T: Serialize>(kind: Kind, value: &T, file: &Path) -> Result<Vec<u8>, ContainerError> {
+    let payload =
+        bincode::serde::encode_to_vec(value, bincode::config::standard()).map_err(|e| {
+            ContainerError::Encode {
+                file: file.to_path_buf(),
+                message: e.to_string(),
+            }
+        })?;
+    let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
+    out.extend_from_slice(&kind.magic);
+    out.extend_from_slice(&kind.version.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&payload_hash(&payload).to_le_bytes());
+    out.extend_from_slice(&payload);
+    Ok(out)
+}
+
+/// Decodes a container of `kind`; `file` names it in errors.
+pub fn decode<T: DeserializeOwned>(
+    kind: Kind,
+    bytes: &[u8],
+    file: &Path,
+) -> Result<T, ContainerError> {
+    let file_buf = || file.to_path_buf();
+    if bytes.len() < 8 || bytes[..8] != kind.magic {
+        return Err(ContainerError::Foreign {
+            file: file_buf(),
+            kind: kind.name,
+        });
+    }
+    if bytes.len() < HEADER_LEN {
+        return Err(ContainerError::Truncated {
+            file: file_buf(),
+            got: bytes.len() as u64,
+            want: HEADER_LEN as u64,
+        });
+    }
+    let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap_or([0; 4]));
+    let u64_at = |o: usize| u64::from_le_bytes(bytes[o..o + 8].try_into().unwrap_or([0; 8]));
+    let version = u32_at(8);
+    if version != kind.version {
+        return Err(ContainerError::Version {
+            file: file_buf(),
+            kind: kind.name,
+            got: version,
+            want: kind.version,
+        });
+    }
+    let len = u64_at(12);
+    let stored = u64_at(20);
+    let want = HEADER_LEN as u64 + len;
+    if (bytes.len() as u64) < want {
+        return Err(ContainerError::Truncated {
+            file: file_buf(),
+            got: bytes.len() as u64,
+            want,
+        });
+    }
+    let payload = &bytes[HEADER_LEN..want as usize];
+    let computed = payload_hash(payload);
+    if computed != stored || bytes.len() as u64 != want {
+        return Err(ContainerError::Checksum {
+            file: file_buf(),
+            stored,
+            computed,
+        });
+    }
+    let (value, _) = bincode::serde::decode_from_slice(payload, bincode::config::standard())
+        .map_err(|e| ContainerError::Decode {
+            file: file_buf(),
+            message: e.to_string(),
+        })?;
+    Ok(value)
+}
+
+/// Writes a container file atomically.
+pub fn save<T: Serialize>(kind: Kind, value: &T, path: &Path) -> Result<(), ContainerError> {
+    write_atomic(path, &encode(kind, value, path)?)
+}
+
+/// Reads a container file.
+pub fn load<T: DeserializeOwned>(kind: Kind, path: &Path) -> Result<T, ContainerError> {
+    let bytes = std::fs::read(path).map_err(|source| ContainerError::Io {
+        file: path.to_path_buf(),
+        action: "read",
+        source,
+    })?;
+    decode(kind, &bytes, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("quadsim-ckpt-{name}-{}", std::process::id()));
+        let _ = std::fs::create_dir_all(&d);
+        d.join("x.bin")
+    }
+
+    #[test]
+    fn round_trip_and_every_corruption_is_named() {
+        let p = tmp("rt");
+        let v: (u64, Vec<f64>) = (7, vec![1.5, -0.0, 3.25]);
+        save(CHECKPOINT, &v, &p).unwrap();
+        let back: (u64, Vec<f64>) = load(CHECKPOINT, &p).unwrap();
+        assert_eq!(back.1[1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back, v);
+
+        let bytes = std::fs::read(&p).unwrap();
+        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, &bytes[..bytes.len() - 3], &p).unwrap_err();
+        assert!(matches!(e, ContainerError::Truncated { .. }), "{e}");
+        let mut flipped = bytes.clone();
+        let last = flipped.len() - 1;
+        flipped[last] ^= 0x01;
+        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, &flipped, &p).unwrap_err();
+        assert!(matches!(e, ContainerError::Checksum { .. }), "{e}");
+        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, b"{\"json\": true}", &p).unwrap_err();
+        assert!(matches!(e, ContainerError::Foreign { .. }), "{e}");
+        assert!(e.to_string().contains("x.bin"));
+        let _ = std::fs::remove_dir_all(p.parent().unwrap());
+    }
+}

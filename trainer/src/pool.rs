@@ -1,0 +1,186 @@
+//! Rollout workers: a batch of independent rollout tasks in, their outcomes out, in task order.
+//!
+//! A task carries everything its result depends on (θ, the frozen normalizer, the episode
+//! spec), so a batch's outcomes are the same whichever worker ran which task and in what order
+//! they finished: workers pull the next task index from a shared counter, and each outcome is
+//! written to its task's slot.
+
+use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
+use policy_runtime::{Controller, GaitConfig, Normalizer, Policy, PolicyError};
+use shared_types::config::SimConfig;
+use shared_types::kinematics::RobotKinematics;
+use shared_types::observation::ObservationSpace;
+use shared_types::robot::RobotDescription;
+use sim_server::Sim;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// One rollout to run.
+#[derive(Clone, Debug)]
+pub struct RolloutTask {
+    /// θ, row-major 14 × n.
+    pub theta: Arc<Vec<f64>>,
+    /// The normalizer every rollout of the iteration uses.
+    pub normalizer: Arc<Normalizer>,
+    /// The episode.
+    pub spec: EpisodeSpec,
+    /// Whether to return the statistics of the observations seen.
+    pub record_observations: bool,
+}
+
+/// What a rollout gave back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RolloutOutcome {
+    /// The episode's result.
+    pub result: EpisodeResult,
+    /// Statistics of the raw observations seen (empty unless asked for).
+    pub observations: Normalizer,
+}
+
+/// Why a batch failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PoolError {
+    /// A rollout failed in a way a retry cannot fix.
+    #[error("rollout {task}: {source}")]
+    Rollout {
+        task: usize,
+        #[source]
+        source: RolloutError,
+    },
+    /// A task's θ does not fit the policy.
+    #[error("rollout {task}: {source}")]
+    Policy {
+        task: usize,
+        #[source]
+        source: PolicyError,
+    },
+    /// A worker could not be set up.
+    #[error("worker {worker}: {message}")]
+    Worker { worker: usize, message: String },
+}
+
+/// Runs batches of rollouts.
+pub trait RolloutBackend {
+    /// Runs every task; outcome `i` belongs to task `i`.
+    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError>;
+    /// Number of workers.
+    fn workers(&self) -> usize;
+}
+
+/// Everything a worker needs to build its controller.
+#[derive(Clone, Debug)]
+pub struct ControllerSetup {
+    /// The robot.
+    pub robot: RobotDescription,
+    /// Sim config (the control period comes from it).
+    pub sim: SimConfig,
+    /// Observation space.
+    pub obs: ObservationSpace,
+    /// Gait.
+    pub gait: GaitConfig,
+}
+
+impl ControllerSetup {
+    /// A controller with θ = 0.
+    pub fn controller(&self) -> Result<Controller, String> {
+        let kin = RobotKinematics::from_description(&self.robot);
+        Controller::new(
+            &kin,
+            Policy::zero(self.obs),
+            self.gait.clone(),
+            self.sim.control_dt_s,
+        )
+        .map_err(|e| e.to_string())
+    }
+}
+
+/// Loads a task's θ and normalizer into a controller.
+pub fn prepare(
+    controller: &mut Controller,
+    task: &RolloutTask,
+    index: usize,
+) -> Result<(), PoolError> {
+    let policy = controller.policy_mut();
+    policy
+        .linear
+        .set_theta(&task.theta)
+        .map_err(|source| PoolError::Policy {
+            task: index,
+            source,
+        })?;
+    policy.normalizer = (*task.normalizer).clone();
+    controller.set_record_observations(task.record_observations);
+    Ok(())
+}
+
+/// Workers as threads of this process, each with its own sim.
+pub struct InProcessPool {
+    workers: Vec<(Sim, Controller)>,
+}
+
+impl InProcessPool {
+    /// `n` workers.
+    pub fn new(setup: &ControllerSetup, n: usize) -> Result<Self, PoolError> {
+        let mut workers = Vec::with_capacity(n);
+        for worker in 0..n.max(1) {
+            let sim = Sim::new(setup.robot.clone(), setup.sim.clone()).map_err(|e| {
+                PoolError::Worker {
+                    worker,
+                    message: e.to_string(),
+                }
+            })?;
+            let controller = setup
+                .controller()
+                .map_err(|message| PoolError::Worker { worker, message })?;
+            workers.push((sim, controller));
+        }
+        Ok(Self { workers })
+    }
+}
+
+impl RolloutBackend for InProcessPool {
+    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError> {
+        let next = AtomicUsize::new(0);
+        let slots: Mutex<Vec<Option<Result<RolloutOutcome, PoolError>>>> =
+            Mutex::new((0..tasks.len()).map(|_| None).collect());
+        std::thread::scope(|scope| {
+            for (sim, controller) in self.workers.iter_mut() {
+                let (next, slots) = (&next, &slots);
+                scope.spawn(move || loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(task) = tasks.get(i) else { break };
+                    let outcome = prepare(controller, task, i).and_then(|()| {
+                        let result = run_episode(sim, controller, &task.spec, |_, _| {})
+                            .map_err(|source| PoolError::Rollout { task: i, source })?;
+                        Ok(RolloutOutcome {
+                            result,
+                            observations: if task.record_observations {
+                                controller.observation_stats().clone()
+                            } else {
+                                Normalizer::new(0)
+                            },
+                        })
+                    });
+                    if let Ok(mut s) = slots.lock() {
+                        s[i] = Some(outcome);
+                    }
+                });
+            }
+        });
+        let slots = slots.into_inner().unwrap_or_default();
+        slots
+            .into_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.unwrap_or(Err(PoolError::Worker {
+                    worker: 0,
+                    message: format!("task {i} was not run"),
+                }))
+            })
+            .collect()
+    }
+
+    fn workers(&self) -> usize {
+        self.workers.len()
+    }
+}

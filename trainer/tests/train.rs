@@ -1,0 +1,137 @@
+//! Training is deterministic whatever the worker count, survives a stop and resume, and learns.
+
+use shared_types::config::SimConfig;
+use shared_types::observation::ObservationSpace;
+use shared_types::robot::RobotDescription;
+use trainer::ars::ArsConfig;
+use trainer::pool::{ControllerSetup, InProcessPool};
+use trainer::train::{self, TrainPlan, TrainState};
+
+fn plan(iterations: u64) -> TrainPlan {
+    TrainPlan {
+        ars: ArsConfig {
+            obs: ObservationSpace::ImuContacts,
+            directions: 4,
+            top_b: 4,
+            episode_steps: 150,
+            terrain_height_m: 0.06,
+            seed: 21,
+            ..ArsConfig::default()
+        },
+        iterations,
+        gait: Default::default(),
+        sim: SimConfig::default(),
+        robot: "bundled".into(),
+    }
+}
+
+fn setup() -> ControllerSetup {
+    ControllerSetup {
+        robot: RobotDescription::bundled(),
+        sim: SimConfig::default(),
+        obs: ObservationSpace::ImuContacts,
+        gait: Default::default(),
+    }
+}
+
+struct Dir(std::path::PathBuf);
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+fn dir(tag: &str) -> Dir {
+    let d = std::env::temp_dir().join(format!("quadsim-train-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    Dir(d)
+}
+
+fn train_with(
+    workers: usize,
+    iterations: u64,
+    out: &Dir,
+    stop_after: Option<u64>,
+    resume: bool,
+) -> TrainState {
+    let (folder, mut state) = train::open(&out.0, plan(iterations), resume).unwrap();
+    let mut pool = InProcessPool::new(&setup(), workers).unwrap();
+    train::run(&mut pool, &folder, &mut state, stop_after, |_| {}).unwrap();
+    state
+}
+
+#[test]
+fn theta_bytes_do_not_depend_on_worker_count() {
+    let d1 = dir("w1");
+    let d2 = dir("w2");
+    let d3 = dir("w3");
+    let a = train_with(1, 2, &d1, None, false);
+    let b = train_with(2, 2, &d2, None, false);
+    let c = train_with(3, 2, &d3, None, false);
+    assert_ne!(
+        train::theta_bytes(&a.theta),
+        vec![0u8; a.theta.len() * 8],
+        "θ moved"
+    );
+    assert_eq!(train::theta_bytes(&a.theta), train::theta_bytes(&b.theta));
+    assert_eq!(train::theta_bytes(&a.theta), train::theta_bytes(&c.theta));
+    assert_eq!(a.normalizer, c.normalizer);
+}
+
+#[test]
+fn stopped_and_resumed_run_equals_an_uninterrupted_one() {
+    let whole = dir("whole");
+    let parts = dir("parts");
+    let a = train_with(2, 3, &whole, None, false);
+    let partial = train_with(2, 3, &parts, Some(1), false);
+    assert_eq!(partial.iterations_done, 1);
+    let b = train_with(1, 3, &parts, None, true);
+    assert_eq!(train::theta_bytes(&a.theta), train::theta_bytes(&b.theta));
+    assert_eq!(a.curve.len(), b.curve.len());
+    for (x, y) in a.curve.iter().zip(&b.curve) {
+        assert_eq!(
+            x.eval_return_per_step.to_bits(),
+            y.eval_return_per_step.to_bits()
+        );
+    }
+}
+
+#[test]
+fn a_fresh_run_refuses_an_existing_run_folder() {
+    let d = dir("exists");
+    train_with(1, 1, &d, Some(1), false);
+    let e = train::open(&d.0, plan(1), false).unwrap_err().to_string();
+    assert!(e.contains("--resume"), "{e}");
+    let mut other = plan(1);
+    other.ars.noise = 0.1;
+    let e = train::open(&d.0, other, true).unwrap_err().to_string();
+    assert!(e.contains("ARS settings"), "{e}");
+}
+
+#[test]
+fn learning_is_real() {
+    // Small but genuine: 8 directions × 2 × 500 steps on the 0.104 m heightfield, 5 updates.
+    // Evaluations run on one fixed terrain, so rows differ by the policy alone.
+    let d = dir("learn");
+    let mut p = plan(5);
+    p.ars.directions = 8;
+    p.ars.top_b = 8;
+    p.ars.episode_steps = 500;
+    p.ars.terrain_height_m = 0.104;
+    p.ars.seed = 2;
+    let (folder, mut state) = train::open(&d.0, p, false).unwrap();
+    let mut pool = InProcessPool::new(&setup(), 2).unwrap();
+    train::run(&mut pool, &folder, &mut state, None, |_| {}).unwrap();
+    let first = state.curve.first().unwrap().eval_return_per_step;
+    let last = state.curve.last().unwrap().eval_return_per_step;
+    assert!(last > first, "eval return/step went {first} -> {last}");
+    assert!(state.best.as_ref().unwrap().iteration > 0);
+    for f in [
+        "checkpoint.bin",
+        "policy.json",
+        "best.json",
+        "curve.csv",
+        "config.json",
+    ] {
+        assert!(folder.file(f).exists(), "{f} missing");
+    }
+}
