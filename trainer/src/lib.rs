@@ -5,9 +5,11 @@
 //! - [`pool`]: rollout workers; batches in, outcomes out in task order.
 //! - [`train`]: the training run: iterations, run folder, checkpoints, resume.
 //! - [`checkpoint`]: atomic files and the checksummed bincode container.
+//! - [`trace`]: per-step episode traces and bit-exact replay.
 
 pub mod ars;
 pub mod checkpoint;
 pub mod pool;
 pub mod rollout;
+pub mod trace;
 pub mod train;

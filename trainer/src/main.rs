@@ -55,6 +55,68 @@ enum Command {
     /// Train a policy with ARS (paper §IV). With no arguments: the imu-contacts policy on the
     /// 0.104 m heightfield, a short run (about 5 minutes on 2 cores).
     Train(TrainArgs),
+    /// Run one of the paper's evaluations (§V) and print its table.
+    Eval(EvalArgs),
+    /// Re-run a recorded episode trace and confirm it is bit-identical.
+    Replay {
+        /// The trace file (written by `eval --trace`).
+        file: PathBuf,
+        /// Exit non-zero unless the replay is bit-identical.
+        #[arg(long)]
+        verify: bool,
+        /// Also export the recorded trace as CSV to this file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
+    /// Join the folders of a sharded evaluation (`eval --shard k/n --out DIR`) into the table an
+    /// unsharded run prints.
+    Merge {
+        /// Shard folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Write the merged episodes and summary here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Which experiment.
+    experiment: trainer::eval::Experiment,
+    /// `zero` or a policy file.
+    #[arg(long, default_value = "zero")]
+    policy: String,
+    /// Observation space of the zero policy.
+    #[arg(long)]
+    obs: Option<ObservationSpace>,
+    /// Episodes (default: the experiment's; see `eval --help`).
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Step limit per episode (default: the experiment's).
+    #[arg(long)]
+    max_steps: Option<u64>,
+    /// Rollout workers.
+    #[arg(long, default_value_t = 2)]
+    workers: usize,
+    /// Base seed of the episodes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Run only the episodes with index ≡ k (mod n).
+    #[arg(long)]
+    shard: Option<trainer::eval::Shard>,
+    /// Write episodes.jsonl, summary.json and figures here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Also write every episode's full per-step trace (bincode) under OUT/traces.
+    #[arg(long)]
+    trace: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -168,7 +230,98 @@ fn main() -> Result<()> {
             }
         }
         Command::Train(args) => train(args, desc, cfg, cli.urdf.as_deref())?,
+        Command::Eval(args) => eval(args, desc, cfg, cli.urdf.as_deref())?,
+        Command::Replay { file, verify, csv } => {
+            let name = file.display().to_string();
+            let t = trainer::trace::load(&file)?;
+            if let Some(out) = csv {
+                trainer::checkpoint::write_atomic(&out, trainer::trace::to_csv(&t).as_bytes())?;
+                println!("wrote {} steps to {}", t.steps.len(), out.display());
+            }
+            let r = trainer::trace::replay(&t, &name)?;
+            println!("{name}: {}", trainer::trace::describe(&r));
+            if verify && !r.identical() {
+                bail!("{name}: replay is not bit-identical");
+            }
+        }
+        Command::Merge { dirs, out, json } => {
+            let refs: Vec<&std::path::Path> = dirs.iter().map(|d| d.as_path()).collect();
+            let report = trainer::eval::merge(&refs)?;
+            if let Some(out) = out {
+                trainer::eval::write(&report, &out)?;
+            }
+            print_summary(&report, json);
+        }
     }
+    Ok(())
+}
+
+fn print_summary(report: &trainer::eval::EvalReport, json: bool) {
+    let v = trainer::eval::summary_json(report);
+    if json {
+        println!("{v}");
+    } else {
+        println!("{}", trainer::report::summary_text(report));
+    }
+}
+
+fn eval(
+    args: EvalArgs,
+    desc: RobotDescription,
+    cfg: SimConfig,
+    urdf: Option<&std::path::Path>,
+) -> Result<()> {
+    use trainer::eval::{self, EvalInputs, EvalPlan};
+    use trainer::pool::{ControllerSetup, InProcessPool};
+    let file = load_policy(&args.policy, args.obs)?;
+    let policy_json = file.to_json_string()?;
+    let exp = args.experiment;
+    let plan = EvalPlan {
+        experiment: exp,
+        episodes: args.episodes.unwrap_or(exp.default_episodes()),
+        max_steps: args.max_steps.unwrap_or(exp.default_max_steps()),
+        seed: args.seed,
+        policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&policy_json)),
+        config_hash: eval::config_hash(&cfg),
+    };
+    let robot_urdf = match urdf {
+        Some(p) => std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        None => shared_types::robot::BUNDLED_URDF.to_string(),
+    };
+    let trace_dir = if args.trace {
+        let out = args
+            .out
+            .as_ref()
+            .context("--trace needs --out DIR (the traces go to DIR/traces)")?;
+        let d = out.join("traces");
+        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+        Some(d)
+    } else {
+        None
+    };
+    let setup = ControllerSetup {
+        robot: desc,
+        sim: cfg.clone(),
+        obs: file.observation_space,
+        gait: file.gait.clone(),
+    };
+    let mut backend = InProcessPool::new(&setup, args.workers)?;
+    let inputs = EvalInputs {
+        plan,
+        policy: &file,
+        policy_json: &policy_json,
+        sim: &cfg,
+        robot_urdf: &robot_urdf,
+        robot_source: &setup.robot.source,
+        shard: args.shard,
+        trace_dir: trace_dir.as_deref(),
+    };
+    let report = eval::run(&mut backend, &inputs)?;
+    if let Some(out) = &args.out {
+        eval::write(&report, out)?;
+        trainer::report::eval_figures(&report, out)?;
+    }
+    print_summary(&report, args.json);
     Ok(())
 }
 

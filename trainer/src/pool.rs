@@ -6,6 +6,8 @@
 //! written to its task's slot.
 
 use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
+use crate::trace::TraceStep;
+use shared_types::sample::SensorSample;
 use policy_runtime::{Controller, GaitConfig, Normalizer, Policy, PolicyError};
 use shared_types::config::SimConfig;
 use shared_types::kinematics::RobotKinematics;
@@ -26,6 +28,45 @@ pub struct RolloutTask {
     pub spec: EpisodeSpec,
     /// Whether to return the statistics of the observations seen.
     pub record_observations: bool,
+    /// What per-step data to bring back.
+    pub record: Record,
+}
+
+/// Per-step data a rollout brings back.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Record {
+    /// Nothing (training).
+    #[default]
+    Nothing,
+    /// Roll and pitch of every step (stability figures).
+    Attitude,
+    /// Every step's sample and targets (traces).
+    Trace,
+}
+
+/// Collects what a [`Record`] asks for from each step.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Recorder {
+    /// `(roll, pitch)` per step (rad), with [`Record::Attitude`] or [`Record::Trace`].
+    pub attitude: Vec<[f64; 2]>,
+    /// Every step, with [`Record::Trace`].
+    pub steps: Vec<TraceStep>,
+}
+
+impl Recorder {
+    /// Records one step as `record` asks.
+    pub fn push(&mut self, record: Record, sample: &SensorSample, q_target: &[f64; 12]) {
+        if record == Record::Nothing {
+            return;
+        }
+        self.attitude.push([sample.imu.roll_rad, sample.imu.pitch_rad]);
+        if record == Record::Trace {
+            self.steps.push(TraceStep {
+                q_target: *q_target,
+                sample: *sample,
+            });
+        }
+    }
 }
 
 /// What a rollout gave back.
@@ -35,6 +76,8 @@ pub struct RolloutOutcome {
     pub result: EpisodeResult,
     /// Statistics of the raw observations seen (empty unless asked for).
     pub observations: Normalizer,
+    /// Per-step data, as the task's [`Record`] asked.
+    pub recorded: Recorder,
 }
 
 /// Why a batch failed.
@@ -113,6 +156,15 @@ pub fn prepare(
     Ok(())
 }
 
+/// The observation statistics a task asked for (empty otherwise).
+pub fn observations_of(controller: &Controller, task: &RolloutTask) -> Normalizer {
+    if task.record_observations {
+        controller.observation_stats().clone()
+    } else {
+        Normalizer::new(0)
+    }
+}
+
 /// Workers as threads of this process, each with its own sim.
 pub struct InProcessPool {
     workers: Vec<(Sim, Controller)>,
@@ -150,15 +202,15 @@ impl RolloutBackend for InProcessPool {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(task) = tasks.get(i) else { break };
                     let outcome = prepare(controller, task, i).and_then(|()| {
-                        let result = run_episode(sim, controller, &task.spec, |_, _| {})
-                            .map_err(|source| PoolError::Rollout { task: i, source })?;
+                        let mut recorded = Recorder::default();
+                        let result = run_episode(sim, controller, &task.spec, |s, q| {
+                            recorded.push(task.record, s, q)
+                        })
+                        .map_err(|source| PoolError::Rollout { task: i, source })?;
                         Ok(RolloutOutcome {
                             result,
-                            observations: if task.record_observations {
-                                controller.observation_stats().clone()
-                            } else {
-                                Normalizer::new(0)
-                            },
+                            observations: observations_of(controller, task),
+                            recorded,
                         })
                     });
                     if let Ok(mut s) = slots.lock() {

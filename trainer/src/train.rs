@@ -15,7 +15,7 @@
 
 use crate::ars::{self, ArsConfig, DirectionReturns, UpdateStats};
 use crate::checkpoint::{self, ContainerError, CHECKPOINT};
-use crate::pool::{PoolError, RolloutBackend, RolloutTask};
+use crate::pool::{PoolError, Record, RolloutBackend, RolloutTask};
 use crate::rollout::EpisodeSpec;
 use policy_runtime::{GaitConfig, LinearPolicy, Normalizer, Policy, PolicyFile, Provenance};
 use serde::{Deserialize, Serialize};
@@ -288,6 +288,7 @@ fn tasks_for(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, Vec<Vec<f6
         normalizer: normalizer.clone(),
         spec: spec(ars::evaluation_episode_seed(ars.seed)),
         record_observations: false,
+        record: Record::Nothing,
     }];
     let mut noise = Vec::new();
     if explore {
@@ -307,6 +308,7 @@ fn tasks_for(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, Vec<Vec<f6
                     normalizer: normalizer.clone(),
                     spec: spec(seed),
                     record_observations: true,
+                    record: Record::Nothing,
                 });
             }
             noise.push(delta);

@@ -1,0 +1,517 @@
+//! The paper's evaluations (§V) as reproducible, shardable batches of independent episodes.
+//!
+//! | experiment | paper | episode |
+//! | --- | --- | --- |
+//! | `survival` | Table III, Fig. 5 | 0.104 m heightfield, a new terrain per episode; ends at 100 m (alive), at `max_steps` (alive) or at a fall (dead) |
+//! | `adapt` | Fig. 6 | the same on 0.128 m |
+//! | `flat` | Fig. 7 | flat ground; roll and pitch every step |
+//! | `push` | Figs. 8–9 | flat ground, a 0.5 kg ball at 3.5 m/s along +y at the base; roll/pitch around the impact |
+//! | `slope` | Table IV | the slope course; ends at 3 m (alive), `max_steps` (alive) or a fall (dead); dynamics randomized per episode so episodes differ |
+//!
+//! Episode `i` of a run has seed `derive(base, [i])` and is recorded by its inputs (policy hash,
+//! scenario, seed, config hash) in `episodes.jsonl`. Episodes are independent, so `--shard k/n`
+//! runs those with `i ≡ k (mod n)` and [`merge`] joins shards into exactly the report an
+//! unsharded run gives.
+
+use crate::pool::{PoolError, Record, RolloutBackend, RolloutTask};
+use crate::rollout::{EpisodeResult, EpisodeSpec};
+use crate::table::SurvivalTable;
+use crate::trace::{self, Trace, TraceHeader};
+use policy_runtime::PolicyFile;
+use serde::{Deserialize, Serialize};
+use shared_types::config::SimConfig;
+use shared_types::hash;
+use shared_types::scenario::{BallLaunch, DynamicsRandomization, Scenario, Terrain};
+use shared_types::seed::{self, Stream};
+use std::path::Path;
+use std::sync::Arc;
+
+/// The experiments.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Experiment {
+    /// Table III / Fig. 5.
+    Survival,
+    /// Fig. 6.
+    Adapt,
+    /// Fig. 7.
+    Flat,
+    /// Figs. 8–9.
+    Push,
+    /// Table IV.
+    Slope,
+}
+
+impl Experiment {
+    /// Every experiment, in the paper's order.
+    pub const ALL: [Experiment; 5] = [
+        Experiment::Survival,
+        Experiment::Adapt,
+        Experiment::Flat,
+        Experiment::Push,
+        Experiment::Slope,
+    ];
+
+    /// The name used on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Experiment::Survival => "survival",
+            Experiment::Adapt => "adapt",
+            Experiment::Flat => "flat",
+            Experiment::Push => "push",
+            Experiment::Slope => "slope",
+        }
+    }
+
+    /// Default episode count (slope: the paper's 50; survival/adapt: 20 of the paper's 1000, to
+    /// fit a workstation; flat and push: 1, they are deterministic on nominal dynamics).
+    pub fn default_episodes(self) -> u64 {
+        match self {
+            Experiment::Survival | Experiment::Adapt => 20,
+            Experiment::Flat | Experiment::Push => 1,
+            Experiment::Slope => 50,
+        }
+    }
+
+    /// Default step limit: the paper's 50 000 for survival/adapt; 6 000 (60 s) for the 3 m slope
+    /// course, which an episode that has not finished by then will not finish; 1 000 (10 s) for
+    /// flat and 800 (8 s, impact at 3 s) for push.
+    pub fn default_max_steps(self) -> u64 {
+        match self {
+            Experiment::Survival | Experiment::Adapt => 50_000,
+            Experiment::Flat => 1_000,
+            Experiment::Push => 800,
+            Experiment::Slope => 6_000,
+        }
+    }
+
+    /// Distance-bin edges of the experiment's table, if it has one (m).
+    pub fn bin_edges(self) -> Option<&'static [f64]> {
+        match self {
+            Experiment::Survival | Experiment::Adapt => Some(&[5.0, 90.0]),
+            Experiment::Slope => Some(&[1.0, 2.0]),
+            Experiment::Flat | Experiment::Push => None,
+        }
+    }
+
+    /// The episode with index `i` of a run with base seed `base`.
+    pub fn episode(self, base: u64, i: u64, max_steps: u64) -> EpisodeSpec {
+        let seed = seed::derive(base, Stream::Scenario, &[i]);
+        let (scenario, stop) = match self {
+            Experiment::Survival => (Scenario::on(Terrain::Rough { max_height_m: 0.104 }), Some(100.0)),
+            Experiment::Adapt => (Scenario::on(Terrain::Rough { max_height_m: 0.128 }), Some(100.0)),
+            Experiment::Flat => (Scenario::flat(), None),
+            Experiment::Push => (
+                Scenario {
+                    terrain: Terrain::Flat,
+                    ball: Some(BallLaunch {
+                        time_s: PUSH_TIME_S,
+                        ..BallLaunch::default()
+                    }),
+                    dynamics: None,
+                },
+                None,
+            ),
+            Experiment::Slope => (
+                Scenario {
+                    terrain: Terrain::Slope,
+                    ball: None,
+                    dynamics: Some(DynamicsRandomization::default()),
+                },
+                Some(3.0),
+            ),
+        };
+        EpisodeSpec {
+            scenario,
+            seed,
+            horizon_steps: max_steps,
+            stop_at_distance_m: stop,
+        }
+    }
+}
+
+/// Release time of the push experiment's ball (s).
+pub const PUSH_TIME_S: f64 = 3.0;
+
+/// `k/n`: run the episodes whose index ≡ k (mod n).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// k.
+    pub index: u64,
+    /// n.
+    pub count: u64,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard '{s}': expected k/n, e.g. 0/4"))?;
+        let index: u64 = i.parse().map_err(|_| format!("shard '{s}': k is not a number"))?;
+        let count: u64 = n.parse().map_err(|_| format!("shard '{s}': n is not a number"))?;
+        if count == 0 || index >= count {
+            return Err(format!("shard '{s}': need 0 ≤ k < n"));
+        }
+        Ok(Self { index, count })
+    }
+}
+
+/// What a run of an experiment is.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalPlan {
+    /// Which experiment.
+    pub experiment: Experiment,
+    /// Episodes in the whole (unsharded) run.
+    pub episodes: u64,
+    /// Step limit per episode.
+    pub max_steps: u64,
+    /// Base seed.
+    pub seed: u64,
+    /// FNV-1a of the policy file's JSON text.
+    pub policy_hash: String,
+    /// FNV-1a of the sim config's JSON.
+    pub config_hash: String,
+}
+
+/// Attitude figures of one episode (degrees: a report's unit).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AttitudeMetrics {
+    /// RMS roll (deg).
+    pub roll_rms_deg: f64,
+    /// RMS pitch (deg).
+    pub pitch_rms_deg: f64,
+    /// Peak |roll| (deg).
+    pub roll_peak_deg: f64,
+    /// Peak |pitch| (deg).
+    pub pitch_peak_deg: f64,
+    /// Push only: seconds from the impact until roll and pitch stay within the pre-impact band
+    /// (max(2 × the peak of the second before impact, 3°)) for 0.5 s; `None` if never.
+    pub recovery_s: Option<f64>,
+}
+
+/// One episode as recorded in `episodes.jsonl`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Index in the run.
+    pub index: u64,
+    /// The episode's inputs.
+    pub spec: EpisodeSpec,
+    /// What it did.
+    pub result: EpisodeResult,
+    /// Attitude figures (flat, push).
+    pub attitude: Option<AttitudeMetrics>,
+    /// `(roll, pitch)` per step in degrees, kept for figures (flat, push).
+    pub attitude_series_deg: Vec<[f64; 2]>,
+    /// Trace file, if written.
+    pub trace_file: Option<String>,
+}
+
+impl EpisodeRecord {
+    /// Alive: did not fall (the paper's "alive" covers reaching the goal and timing out).
+    pub fn alive(&self) -> bool {
+        !self.result.fallen
+    }
+}
+
+/// A run's (or a merge's) records and plan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalReport {
+    /// The plan.
+    pub plan: EvalPlan,
+    /// Records, sorted by index.
+    pub records: Vec<EpisodeRecord>,
+}
+
+/// Why an evaluation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// The workers failed.
+    #[error(transparent)]
+    Pool(#[from] PoolError),
+    /// A file could not be written or read.
+    #[error("{file}: {message}")]
+    File { file: String, message: String },
+    /// Shards that do not belong together.
+    #[error("{file}: {message}")]
+    Merge { file: String, message: String },
+}
+
+fn file_err(file: &Path, e: impl std::fmt::Display) -> EvalError {
+    EvalError::File {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Hash of a config as printed in records.
+pub fn config_hash(cfg: &SimConfig) -> String {
+    hash::hex(trace::text_hash(&serde_json::to_string(cfg).unwrap_or_default()))
+}
+
+/// Everything a run needs besides the backend.
+pub struct EvalInputs<'a> {
+    /// The plan.
+    pub plan: EvalPlan,
+    /// The policy.
+    pub policy: &'a PolicyFile,
+    /// The policy's JSON text (stored in traces).
+    pub policy_json: &'a str,
+    /// Sim config.
+    pub sim: &'a SimConfig,
+    /// The robot's URDF text and source (stored in traces).
+    pub robot_urdf: &'a str,
+    /// Where it came from.
+    pub robot_source: &'a str,
+    /// Which episodes.
+    pub shard: Option<Shard>,
+    /// Folder for traces, when traces are asked for.
+    pub trace_dir: Option<&'a Path>,
+}
+
+/// Runs the plan's episodes (those of the shard) on the backend.
+pub fn run(backend: &mut dyn RolloutBackend, inputs: &EvalInputs<'_>) -> Result<EvalReport, EvalError> {
+    let plan = &inputs.plan;
+    let policy = inputs
+        .policy
+        .to_policy("policy")
+        .map_err(|e| EvalError::File {
+            file: "policy".into(),
+            message: e.to_string(),
+        })?;
+    let theta = Arc::new(policy.linear.theta().to_vec());
+    let normalizer = Arc::new(policy.normalizer.clone());
+    let attitude = matches!(plan.experiment, Experiment::Flat | Experiment::Push);
+    let record = if inputs.trace_dir.is_some() {
+        Record::Trace
+    } else if attitude {
+        Record::Attitude
+    } else {
+        Record::Nothing
+    };
+    let indices: Vec<u64> = (0..plan.episodes)
+        .filter(|i| inputs.shard.is_none_or(|s| i % s.count == s.index))
+        .collect();
+    let tasks: Vec<RolloutTask> = indices
+        .iter()
+        .map(|&i| RolloutTask {
+            theta: theta.clone(),
+            normalizer: normalizer.clone(),
+            spec: plan.experiment.episode(plan.seed, i, plan.max_steps),
+            record_observations: false,
+            record,
+        })
+        .collect();
+    let outcomes = backend.run_batch(&tasks)?;
+    let mut records = Vec::with_capacity(tasks.len());
+    for ((&i, task), o) in indices.iter().zip(&tasks).zip(outcomes) {
+        let series: Vec<[f64; 2]> = o
+            .recorded
+            .attitude
+            .iter()
+            .map(|a| [a[0].to_degrees(), a[1].to_degrees()])
+            .collect();
+        let mut trace_file = None;
+        if let Some(dir) = inputs.trace_dir {
+            let path = dir.join(format!("{}-episode-{i:05}.trace", plan.experiment.name()));
+            let t = Trace {
+                header: TraceHeader {
+                    quadsim_version: env!("CARGO_PKG_VERSION").to_string(),
+                    policy_json: inputs.policy_json.to_string(),
+                    policy_hash: trace::text_hash(inputs.policy_json),
+                    spec: task.spec,
+                    sim: inputs.sim.clone(),
+                    robot_urdf: inputs.robot_urdf.to_string(),
+                    robot_source: inputs.robot_source.to_string(),
+                    state_hash: o.result.state_hash,
+                },
+                steps: o.recorded.steps,
+                result: o.result,
+            };
+            trace::save(&t, &path).map_err(|e| file_err(&path, e))?;
+            trace_file = Some(path.display().to_string());
+        }
+        records.push(EpisodeRecord {
+            index: i,
+            spec: task.spec,
+            result: o.result,
+            attitude: attitude.then(|| attitude_metrics(plan.experiment, &series, task.spec)),
+            attitude_series_deg: if attitude { series } else { Vec::new() },
+            trace_file,
+        });
+    }
+    Ok(EvalReport {
+        plan: plan.clone(),
+        records,
+    })
+}
+
+/// RMS, peaks and (push) recovery of an attitude series (degrees).
+pub fn attitude_metrics(experiment: Experiment, series_deg: &[[f64; 2]], spec: EpisodeSpec) -> AttitudeMetrics {
+    let n = series_deg.len().max(1) as f64;
+    let rms = |k: usize| (series_deg.iter().map(|a| a[k] * a[k]).sum::<f64>() / n).sqrt();
+    let dt = 0.01;
+    let mut m = AttitudeMetrics {
+        roll_rms_deg: rms(0),
+        pitch_rms_deg: rms(1),
+        roll_peak_deg: series_deg.iter().map(|a| a[0].abs()).fold(0.0, f64::max),
+        pitch_peak_deg: series_deg.iter().map(|a| a[1].abs()).fold(0.0, f64::max),
+        recovery_s: None,
+    };
+    if experiment == Experiment::Push {
+        if let Some(ball) = spec.scenario.ball {
+            // Step index of the impact: release plus flight time.
+            let impact = ((ball.time_s + ball.distance_m / ball.speed_m_s) / dt).round() as usize;
+            let before = impact.saturating_sub(100)..impact.min(series_deg.len());
+            let pre_peak = series_deg[before]
+                .iter()
+                .map(|a| a[0].abs().max(a[1].abs()))
+                .fold(0.0, f64::max);
+            let band = (2.0 * pre_peak).max(3.0);
+            let after = &series_deg[impact.min(series_deg.len())..];
+            m.roll_peak_deg = after.iter().map(|a| a[0].abs()).fold(0.0, f64::max);
+            m.pitch_peak_deg = after.iter().map(|a| a[1].abs()).fold(0.0, f64::max);
+            let hold = 50;
+            m.recovery_s = (0..after.len().saturating_sub(hold))
+                .find(|&k| {
+                    after[k..k + hold]
+                        .iter()
+                        .all(|a| a[0].abs() <= band && a[1].abs() <= band)
+                })
+                .map(|k| k as f64 * dt);
+            if spec.horizon_steps as usize > series_deg.len() {
+                // The episode ended by a fall: it never recovered.
+                m.recovery_s = None;
+            }
+        }
+    }
+    m
+}
+
+/// The summary JSON of a report — identical for a run and the merge of its shards.
+pub fn summary_json(report: &EvalReport) -> serde_json::Value {
+    let plan = &report.plan;
+    let mut v = serde_json::json!({
+        "experiment": plan.experiment.name(),
+        "episodes": report.records.len(),
+        "max_steps": plan.max_steps,
+        "seed": plan.seed,
+        "policy_hash": plan.policy_hash,
+    });
+    if let Some(edges) = plan.experiment.bin_edges() {
+        let eps: Vec<(f64, bool)> = report
+            .records
+            .iter()
+            .map(|r| (r.result.distance_m, r.alive()))
+            .collect();
+        let table = SurvivalTable::survival(&eps, edges);
+        v["bins"] = serde_json::to_value(&table).unwrap_or_default()["bins"].clone();
+    }
+    let n = report.records.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| report.records.iter().map(f).sum::<f64>() / n;
+    v["mean_distance_m"] = mean(&|r| r.result.distance_m).into();
+    v["mean_steps"] = mean(&|r| r.result.steps as f64).into();
+    v["dead"] = report.records.iter().filter(|r| !r.alive()).count().into();
+    v["alive"] = report.records.iter().filter(|r| r.alive()).count().into();
+    let with_att: Vec<&AttitudeMetrics> = report.records.iter().filter_map(|r| r.attitude.as_ref()).collect();
+    if !with_att.is_empty() {
+        let k = with_att.len() as f64;
+        let avg = |f: &dyn Fn(&AttitudeMetrics) -> f64| with_att.iter().map(|m| f(m)).sum::<f64>() / k;
+        v["roll_rms_deg"] = avg(&|m| m.roll_rms_deg).into();
+        v["pitch_rms_deg"] = avg(&|m| m.pitch_rms_deg).into();
+        v["roll_peak_deg"] = avg(&|m| m.roll_peak_deg).into();
+        v["pitch_peak_deg"] = avg(&|m| m.pitch_peak_deg).into();
+        if plan.experiment == Experiment::Push {
+            let rec: Vec<f64> = with_att.iter().filter_map(|m| m.recovery_s).collect();
+            v["recovered"] = rec.len().into();
+            v["mean_recovery_s"] = if rec.is_empty() {
+                serde_json::Value::Null
+            } else {
+                (rec.iter().sum::<f64>() / rec.len() as f64).into()
+            };
+        }
+    }
+    v
+}
+
+/// Writes `episodes.jsonl` and `summary.json` into `dir`.
+pub fn write(report: &EvalReport, dir: &Path) -> Result<(), EvalError> {
+    std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
+    let mut lines = serde_json::to_string(&report.plan).map_err(|e| file_err(dir, e))? + "\n";
+    for r in &report.records {
+        lines += &(serde_json::to_string(r).map_err(|e| file_err(dir, e))? + "\n");
+    }
+    let p = dir.join("episodes.jsonl");
+    crate::checkpoint::write_atomic(&p, lines.as_bytes()).map_err(|e| file_err(&p, e))?;
+    let s = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary_json(report)).map_err(|e| file_err(&s, e))?;
+    crate::checkpoint::write_atomic(&s, text.as_bytes()).map_err(|e| file_err(&s, e))?;
+    Ok(())
+}
+
+/// Reads a folder's `episodes.jsonl`.
+pub fn read(dir: &Path) -> Result<EvalReport, EvalError> {
+    let p = dir.join("episodes.jsonl");
+    let text = std::fs::read_to_string(&p).map_err(|e| file_err(&p, e))?;
+    let mut lines = text.lines().enumerate();
+    let plan: EvalPlan = match lines.next() {
+        Some((_, l)) => serde_json::from_str(l).map_err(|e| file_err(&p, format!("line 1: {e}")))?,
+        None => return Err(file_err(&p, "empty file")),
+    };
+    let mut records = Vec::new();
+    for (n, l) in lines {
+        if l.trim().is_empty() {
+            continue;
+        }
+        records.push(
+            serde_json::from_str(l).map_err(|e| file_err(&p, format!("line {}: {e}", n + 1)))?,
+        );
+    }
+    Ok(EvalReport { plan, records })
+}
+
+/// Joins shard folders into one report: same plan everywhere, every episode exactly once.
+pub fn merge(dirs: &[&Path]) -> Result<EvalReport, EvalError> {
+    let mut merged: Option<EvalReport> = None;
+    for dir in dirs {
+        let r = read(dir)?;
+        let file = dir.join("episodes.jsonl").display().to_string();
+        match merged.as_mut() {
+            None => merged = Some(r),
+            Some(m) => {
+                if m.plan != r.plan {
+                    return Err(EvalError::Merge {
+                        file,
+                        message: "belongs to another evaluation (experiment, episodes, seed, policy or config differ)".into(),
+                    });
+                }
+                m.records.extend(r.records);
+            }
+        }
+    }
+    let mut m = merged.ok_or_else(|| EvalError::Merge {
+        file: "(none)".into(),
+        message: "no shard folders given".into(),
+    })?;
+    m.records.sort_by_key(|r| r.index);
+    for (want, r) in (0..m.plan.episodes).zip(&m.records) {
+        if r.index != want {
+            return Err(EvalError::Merge {
+                file: "shards".into(),
+                message: format!("episode {want} is missing or duplicated (found {})", r.index),
+            });
+        }
+    }
+    if m.records.len() as u64 != m.plan.episodes {
+        return Err(EvalError::Merge {
+            file: "shards".into(),
+            message: format!(
+                "{} episodes found, the evaluation has {}",
+                m.records.len(),
+                m.plan.episodes
+            ),
+        });
+    }
+    Ok(m)
+}

@@ -1,0 +1,253 @@
+//! Episode traces: every step's sample and joint targets, with the inputs that reproduce them.
+//!
+//! A trace file is a checksummed container (see [`crate::checkpoint`]) of kind `trace`: format
+//! version and payload hash in the container header, and in the payload a [`TraceHeader`] with
+//! the episode's inputs (the policy file itself, its hash, scenario, seed, config, robot) and
+//! the final state hash. [`replay`] re-runs the episode from the header alone and compares every
+//! step and the final hash bit for bit.
+
+use crate::checkpoint::{self, ContainerError, Kind};
+use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
+use policy_runtime::{Controller, PolicyFile};
+use serde::{Deserialize, Serialize};
+use shared_types::config::SimConfig;
+use shared_types::hash::{self, StateHasher};
+use shared_types::kinematics::RobotKinematics;
+use shared_types::robot::RobotDescription;
+use shared_types::sample::SensorSample;
+use sim_server::Sim;
+use std::path::Path;
+
+/// Trace files.
+pub const TRACE: Kind = Kind {
+    magic: *b"QSIMTRCE",
+    version: 1,
+    name: "trace",
+};
+
+/// One control step: the sample after the step and the targets that led to it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TraceStep {
+    /// Joint targets sent (rad).
+    pub q_target: [f64; 12],
+    /// The sample that came back.
+    pub sample: SensorSample,
+}
+
+/// The episode's inputs and identity.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TraceHeader {
+    /// quadsim version that wrote it.
+    pub quadsim_version: String,
+    /// The policy file's JSON text.
+    pub policy_json: String,
+    /// FNV-1a of `policy_json`.
+    pub policy_hash: u64,
+    /// The episode.
+    pub spec: EpisodeSpec,
+    /// Sim config.
+    pub sim: SimConfig,
+    /// The robot's URDF text.
+    pub robot_urdf: String,
+    /// Where the robot came from.
+    pub robot_source: String,
+    /// Final state hash of the recorded run.
+    pub state_hash: u64,
+}
+
+/// A whole trace.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Trace {
+    /// Inputs and identity.
+    pub header: TraceHeader,
+    /// Every step.
+    pub steps: Vec<TraceStep>,
+    /// The episode's result.
+    pub result: EpisodeResult,
+}
+
+/// Hash of a text (policy files, URDFs): FNV-1a 64.
+pub fn text_hash(text: &str) -> u64 {
+    let mut h = StateHasher::new();
+    h.bytes(text.as_bytes());
+    h.finish()
+}
+
+/// Why a replay failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The file could not be read.
+    #[error(transparent)]
+    File(#[from] ContainerError),
+    /// The policy or robot stored in it does not load.
+    #[error("{file}: stored {what} does not load: {message}")]
+    Inputs {
+        file: String,
+        what: &'static str,
+        message: String,
+    },
+    /// The re-run failed.
+    #[error("{file}: re-run failed: {source}")]
+    Rollout {
+        file: String,
+        #[source]
+        source: RolloutError,
+    },
+}
+
+/// The outcome of a replay.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReplayReport {
+    /// Final state hash in the file.
+    pub recorded_hash: u64,
+    /// Final state hash of the re-run.
+    pub replayed_hash: u64,
+    /// Steps in the file.
+    pub recorded_steps: usize,
+    /// First step whose sample or targets differ, if any.
+    pub first_divergence: Option<usize>,
+}
+
+impl ReplayReport {
+    /// Whether the re-run is bit-identical.
+    pub fn identical(&self) -> bool {
+        self.recorded_hash == self.replayed_hash && self.first_divergence.is_none()
+    }
+}
+
+/// Builds the sim and controller an episode's header describes.
+pub fn rebuild(header: &TraceHeader, file: &str) -> Result<(Sim, Controller), ReplayError> {
+    let inputs = |what, message: String| ReplayError::Inputs {
+        file: file.to_string(),
+        what,
+        message,
+    };
+    let robot = RobotDescription::from_urdf_str(&header.robot_urdf, &header.robot_source)
+        .map_err(|e| inputs("robot", e.to_string()))?;
+    let policy = PolicyFile::from_json_str(&header.policy_json, file)
+        .map_err(|e| inputs("policy", e.to_string()))?;
+    let kin = RobotKinematics::from_description(&robot);
+    let controller = Controller::new(
+        &kin,
+        policy
+            .to_policy(file)
+            .map_err(|e| inputs("policy", e.to_string()))?,
+        policy.gait.clone(),
+        header.sim.control_dt_s,
+    )
+    .map_err(|e| inputs("policy", e.to_string()))?;
+    let sim = Sim::new(robot, header.sim.clone()).map_err(|e| inputs("sim config", e.to_string()))?;
+    Ok((sim, controller))
+}
+
+/// Re-runs a trace's episode and compares it step by step.
+pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
+    let (mut sim, mut controller) = rebuild(&trace.header, file)?;
+    let mut k = 0usize;
+    let mut first_divergence = None;
+    let result = run_episode(&mut sim, &mut controller, &trace.header.spec, |s, q| {
+        let same = trace
+            .steps
+            .get(k)
+            .is_some_and(|t| bits_equal(&t.sample, s) && t.q_target.map(f64::to_bits) == q.map(f64::to_bits));
+        if !same && first_divergence.is_none() {
+            first_divergence = Some(k);
+        }
+        k += 1;
+    })
+    .map_err(|source| ReplayError::Rollout {
+        file: file.to_string(),
+        source,
+    })?;
+    if k != trace.steps.len() && first_divergence.is_none() {
+        first_divergence = Some(k.min(trace.steps.len()));
+    }
+    Ok(ReplayReport {
+        recorded_hash: trace.header.state_hash,
+        replayed_hash: result.state_hash,
+        recorded_steps: trace.steps.len(),
+        first_divergence,
+    })
+}
+
+fn bits_equal(a: &SensorSample, b: &SensorSample) -> bool {
+    // Compare through the serialized bits: every f64 by its bit pattern, so -0.0 ≠ 0.0 and
+    // NaN == NaN, as a bit-identical replay means.
+    let enc = |s: &SensorSample| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap_or_default();
+    enc(a) == enc(b)
+}
+
+/// Saves a trace atomically.
+pub fn save(trace: &Trace, path: &Path) -> Result<(), ContainerError> {
+    checkpoint::save(TRACE, trace, path)
+}
+
+/// Loads a trace, refusing a truncated, altered or foreign file.
+pub fn load(path: &Path) -> Result<Trace, ContainerError> {
+    checkpoint::load(TRACE, path)
+}
+
+/// The trace as CSV: one row per step with time, IMU, joint angles, targets, GRFs, contacts,
+/// reward and base position.
+pub fn to_csv(trace: &Trace) -> String {
+    let mut s = String::from("step,time_s,roll_rad,pitch_rad,omega_x,omega_y,omega_z,alpha_x,alpha_y,alpha_z");
+    for i in 0..12 {
+        s += &format!(",q{i}");
+    }
+    for i in 0..12 {
+        s += &format!(",q_target{i}");
+    }
+    for leg in shared_types::LEGS {
+        for a in ["x", "y", "z"] {
+            s += &format!(",grf_{}_{a}", leg.name());
+        }
+    }
+    for leg in shared_types::LEGS {
+        s += &format!(",contact_{}", leg.name());
+    }
+    s += ",reward,base_x,base_y,base_z,fallen\n";
+    for t in &trace.steps {
+        let m = &t.sample;
+        let mut row = format!(
+            "{},{},{},{},{},{},{},{},{},{}",
+            m.step,
+            m.time_s,
+            m.imu.roll_rad,
+            m.imu.pitch_rad,
+            m.imu.omega_f_base[0],
+            m.imu.omega_f_base[1],
+            m.imu.omega_f_base[2],
+            m.imu.alpha_f_base[0],
+            m.imu.alpha_f_base[1],
+            m.imu.alpha_f_base[2]
+        );
+        for q in m.q_joint.iter().chain(&t.q_target) {
+            row += &format!(",{q}");
+        }
+        for f in m.grf_f_base.iter().flatten() {
+            row += &format!(",{f}");
+        }
+        for c in m.contact {
+            row += &format!(",{c}");
+        }
+        let p = m.truth.base_pos_f_world;
+        row += &format!(",{},{},{},{},{}\n", m.reward, p[0], p[1], p[2], m.fallen);
+        s += &row;
+    }
+    s
+}
+
+/// One-line description of a replay, with both hashes.
+pub fn describe(r: &ReplayReport) -> String {
+    format!(
+        "recorded {} steps, state hash {}; replayed state hash {}: {}",
+        r.recorded_steps,
+        hash::hex(r.recorded_hash),
+        hash::hex(r.replayed_hash),
+        match (r.identical(), r.first_divergence) {
+            (true, _) => "bit-identical".to_string(),
+            (false, Some(k)) => format!("DIVERGES at step {k}"),
+            (false, None) => "final state differs".to_string(),
+        }
+    )
+}
