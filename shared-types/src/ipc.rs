@@ -1,1 +1,0 @@
-//! iceoryx2 building blocks.

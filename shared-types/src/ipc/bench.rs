@@ -1,0 +1,373 @@
+//! Round-trip latency of one [`ObservationSample`] out and one [`ActionSample`] back, over
+//! iceoryx2 (event-driven or spinning) or the Unix-socket baseline.
+//!
+//! The measuring side plays the sim: it stamps the clock, publishes observation `k`, waits for
+//! action `k` and records the elapsed time. The echo side plays the policy: it answers every
+//! observation with an action carrying the same `(episode, step)` and stops at the first
+//! terminal observation. [`measure_round_trip`] runs the echo side on a thread of this process;
+//! for two processes run [`run_echo_peer`] in the other process and [`measure_with_peer`] here.
+//!
+//! No pinning: on a busy or small machine the tail percentiles show scheduler noise, spin modes
+//! most of all (two spinning threads on two shared cores preempt each other).
+
+use std::path::PathBuf;
+use std::thread;
+use std::time::{Duration, Instant};
+
+use thiserror::Error;
+
+use super::uds::{UdsChannel, UdsError, UdsListener};
+use super::{CreateError, PolicySide, PublishError, SimSide, WaitError, WaitMode};
+use crate::sample::SensorSample;
+use crate::wire::{ActionSample, Done, ObservationSample, SampleError};
+
+/// The transport measured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Transport {
+    /// iceoryx2 shared memory, both sides block on their event listener.
+    IceoryxEvent,
+    /// iceoryx2 shared memory, both sides busy-poll.
+    IceoryxSpin,
+    /// iceoryx2 shared memory, both sides busy-poll for the given time, then block.
+    IceoryxHybrid(Duration),
+    /// Unix stream socket carrying the same bytes, blocking reads.
+    Uds,
+}
+
+impl Transport {
+    /// Short label for reports.
+    pub const fn label(self) -> &'static str {
+        match self {
+            Transport::IceoryxEvent => "iceoryx2 event",
+            Transport::IceoryxSpin => "iceoryx2 spin",
+            Transport::IceoryxHybrid(_) => "iceoryx2 hybrid",
+            Transport::Uds => "unix socket",
+        }
+    }
+
+    /// Whether this is one of the iceoryx2 transports.
+    pub const fn is_iceoryx(self) -> bool {
+        !matches!(self, Transport::Uds)
+    }
+
+    fn wait_mode(self) -> WaitMode {
+        match self {
+            Transport::IceoryxSpin => WaitMode::Spin,
+            Transport::IceoryxHybrid(spin) => WaitMode::Hybrid(spin),
+            Transport::IceoryxEvent | Transport::Uds => WaitMode::Event,
+        }
+    }
+}
+
+/// Where the two sides meet.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Endpoint {
+    /// An iceoryx2 instance name.
+    Iceoryx(String),
+    /// A Unix socket path.
+    Uds(PathBuf),
+}
+
+impl Endpoint {
+    /// The endpoint of `transport` for `instance` (the socket lives in the temp directory).
+    pub fn for_transport(transport: Transport, instance: &str) -> Self {
+        if transport.is_iceoryx() {
+            Endpoint::Iceoryx(instance.to_owned())
+        } else {
+            Endpoint::Uds(std::env::temp_dir().join(format!("quadsim-{instance}.sock")))
+        }
+    }
+}
+
+/// Settings of one measurement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchConfig {
+    /// Round trips recorded.
+    pub round_trips: usize,
+    /// Round trips run first and not recorded.
+    pub warmup: usize,
+    /// Iceoryx2 instance name (also names the socket).
+    pub instance: String,
+    /// Timeout of every single wait (and of connecting).
+    pub timeout: Duration,
+}
+
+impl BenchConfig {
+    /// `round_trips` recorded after 1000 warm-up round trips, 5 s timeouts.
+    pub fn new(instance: &str, round_trips: usize) -> Self {
+        Self {
+            round_trips,
+            warmup: 1000,
+            instance: instance.to_owned(),
+            timeout: Duration::from_secs(5),
+        }
+    }
+}
+
+/// Round-trip latency percentiles (nearest rank), in microseconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LatencySummary {
+    /// Transport measured.
+    pub transport: Transport,
+    /// Round trips recorded.
+    pub round_trips: usize,
+    /// Fastest.
+    pub min_us: f64,
+    /// Mean.
+    pub mean_us: f64,
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Slowest.
+    pub max_us: f64,
+}
+
+impl LatencySummary {
+    /// Summarizes round-trip times in nanoseconds (sorts them in place). `None` when empty.
+    pub fn from_nanos(transport: Transport, samples_ns: &mut [u64]) -> Option<Self> {
+        if samples_ns.is_empty() {
+            return None;
+        }
+        samples_ns.sort_unstable();
+        let n = samples_ns.len();
+        let rank = |q: f64| {
+            let r = (q * n as f64).ceil() as usize;
+            samples_ns[r.clamp(1, n) - 1] as f64 / 1000.0
+        };
+        let sum: u128 = samples_ns.iter().map(|&v| u128::from(v)).sum();
+        Some(Self {
+            transport,
+            round_trips: n,
+            min_us: samples_ns[0] as f64 / 1000.0,
+            mean_us: sum as f64 / n as f64 / 1000.0,
+            p50_us: rank(0.5),
+            p99_us: rank(0.99),
+            p999_us: rank(0.999),
+            max_us: samples_ns[n - 1] as f64 / 1000.0,
+        })
+    }
+}
+
+impl std::fmt::Display for LatencySummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:<15} n={:<7} min {:>7.2} µs  mean {:>7.2}  p50 {:>7.2}  p99 {:>7.2}  p99.9 {:>8.2}  max {:>9.2}",
+            self.transport.label(),
+            self.round_trips,
+            self.min_us,
+            self.mean_us,
+            self.p50_us,
+            self.p99_us,
+            self.p999_us,
+            self.max_us
+        )
+    }
+}
+
+/// Why a measurement failed.
+#[derive(Debug, Error)]
+pub enum BenchError {
+    /// An endpoint could not be created.
+    #[error(transparent)]
+    Create(#[from] CreateError),
+    /// Publishing failed.
+    #[error(transparent)]
+    Publish(#[from] PublishError),
+    /// Waiting failed.
+    #[error(transparent)]
+    Wait(#[from] WaitError),
+    /// The socket failed.
+    #[error(transparent)]
+    Uds(#[from] UdsError),
+    /// An echoed sample is wrong.
+    #[error("echoed sample refused: {0}")]
+    Sample(#[from] SampleError),
+    /// The endpoint does not fit the transport.
+    #[error("endpoint {endpoint:?} cannot carry transport {transport:?}")]
+    Endpoint {
+        /// The transport.
+        transport: Transport,
+        /// The endpoint.
+        endpoint: Endpoint,
+    },
+    /// The echo thread panicked.
+    #[error("the echo thread panicked")]
+    EchoPanicked,
+    /// Nothing was recorded (`round_trips` is 0).
+    #[error("no round trips recorded")]
+    Empty,
+}
+
+const EPISODE: u64 = 1;
+
+/// Measures with the echo side on a thread of this process.
+pub fn measure_round_trip(
+    transport: Transport,
+    config: &BenchConfig,
+) -> Result<LatencySummary, BenchError> {
+    let endpoint = Endpoint::for_transport(transport, &config.instance);
+    let peer = {
+        let endpoint = endpoint.clone();
+        let timeout = config.timeout;
+        thread::spawn(move || run_echo_peer(transport, &endpoint, timeout))
+    };
+    let measured = measure_with_peer(transport, &endpoint, config);
+    let echoed = peer.join().map_err(|_| BenchError::EchoPanicked)?;
+    let summary = measured?;
+    echoed?;
+    Ok(summary)
+}
+
+/// Measures against an echo side that runs [`run_echo_peer`] on the same endpoint (in another
+/// process or thread, started before or after this call).
+pub fn measure_with_peer(
+    transport: Transport,
+    endpoint: &Endpoint,
+    config: &BenchConfig,
+) -> Result<LatencySummary, BenchError> {
+    let total = config.warmup + config.round_trips;
+    let mut samples = Vec::with_capacity(config.round_trips);
+    let mut sensor = SensorSample::default();
+    match (transport, endpoint) {
+        (
+            Transport::IceoryxEvent | Transport::IceoryxSpin | Transport::IceoryxHybrid(_),
+            Endpoint::Iceoryx(instance),
+        ) => {
+            let mode = transport.wait_mode();
+            let mut sim = SimSide::create(instance)?;
+            sim.wait_policy(config.timeout)?;
+            for step in 0..total as u64 {
+                sensor.step = step;
+                let t0 = Instant::now();
+                sim.publish_observation(|o| {
+                    o.episode = EPISODE;
+                    o.step = step;
+                    o.sensor = sensor;
+                })?;
+                let action = sim.wait_action(EPISODE, step, config.timeout, mode)?;
+                let dt = t0.elapsed();
+                if step >= config.warmup as u64 {
+                    samples.push(dt.as_nanos() as u64);
+                }
+                sensor.q_joint = action.q_target;
+            }
+            sim.publish_observation(|o| {
+                o.episode = EPISODE;
+                o.step = total as u64;
+                o.done = Done::Horizon.code();
+            })?;
+        }
+        (Transport::Uds, Endpoint::Uds(path)) => {
+            let listener = UdsListener::bind(path)?;
+            let mut channel = listener.accept(config.timeout)?;
+            channel.set_timeout(Some(config.timeout))?;
+            for step in 0..total as u64 {
+                sensor.step = step;
+                let t0 = Instant::now();
+                channel.send(&ObservationSample::new(
+                    EPISODE,
+                    step,
+                    Done::Running,
+                    sensor,
+                ))?;
+                let action: ActionSample = channel.recv()?;
+                let dt = t0.elapsed();
+                action.admit(EPISODE, step)?;
+                if step >= config.warmup as u64 {
+                    samples.push(dt.as_nanos() as u64);
+                }
+                sensor.q_joint = action.q_target;
+            }
+            channel.send(&ObservationSample::new(
+                EPISODE,
+                total as u64,
+                Done::Horizon,
+                sensor,
+            ))?;
+        }
+        _ => {
+            return Err(BenchError::Endpoint {
+                transport,
+                endpoint: endpoint.clone(),
+            })
+        }
+    }
+    LatencySummary::from_nanos(transport, &mut samples).ok_or(BenchError::Empty)
+}
+
+/// The echo side: answers each observation with an action of the same `(episode, step)` whose
+/// targets are the observed joint angles, until a terminal observation; returns the number of
+/// actions sent.
+pub fn run_echo_peer(
+    transport: Transport,
+    endpoint: &Endpoint,
+    timeout: Duration,
+) -> Result<u64, BenchError> {
+    let mut answered = 0;
+    match (transport, endpoint) {
+        (
+            Transport::IceoryxEvent | Transport::IceoryxSpin | Transport::IceoryxHybrid(_),
+            Endpoint::Iceoryx(instance),
+        ) => {
+            let mode = transport.wait_mode();
+            let mut policy = PolicySide::create(instance)?;
+            // The sim side may start later; without its publisher a wait reports PeerGone.
+            policy.wait_for_server(timeout)?;
+            loop {
+                let obs = policy.wait_observation(timeout, mode)?;
+                if obs.validate()?.is_terminal() {
+                    return Ok(answered);
+                }
+                policy.publish_action(|a| {
+                    a.episode = obs.episode;
+                    a.step = obs.step;
+                    a.q_target = obs.sensor.q_joint;
+                })?;
+                answered += 1;
+            }
+        }
+        (Transport::Uds, Endpoint::Uds(path)) => {
+            let mut channel = UdsChannel::connect(path, timeout)?;
+            channel.set_timeout(Some(timeout))?;
+            loop {
+                let obs: ObservationSample = channel.recv()?;
+                if obs.validate()?.is_terminal() {
+                    return Ok(answered);
+                }
+                channel.send(&ActionSample::new(
+                    obs.episode,
+                    obs.step,
+                    obs.sensor.q_joint,
+                ))?;
+                answered += 1;
+            }
+        }
+        _ => Err(BenchError::Endpoint {
+            transport,
+            endpoint: endpoint.clone(),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_use_nearest_rank() {
+        let mut v: Vec<u64> = (1..=1000).map(|i| i * 1000).collect();
+        v.reverse();
+        let s = LatencySummary::from_nanos(Transport::Uds, &mut v).expect("non-empty");
+        assert_eq!(s.min_us, 1.0);
+        assert_eq!(s.p50_us, 500.0);
+        assert_eq!(s.p99_us, 990.0);
+        assert_eq!(s.p999_us, 999.0);
+        assert_eq!(s.max_us, 1000.0);
+        assert!((s.mean_us - 500.5).abs() < 1e-9);
+        assert!(LatencySummary::from_nanos(Transport::Uds, &mut []).is_none());
+    }
+}
