@@ -724,6 +724,9 @@ pub struct EpisodeStatsWire {
     pub clipped_targets: u64,
     /// Wall-clock time of the episode (s).
     pub wall_time_s: f64,
+    /// The sim's state hash (bits of every body's pose and velocity) at the time of the report:
+    /// after an episode ends, the hash its in-process twin must match.
+    pub state_hash: u64,
 }
 
 /// The answer to a [`ControlRequest`], sim → policy side.
@@ -893,7 +896,7 @@ const _: () =
 const _: () = assert!(size_of::<ActionSample>() == 2 * U32 + 2 * U64 + NUM_JOINTS * F64);
 const _: () = assert!(size_of::<ScenarioWire>() == 2 * U32 + 9 * F64);
 const _: () = assert!(size_of::<ControlRequest>() == 2 * U32 + 2 * U64 + size_of::<ScenarioWire>());
-const _: () = assert!(size_of::<EpisodeStatsWire>() == 6 * U64 + 2 * U32 + 5 * F64);
+const _: () = assert!(size_of::<EpisodeStatsWire>() == 7 * U64 + 2 * U32 + 5 * F64);
 const _: () =
     assert!(size_of::<ControlResponse>() == 4 * U32 + U64 + size_of::<EpisodeStatsWire>());
 

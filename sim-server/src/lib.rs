@@ -9,12 +9,14 @@
 //! - [`reward`]: the per-step reward (eq. 4) and the fall detector.
 //! - [`sim`]: the step API.
 //! - [`stand`]: the GRF verification of Tables I–II.
+//! - [`serve`]: the shared-memory service (lockstep and realtime).
 //! - [`bench`]: control steps per second.
 
 pub mod bench;
 pub mod convert;
 pub mod reward;
 pub mod robot;
+pub mod serve;
 pub mod sensors;
 pub mod sim;
 pub mod stand;

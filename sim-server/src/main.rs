@@ -59,6 +59,26 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Serve episodes over iceoryx2 shared memory until a shutdown request (see the library's
+    /// `serve` module): control requests reset / stats / shutdown; one observation sample per
+    /// control step on quadsim/<instance>/observation, actions on quadsim/<instance>/action.
+    Serve {
+        /// Instance name: every service name carries it, so instances never meet.
+        #[arg(long)]
+        instance: String,
+        /// lockstep: step when the step's action arrives (deterministic); realtime: wall clock.
+        #[arg(long, value_enum, default_value = "lockstep")]
+        mode: sim_server::serve::Pacing,
+        /// Realtime control rate (Hz).
+        #[arg(long, default_value_t = 100.0)]
+        rate_hz: f64,
+        /// Lockstep: seconds without an action before the peer counts as lost.
+        #[arg(long, default_value_t = 5.0)]
+        peer_timeout_s: f64,
+        /// event: block on iceoryx2 events (default); spin: busy-poll (needs a free core).
+        #[arg(long, value_enum, default_value = "event")]
+        wait: WaitArg,
+    },
     /// Run one headless episode with gait-like joint targets (no controller) and print its
     /// final state hash: the sim's determinism check across runs and processes.
     Run {
@@ -75,6 +95,13 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// How to wait for samples.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum WaitArg {
+    Event,
+    Spin,
 }
 
 fn load(common: &Common) -> Result<Sim> {
@@ -161,6 +188,42 @@ fn main() -> Result<()> {
                     rough / real_time
                 );
             }
+        }
+        Command::Serve {
+            instance,
+            mode,
+            rate_hz,
+            peer_timeout_s,
+            wait,
+        } => {
+            anyhow::ensure!(
+                rate_hz.is_finite() && rate_hz > 0.0,
+                "--rate-hz {rate_hz}: must be > 0"
+            );
+            anyhow::ensure!(
+                peer_timeout_s.is_finite() && peer_timeout_s > 0.0,
+                "--peer-timeout-s {peer_timeout_s}: must be > 0"
+            );
+            shared_types::ipc::quiet_logging();
+            let mut sim = load(&cli.common)?;
+            let opts = sim_server::serve::ServeOptions {
+                instance: instance.clone(),
+                pacing: mode,
+                rate_hz,
+                peer_timeout: std::time::Duration::from_secs_f64(peer_timeout_s),
+                wait: match wait {
+                    WaitArg::Event => shared_types::ipc::WaitMode::Event,
+                    WaitArg::Spin => shared_types::ipc::WaitMode::Spin,
+                },
+            };
+            let summary = sim_server::serve::serve(&mut sim, &opts, |line| {
+                eprintln!("sim-server[{instance}]: {line}")
+            })
+            .with_context(|| format!("serving instance '{instance}'"))?;
+            eprintln!(
+                "sim-server[{instance}]: {} episodes, {} steps, {} peer lost, {} deadline misses",
+                summary.episodes, summary.steps, summary.peer_lost, summary.deadline_misses
+            );
         }
         Command::Run {
             seed,

@@ -6,10 +6,16 @@
 //! - [`train`]: the training run: iterations, run folder, checkpoints, resume.
 //! - [`checkpoint`]: atomic files and the checksummed bincode container.
 //! - [`trace`]: per-step episode traces and bit-exact replay.
+//! - [`ipc`]: rollouts over iceoryx2 with sim-server processes as workers.
+//! - [`eval`]: the paper's evaluations, sharding and merging.
+//! - [`report`]: tables, figures and `report.md`.
 
 pub mod ars;
 pub mod checkpoint;
+pub mod eval;
+pub mod ipc;
 pub mod pool;
+pub mod report;
 pub mod rollout;
 pub mod trace;
 pub mod train;

@@ -69,10 +69,12 @@ use iceoryx2::service::port_factory::{event, publish_subscribe, request_response
 use crate::wire::{ActionSample, ControlRequest, ControlResponse, ObservationSample, SampleError};
 
 pub mod bench;
+pub mod control;
 pub mod policy;
 pub mod sim;
 pub mod uds;
 
+pub use control::ControlClient;
 pub use policy::PolicySide;
 pub use sim::{ControlCall, SimSide};
 

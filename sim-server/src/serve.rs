@@ -1,0 +1,348 @@
+//! `sim-server serve`: the sim as a long-running shared-memory service.
+//!
+//! One instance serves one policy side over iceoryx2 (`quadsim/<instance>/…`):
+//! - control requests: `reset(seed, scenario, horizon)` starts an episode and publishes its
+//!   step-0 observation; `stats` reports the current or last episode (with the state hash);
+//!   `shutdown` ends the service;
+//! - **lockstep** (default, deterministic): after each observation the sim waits for the action
+//!   of exactly that `(episode, step)`, steps, and publishes the next observation. A policy
+//!   side that dies or stays silent for `peer_timeout` ends the episode as `peer lost`; the
+//!   service keeps serving and the next reset works with a new peer;
+//! - **realtime**: paced by the wall clock at `rate_hz`; an action that has not arrived by the
+//!   end of its period is a counted deadline miss and the last action is held; after
+//!   [`SAFE_STANCE_AFTER_MISSES`] consecutive misses the servos hold the standing pose.
+//!
+//! A `stats` request during an episode is answered without disturbing it; a `reset` or
+//! `shutdown` aborts the running episode.
+
+use crate::sim::Sim;
+use shared_types::ipc::{ControlCall, CreateError, RespondError, SimSide, WaitError, WaitMode};
+use shared_types::wire::{
+    Control, ControlErrorCode, ControlKind, ControlResponse, Done, EpisodeStatsWire,
+};
+use shared_types::NUM_JOINTS;
+use std::time::{Duration, Instant};
+
+/// Consecutive realtime deadline misses after which the servos hold the standing pose (0.25 s
+/// at 100 Hz): a policy that has gone quiet must not leave the robot on its last target.
+pub const SAFE_STANCE_AFTER_MISSES: u64 = 25;
+
+/// How the service paces episodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Pacing {
+    /// Step when the action for the step arrives (deterministic).
+    Lockstep,
+    /// Step on the wall clock at the configured rate.
+    Realtime,
+}
+
+/// Service settings.
+#[derive(Clone, Debug)]
+pub struct ServeOptions {
+    /// Instance name (`quadsim/<instance>/…`).
+    pub instance: String,
+    /// Lockstep or realtime.
+    pub pacing: Pacing,
+    /// Realtime control rate (Hz).
+    pub rate_hz: f64,
+    /// Lockstep: how long to wait for an action before declaring the peer lost.
+    pub peer_timeout: Duration,
+    /// How to wait.
+    pub wait: WaitMode,
+}
+
+/// Why the service stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The iceoryx2 ports could not be created.
+    #[error(transparent)]
+    Create(#[from] CreateError),
+    /// A wait failed in a way that is not a peer's fault.
+    #[error(transparent)]
+    Wait(#[from] WaitError),
+    /// A response could not be sent.
+    #[error(transparent)]
+    Respond(#[from] RespondError),
+    /// An observation could not be published.
+    #[error(transparent)]
+    Publish(#[from] shared_types::ipc::PublishError),
+}
+
+/// What the service did, for its exit report.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ServeSummary {
+    /// Episodes started.
+    pub episodes: u64,
+    /// Episodes that ended because the peer was lost.
+    pub peer_lost: u64,
+    /// Control steps taken.
+    pub steps: u64,
+    /// Realtime deadline misses.
+    pub deadline_misses: u64,
+}
+
+struct Service<'a> {
+    sim: &'a mut Sim,
+    side: SimSide,
+    opts: &'a ServeOptions,
+    episode: u64,
+    stats: EpisodeStatsWire,
+    started: Instant,
+    summary: ServeSummary,
+    /// Counters of the side at the episode's start, to report per-episode counts.
+    counters_at_start: shared_types::ipc::Counters,
+}
+
+/// Runs the service until a shutdown request. `log` receives one line per notable event.
+pub fn serve(sim: &mut Sim, opts: &ServeOptions, mut log: impl FnMut(&str)) -> Result<ServeSummary, ServeError> {
+    let side = SimSide::create(&opts.instance)?;
+    let mut s = Service {
+        sim,
+        side,
+        opts,
+        episode: 0,
+        stats: EpisodeStatsWire::default(),
+        started: Instant::now(),
+        summary: ServeSummary::default(),
+        counters_at_start: Default::default(),
+    };
+    log(&format!("serving instance '{}' ({:?})", opts.instance, opts.pacing));
+    let mut pending: Option<ControlCall> = None;
+    loop {
+        let call = match pending.take() {
+            Some(c) => c,
+            None => match s.side.wait_control(Duration::from_secs(3600), opts.wait) {
+                Ok(c) => c,
+                Err(WaitError::Timeout { .. }) => continue,
+                Err(e) => return Err(e.into()),
+            },
+        };
+        match call.decode() {
+            Err(e) => {
+                let kind = call.request().kind;
+                log(&format!("refused control request: {e}"));
+                s.side.respond(
+                    call,
+                    &ControlResponse::refused(kind, e.control_error(), s.episode, s.stats_now()),
+                )?;
+            }
+            Ok(Control::Stats) => {
+                let r = ControlResponse::ok(ControlKind::Stats, s.episode, s.stats_now());
+                s.side.respond(call, &r)?;
+            }
+            Ok(Control::Shutdown) => {
+                let r = ControlResponse::ok(ControlKind::Shutdown, s.episode, s.stats_now());
+                s.side.respond(call, &r)?;
+                log("shutdown requested");
+                return Ok(s.summary);
+            }
+            Ok(Control::Reset {
+                seed,
+                scenario,
+                horizon_steps,
+            }) => {
+                if let Err(reason) = check_scenario(&scenario) {
+                    log(&format!("refused reset: {reason}"));
+                    let r = ControlResponse::refused(
+                        call.request().kind,
+                        ControlErrorCode::InvalidScenario,
+                        s.episode,
+                        s.stats_now(),
+                    );
+                    s.side.respond(call, &r)?;
+                    continue;
+                }
+                let first = *s.sim.reset(&scenario, seed);
+                s.episode += 1;
+                s.summary.episodes += 1;
+                s.started = Instant::now();
+                s.counters_at_start = s.side.counters();
+                s.stats = EpisodeStatsWire {
+                    episode: s.episode,
+                    base_pos_f_world: first.truth.base_pos_f_world,
+                    ..EpisodeStatsWire::default()
+                };
+                s.side
+                    .respond(call, &ControlResponse::ok(ControlKind::Reset, s.episode, s.stats_now()))?;
+                let episode = s.episode;
+                s.side
+                    .publish_observation(|o| {
+                        o.episode = episode;
+                        o.step = 0;
+                        o.sensor = first;
+                    })?;
+                pending = match opts.pacing {
+                    Pacing::Lockstep => s.lockstep(horizon_steps, &mut log)?,
+                    Pacing::Realtime => s.realtime(horizon_steps, &mut log)?,
+                };
+            }
+        }
+    }
+}
+
+/// Scenario values the wire format carries but the sim cannot build.
+fn check_scenario(s: &shared_types::scenario::Scenario) -> Result<(), String> {
+    use shared_types::scenario::Terrain;
+    match s.terrain {
+        Terrain::Incline { slope_rad } if !(slope_rad.is_finite() && slope_rad.abs() < 0.8) => {
+            Err(format!("incline slope {slope_rad} rad out of range"))
+        }
+        Terrain::Rough { max_height_m } if !(max_height_m.is_finite() && (0.0..=0.5).contains(&max_height_m)) => {
+            Err(format!("rough terrain height {max_height_m} m out of range"))
+        }
+        _ => Ok(()),
+    }
+}
+
+impl Service<'_> {
+    fn stats_now(&self) -> EpisodeStatsWire {
+        let c = self.side.counters();
+        let mut st = self.stats;
+        st.refused_samples = c.refused_samples - self.counters_at_start.refused_samples;
+        st.stale_samples = c.stale_samples - self.counters_at_start.stale_samples;
+        st.wall_time_s = if self.episode > 0 {
+            self.started.elapsed().as_secs_f64()
+        } else {
+            0.0
+        };
+        st.state_hash = self.sim.state_hash();
+        st
+    }
+
+    /// Steps with `q_target`, updates the stats and publishes the next observation; returns
+    /// the episode's end, if this step ended it.
+    fn advance(&mut self, q_target: &[f64; NUM_JOINTS], horizon: u64) -> Result<Option<Done>, ServeError> {
+        // Targets were checked finite on receipt (`ActionSample::admit`); a refusal here would
+        // be the sim's own limit check, reported as an aborted episode rather than a panic.
+        let sample = match self.sim.step(q_target) {
+            Ok(s) => *s,
+            Err(_) => return Ok(Some(Done::Aborted)),
+        };
+        self.stats.steps = sample.step;
+        self.stats.total_reward += sample.reward;
+        self.stats.base_pos_f_world = sample.truth.base_pos_f_world;
+        self.stats.clipped_targets += u64::from(sample.clipped_targets);
+        self.summary.steps += 1;
+        let done = if sample.has_fallen() {
+            Done::Fallen
+        } else if horizon > 0 && sample.step >= horizon {
+            Done::Horizon
+        } else {
+            Done::Running
+        };
+        let episode = self.episode;
+        self.side.publish_observation(|o| {
+            o.episode = episode;
+            o.step = sample.step;
+            o.done = done.code();
+            o.sensor = sample;
+        })?;
+        if done.is_terminal() {
+            self.stats.done = done.code();
+            Ok(Some(done))
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// Answers a control call that arrived mid-episode: `stats` is served in place (the episode
+    /// goes on); anything else ends the episode and is handed back to the main loop.
+    fn interrupt(&mut self) -> Result<Option<ControlCall>, ServeError> {
+        while let Some(call) = self.side.poll_control()? {
+            if matches!(call.decode(), Ok(Control::Stats)) {
+                let r = ControlResponse::ok(ControlKind::Stats, self.episode, self.stats_now());
+                self.side.respond(call, &r)?;
+            } else {
+                self.stats.done = Done::Aborted.code();
+                return Ok(Some(call));
+            }
+        }
+        Ok(None)
+    }
+
+    fn lockstep(&mut self, horizon: u64, log: &mut impl FnMut(&str)) -> Result<Option<ControlCall>, ServeError> {
+        let mut step = 0u64;
+        loop {
+            match self
+                .side
+                .wait_action(self.episode, step, self.opts.peer_timeout, self.opts.wait)
+            {
+                Ok(action) => {
+                    if self.advance(&action.q_target, horizon)?.is_some() {
+                        return Ok(None);
+                    }
+                    step += 1;
+                }
+                Err(WaitError::Refused { source, .. }) => {
+                    log(&format!("episode {} step {step}: refused action: {source}", self.episode));
+                }
+                Err(WaitError::ControlPending { .. }) => {
+                    if let Some(call) = self.interrupt()? {
+                        return Ok(Some(call));
+                    }
+                }
+                Err(e @ (WaitError::Timeout { .. } | WaitError::PeerGone { .. })) => {
+                    log(&format!("episode {} step {step}: peer lost: {e}", self.episode));
+                    self.stats.done = Done::PeerLost.code();
+                    self.summary.peer_lost += 1;
+                    let (episode, sensor) = (self.episode, *self.sim.sample());
+                    self.side.publish_observation(|o| {
+                        o.episode = episode;
+                        o.step = sensor.step;
+                        o.done = Done::PeerLost.code();
+                        o.sensor = sensor;
+                    })?;
+                    return Ok(None);
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+
+    fn realtime(&mut self, horizon: u64, log: &mut impl FnMut(&str)) -> Result<Option<ControlCall>, ServeError> {
+        let period = Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
+        let stand = self.sim.stand_targets();
+        let mut held = stand;
+        let mut misses_in_a_row = 0u64;
+        let mut next = Instant::now() + period;
+        let mut step = 0u64;
+        loop {
+            let budget = next.saturating_duration_since(Instant::now());
+            match self.side.wait_action(self.episode, step, budget, self.opts.wait) {
+                Ok(action) => {
+                    held = action.q_target;
+                    misses_in_a_row = 0;
+                }
+                Err(WaitError::Refused { .. }) => continue,
+                Err(WaitError::ControlPending { .. }) => {
+                    if let Some(call) = self.interrupt()? {
+                        return Ok(Some(call));
+                    }
+                    continue;
+                }
+                Err(WaitError::Timeout { .. } | WaitError::PeerGone { .. }) => {
+                    self.stats.deadline_misses += 1;
+                    self.summary.deadline_misses += 1;
+                    misses_in_a_row += 1;
+                    if misses_in_a_row == SAFE_STANCE_AFTER_MISSES {
+                        log(&format!(
+                            "episode {}: {misses_in_a_row} deadline misses in a row, holding the standing pose",
+                            self.episode
+                        ));
+                        held = stand;
+                    }
+                }
+                Err(e) => return Err(e.into()),
+            }
+            let now = Instant::now();
+            if now < next {
+                std::thread::sleep(next - now);
+            }
+            next += period;
+            if self.advance(&held, horizon)?.is_some() {
+                return Ok(None);
+            }
+            step += 1;
+        }
+    }
+}

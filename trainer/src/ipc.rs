@@ -1,0 +1,451 @@
+//! Rollouts over iceoryx2: sim-server processes as workers, the controller in this process.
+//!
+//! [`run_episode_ipc`] is [`crate::rollout::run_episode`] with the sim on the far side of shared
+//! memory: same controller, same samples (copied bit for bit), same end conditions, so the same
+//! result and state hash. [`IpcPool`] runs batches on K `sim-server serve` processes, one
+//! worker thread each; a worker whose process dies or stops answering restarts it (same
+//! instance name: its stale shared memory is cleaned on creation) and runs the rollout again
+//! from its seed, so a crash changes nothing in the results.
+
+use crate::pool::{
+    observations_of, prepare, ControllerSetup, PoolError, Recorder, RolloutBackend, RolloutOutcome,
+    RolloutTask,
+};
+use crate::rollout::{EpisodeResult, EpisodeSpec, EpisodeTracker, RolloutError};
+use policy_runtime::Controller;
+use shared_types::ipc::{PolicySide, PublishError, RequestError, WaitError, WaitMode};
+use shared_types::sample::SensorSample;
+use shared_types::wire::{ControlRequest, Done, ObservationSample};
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// How long a control request may take (a reset rebuilds a 100 m heightfield).
+pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(20);
+/// How long an observation may take before the sim counts as unresponsive.
+pub const OBSERVATION_TIMEOUT: Duration = Duration::from_secs(10);
+/// Attempts per rollout before the batch fails.
+pub const MAX_ATTEMPTS: u32 = 3;
+
+/// Why an episode over IPC failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcRolloutError {
+    /// A control request failed.
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    /// The sim refused a control request.
+    #[error("instance `{instance}`: the sim refused the {what} request (error code {code})")]
+    Refused {
+        instance: String,
+        what: &'static str,
+        code: u32,
+    },
+    /// Waiting for an observation failed.
+    #[error(transparent)]
+    Wait(#[from] WaitError),
+    /// An action could not be published.
+    #[error(transparent)]
+    Publish(#[from] PublishError),
+    /// The sim ended the episode on its side (peer lost, aborted).
+    #[error("instance `{instance}`: the sim ended the episode ({done:?})")]
+    Ended { instance: String, done: Done },
+    /// The controller failed.
+    #[error(transparent)]
+    Rollout(#[from] RolloutError),
+}
+
+impl IpcRolloutError {
+    /// Whether restarting the sim and running again can help (the sim died, hung, or lost
+    /// us), as opposed to a deterministic failure that would recur.
+    pub fn retryable(&self) -> bool {
+        !matches!(self, IpcRolloutError::Rollout(_) | IpcRolloutError::Refused { .. })
+    }
+}
+
+fn next_observation(side: &mut PolicySide, mode: WaitMode) -> Result<ObservationSample, IpcRolloutError> {
+    loop {
+        match side.wait_observation(OBSERVATION_TIMEOUT, mode) {
+            Ok(o) => return Ok(o),
+            // Counted by the side; an invalid sample is skipped, the next one may be fine.
+            Err(WaitError::Refused { .. }) => continue,
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+/// Runs one episode with the sim behind `side`. `kill_after` (tests) makes the episode kill
+/// the sim process after that many steps, to exercise the restart path.
+pub fn run_episode_ipc(
+    side: &mut PolicySide,
+    controller: &mut Controller,
+    spec: &EpisodeSpec,
+    mode: WaitMode,
+    mut on_step: impl FnMut(&SensorSample, &[f64; 12]),
+    mut kill_after: Option<(u64, &mut dyn FnMut())>,
+) -> Result<EpisodeResult, IpcRolloutError> {
+    let instance = side.instance().as_str().to_string();
+    controller.reset();
+    let reset = side.request(
+        &ControlRequest::reset(spec.seed, &spec.scenario, spec.horizon_steps),
+        REQUEST_TIMEOUT,
+    )?;
+    if !reset.is_ok() {
+        return Err(IpcRolloutError::Refused {
+            instance,
+            what: "reset",
+            code: reset.error_code,
+        });
+    }
+    let mut obs = next_observation(side, mode)?;
+    let mut tracker = EpisodeTracker::new(*spec, &obs.sensor);
+    while !tracker.ended() {
+        let step = obs.step;
+        let q = controller
+            .step(&obs.sensor)
+            .map_err(|source| RolloutError::Controller { step, source })?;
+        let episode = obs.episode;
+        side.publish_action(|a| {
+            a.episode = episode;
+            a.step = step;
+            a.q_target = q;
+        })?;
+        if let Some((n, kill)) = kill_after.as_mut() {
+            if step + 1 == *n {
+                kill();
+            }
+        }
+        obs = next_observation(side, mode)?;
+        let done = Done::from_code(obs.done).unwrap_or(Done::Aborted);
+        if matches!(done, Done::PeerLost | Done::Aborted) {
+            return Err(IpcRolloutError::Ended { instance, done });
+        }
+        on_step(&obs.sensor, &q);
+        tracker.observe(&obs.sensor);
+    }
+    let stats = side.request(&ControlRequest::stats(), REQUEST_TIMEOUT)?;
+    if !stats.is_ok() {
+        return Err(IpcRolloutError::Refused {
+            instance,
+            what: "stats",
+            code: stats.error_code,
+        });
+    }
+    Ok(tracker.result(stats.stats.state_hash))
+}
+
+/// Path of a sibling binary (`sim-server`, `policy-runtime`): next to this executable, or as
+/// the environment variable `QUADSIM_<NAME>` (upper case, `-` → `_`) says.
+pub fn sibling_binary(name: &str) -> PathBuf {
+    let var = format!("QUADSIM_{}", name.to_uppercase().replace('-', "_"));
+    if let Some(p) = std::env::var_os(&var) {
+        return PathBuf::from(p);
+    }
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().map(PathBuf::from).unwrap_or_default();
+    // Test binaries live in target/<profile>/deps; the binaries one level up.
+    let candidates = [dir.join(name), dir.join("..").join(name)];
+    candidates
+        .iter()
+        .find(|p| p.exists())
+        .cloned()
+        .unwrap_or_else(|| candidates[0].clone())
+}
+
+/// A child process, killed (and reaped) on drop.
+pub struct ChildGuard(pub Child);
+
+impl ChildGuard {
+    /// Kills the process now (SIGKILL) and reaps it.
+    pub fn kill(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Starts `sim-server serve --instance NAME` with extra arguments (`--urdf`, `--config`).
+pub fn spawn_sim_server(instance: &str, sim_args: &[OsString]) -> std::io::Result<ChildGuard> {
+    let child = Command::new(sibling_binary("sim-server"))
+        .args(sim_args)
+        .args(["serve", "--instance", instance])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()?;
+    Ok(ChildGuard(child))
+}
+
+/// A sim-server process and our policy side of its instance.
+pub struct SimWorker {
+    /// The process.
+    pub process: ChildGuard,
+    /// Our end.
+    pub side: PolicySide,
+}
+
+impl SimWorker {
+    /// Starts the process and connects to it.
+    pub fn start(instance: &str, sim_args: &[OsString]) -> Result<Self, String> {
+        let process = spawn_sim_server(instance, sim_args)
+            .map_err(|e| format!("cannot start {}: {e}", sibling_binary("sim-server").display()))?;
+        let side = PolicySide::create(instance).map_err(|e| e.to_string())?;
+        side.wait_for_server(REQUEST_TIMEOUT).map_err(|e| e.to_string())?;
+        Ok(Self { process, side })
+    }
+
+    /// Asks the server to shut down, then reaps it.
+    pub fn shutdown(mut self) {
+        let _ = self
+            .side
+            .request(&ControlRequest::shutdown(), Duration::from_secs(2));
+        let _ = self.process.0.wait();
+    }
+}
+
+/// Test-only fault injection: the `at`-th rollout attempt of the pool (counted from 0 over its
+/// life) kills its sim-server after `after_steps` steps. Happens once.
+#[derive(Clone, Copy, Debug)]
+pub struct CrashInjection {
+    /// Which rollout attempt.
+    pub at: u64,
+    /// After how many steps.
+    pub after_steps: u64,
+}
+
+struct Batch {
+    tasks: Arc<Vec<RolloutTask>>,
+    next: Arc<AtomicUsize>,
+    results: mpsc::Sender<(usize, Result<RolloutOutcome, PoolError>)>,
+}
+
+/// Rollout workers as `sim-server` processes, driven by one thread each.
+pub struct IpcPool {
+    jobs: Vec<mpsc::Sender<Batch>>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+    restarts: Arc<AtomicU64>,
+}
+
+impl IpcPool {
+    /// Starts `n` workers; `sim_args` go to every `sim-server` (`--urdf`, `--config`).
+    pub fn new(
+        setup: &ControllerSetup,
+        n: usize,
+        sim_args: Vec<OsString>,
+        crash: Option<CrashInjection>,
+    ) -> Result<Self, PoolError> {
+        shared_types::ipc::quiet_logging();
+        let attempts = Arc::new(AtomicU64::new(0));
+        let restarts = Arc::new(AtomicU64::new(0));
+        let mut jobs = Vec::new();
+        let mut threads = Vec::new();
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), PoolError>>();
+        for k in 0..n.max(1) {
+            let (tx, rx) = mpsc::channel::<Batch>();
+            let instance = format!("t{}-w{k}", std::process::id());
+            let (setup, sim_args, attempts, restarts, ready) = (
+                setup.clone(),
+                sim_args.clone(),
+                attempts.clone(),
+                restarts.clone(),
+                ready_tx.clone(),
+            );
+            threads.push(std::thread::spawn(move || {
+                worker(k, &instance, &setup, &sim_args, rx, &attempts, &restarts, crash, ready)
+            }));
+            jobs.push(tx);
+        }
+        drop(ready_tx);
+        for _ in 0..n.max(1) {
+            match ready_rx.recv() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return Err(e),
+                Err(_) => {
+                    return Err(PoolError::Worker {
+                        worker: 0,
+                        message: "a worker thread died while starting".into(),
+                    })
+                }
+            }
+        }
+        Ok(Self {
+            jobs,
+            threads,
+            restarts,
+        })
+    }
+
+    /// How many times a worker restarted its sim-server.
+    pub fn restarts(&self) -> u64 {
+        self.restarts.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for IpcPool {
+    fn drop(&mut self) {
+        self.jobs.clear();
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn worker(
+    k: usize,
+    instance: &str,
+    setup: &ControllerSetup,
+    sim_args: &[OsString],
+    jobs: mpsc::Receiver<Batch>,
+    attempts: &AtomicU64,
+    restarts: &AtomicU64,
+    crash: Option<CrashInjection>,
+    ready: mpsc::Sender<Result<(), PoolError>>,
+) {
+    let fail = |message: String| PoolError::Worker { worker: k, message };
+    let mut controller = match setup.controller() {
+        Ok(c) => c,
+        Err(m) => {
+            let _ = ready.send(Err(fail(m)));
+            return;
+        }
+    };
+    let mut sim = match SimWorker::start(instance, sim_args) {
+        Ok(w) => Some(w),
+        Err(m) => {
+            let _ = ready.send(Err(fail(m)));
+            return;
+        }
+    };
+    let _ = ready.send(Ok(()));
+    drop(ready);
+    while let Ok(batch) = jobs.recv() {
+        loop {
+            let i = batch.next.fetch_add(1, Ordering::Relaxed);
+            let Some(task) = batch.tasks.get(i) else { break };
+            let mut last_error = String::new();
+            let mut outcome = None;
+            for _attempt in 0..MAX_ATTEMPTS {
+                if sim.is_none() {
+                    restarts.fetch_add(1, Ordering::Relaxed);
+                    match SimWorker::start(instance, sim_args) {
+                        Ok(w) => sim = Some(w),
+                        Err(m) => {
+                            last_error = m;
+                            continue;
+                        }
+                    }
+                }
+                let Some(w) = sim.as_mut() else { continue };
+                if let Err(e) = prepare(&mut controller, task, i) {
+                    outcome = Some(Err(e));
+                    break;
+                }
+                let n = attempts.fetch_add(1, Ordering::Relaxed);
+                let inject = crash.filter(|c| c.at == n);
+                let mut recorded = Recorder::default();
+                let process = &mut w.process;
+                let mut kill = || process.kill();
+                let kill_after = inject.map(|c| (c.after_steps, &mut kill as &mut dyn FnMut()));
+                let r = run_episode_ipc(
+                    &mut w.side,
+                    &mut controller,
+                    &task.spec,
+                    WaitMode::Event,
+                    |s, q| recorded.push(task.record, s, q),
+                    kill_after,
+                );
+                match r {
+                    Ok(result) => {
+                        outcome = Some(Ok(RolloutOutcome {
+                            result,
+                            observations: observations_of(&controller, task),
+                            recorded,
+                        }));
+                        break;
+                    }
+                    Err(e) if e.retryable() => {
+                        last_error = e.to_string();
+                        // Drop the side before the process so the next start cleans up a
+                        // dead instance, not a half-open one.
+                        if let Some(w) = sim.take() {
+                            let SimWorker { mut process, side } = w;
+                            drop(side);
+                            process.kill();
+                        }
+                    }
+                    Err(e) => {
+                        outcome = Some(Err(fail(format!("rollout {i}: {e}"))));
+                        break;
+                    }
+                }
+            }
+            let outcome = outcome.unwrap_or_else(|| {
+                Err(fail(format!(
+                    "rollout {i} failed {MAX_ATTEMPTS} times; last error: {last_error}"
+                )))
+            });
+            if batch.results.send((i, outcome)).is_err() {
+                break;
+            }
+        }
+    }
+    if let Some(w) = sim.take() {
+        w.shutdown();
+    }
+}
+
+impl RolloutBackend for IpcPool {
+    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError> {
+        let tasks = Arc::new(tasks.to_vec());
+        let next = Arc::new(AtomicUsize::new(0));
+        let (tx, rx) = mpsc::channel();
+        for job in &self.jobs {
+            job.send(Batch {
+                tasks: tasks.clone(),
+                next: next.clone(),
+                results: tx.clone(),
+            })
+            .map_err(|_| PoolError::Worker {
+                worker: 0,
+                message: "a worker thread has exited".into(),
+            })?;
+        }
+        drop(tx);
+        let mut slots: Vec<Option<RolloutOutcome>> = (0..tasks.len()).map(|_| None).collect();
+        let mut first_error = None;
+        for (i, r) in rx.iter() {
+            match r {
+                Ok(o) => slots[i] = Some(o),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = first_error {
+            return Err(e);
+        }
+        slots
+            .into_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.ok_or(PoolError::Worker {
+                    worker: 0,
+                    message: format!("rollout {i} got no result (a worker thread died)"),
+                })
+            })
+            .collect()
+    }
+
+    fn workers(&self) -> usize {
+        self.jobs.len()
+    }
+}
