@@ -6,12 +6,14 @@
 //! - [`policy`]: the linear policy `a = θ · normalize(o)`, the normalizer, the action scaling.
 //! - [`policy_file`]: the JSON policy file (θ, normalizer, gait, scaling, provenance).
 //! - [`controller`]: sensor sample → 12 joint targets, every control step, allocation-free.
+//! - [`latency`]: the real-time loop's allocation-free latency histogram.
 //!
 //! Frames: base frame x forward, y left, z up. Units: SI; angles in radians.
 
 pub mod controller;
 pub mod gait;
 pub mod ik;
+pub mod latency;
 pub mod observation;
 pub mod policy;
 pub mod policy_file;

@@ -1,1 +1,408 @@
-fn main() {}
+//! `policy-runtime`: the controller as a separate real-time process.
+//!
+//! - `run`: subscribes to an instance's observations, computes the joint targets, publishes the
+//!   actions; on exit (SIGINT/SIGTERM, or the sim-server going away) prints the loop's latency
+//!   histogram, jitter and deadline misses.
+//! - `bench`: round trip of one observation out and one action back between two processes, over
+//!   iceoryx2 (event-driven and spinning) and a Unix socket baseline, in the same run; and the
+//!   rollout rate in process and over IPC, measured through the `trainer` binary.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use policy_runtime::latency::LatencyHistogram;
+use policy_runtime::{Controller, PolicyFile};
+use shared_types::config::SimConfig;
+use shared_types::ipc::bench::{self as ipc_bench, BenchConfig, Endpoint, LatencySummary, Transport};
+use shared_types::ipc::{PolicySide, WaitError, WaitMode};
+use shared_types::kinematics::RobotKinematics;
+use shared_types::observation::ObservationSpace;
+use shared_types::robot::RobotDescription;
+use shared_types::wire::Done;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(name = "policy-runtime", version, about = "quadsim's controller as a real-time process")]
+struct Cli {
+    /// Robot URDF file (default: the bundled robot); the IK reads its kinematics.
+    #[arg(long, global = true)]
+    urdf: Option<PathBuf>,
+    /// Simulation config, JSON (the control period and standing pose come from it).
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Serve as the policy side of a sim-server instance until interrupted or the sim goes.
+    Run {
+        /// Instance name of the sim-server.
+        #[arg(long)]
+        instance: String,
+        /// `zero` (θ = 0, the open-loop gait) or a policy file.
+        #[arg(long, default_value = "zero")]
+        policy: String,
+        /// Observation space of the zero policy.
+        #[arg(long, default_value = "imu-contacts")]
+        obs: ObservationSpace,
+        /// How to wait for observations: event (default: costs no CPU while waiting), spin
+        /// (busy-poll; use with --cpu on a machine with a core to spare) or hybrid:US.
+        #[arg(long, default_value = "event")]
+        wait: WaitMode,
+        /// Pin this process to one CPU.
+        #[arg(long)]
+        cpu: Option<usize>,
+        /// Deadline per step (µs): a step whose compute-and-publish takes longer is a miss.
+        #[arg(long, default_value_t = 10_000)]
+        deadline_us: u64,
+        /// Seconds to wait for the sim-server to appear.
+        #[arg(long, default_value_t = 30.0)]
+        connect_timeout_s: f64,
+        /// Print the exit report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure round-trip latency (iceoryx2 event, iceoryx2 spin pinned, Unix socket) and the
+    /// rollout rate in process vs over IPC.
+    Bench {
+        /// Round trips per transport.
+        #[arg(long, default_value_t = 20_000)]
+        iterations: usize,
+        /// Control steps of each rollout measurement.
+        #[arg(long, default_value_t = 3000)]
+        rollout_steps: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The echo side of `bench` (started by it).
+    #[command(hide = true)]
+    Echo {
+        #[arg(long)]
+        transport: String,
+        #[arg(long)]
+        instance: String,
+        #[arg(long)]
+        cpu: Option<usize>,
+    },
+}
+
+/// Pins the calling thread's process to `cpu`.
+fn pin(cpu: usize) -> Result<()> {
+    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET write within it; sched_setaffinity reads
+    // `size_of::<cpu_set_t>()` bytes of it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_ZERO(&mut set);
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            bail!("--cpu {cpu}: sched_setaffinity failed: {}", std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
+/// Set by SIGINT / SIGTERM: the loop ends at its next wake-up (≤ 100 ms) and prints its report.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_termination(_signal: libc::c_int) {
+    // Only an atomic store: async-signal-safe.
+    STOP.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+fn install_signal_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_termination as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_termination as *const () as libc::sighandler_t);
+    }
+}
+
+fn load_policy(spec: &str, obs: ObservationSpace) -> Result<PolicyFile> {
+    if spec == "zero" {
+        Ok(PolicyFile::zero(obs, Default::default()))
+    } else {
+        Ok(PolicyFile::load(std::path::Path::new(spec))?)
+    }
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            instance,
+            policy,
+            obs,
+            wait,
+            cpu,
+            deadline_us,
+            connect_timeout_s,
+            json,
+        } => {
+            if let Some(c) = cpu {
+                pin(c)?;
+            }
+            let desc = RobotDescription::load(cli.urdf.as_deref()).context("loading the robot")?;
+            let cfg = SimConfig::load(cli.config.as_deref()).context("loading the config")?;
+            let file = load_policy(&policy, obs)?;
+            let kin = RobotKinematics::from_description(&desc);
+            let mut controller =
+                Controller::new(&kin, file.to_policy(&policy)?, file.gait.clone(), cfg.control_dt_s)?;
+            let mode = wait;
+            shared_types::ipc::quiet_logging();
+            install_signal_handlers();
+            let report = run(&instance, &mut controller, mode, deadline_us, connect_timeout_s)?;
+            report.print(json);
+        }
+        Command::Bench {
+            iterations,
+            rollout_steps,
+            json,
+        } => bench(iterations, rollout_steps, json)?,
+        Command::Echo {
+            transport,
+            instance,
+            cpu,
+        } => {
+            if let Some(c) = cpu {
+                pin(c)?;
+            }
+            let t = parse_transport(&transport)?;
+            ipc_bench::run_echo_peer(t, &Endpoint::for_transport(t, &instance), Duration::from_secs(30))?;
+        }
+    }
+    Ok(())
+}
+
+/// What the real-time loop saw.
+struct RunReport {
+    steps: u64,
+    episodes: u64,
+    latency: LatencyHistogram,
+    /// Inter-arrival times of observations within episodes.
+    period: LatencyHistogram,
+    deadline_us: u64,
+    deadline_misses: u64,
+    rejected: u64,
+    exit: String,
+}
+
+impl RunReport {
+    fn print(&self, json: bool) {
+        let l = &self.latency;
+        let p = &self.period;
+        let jitter = p.quantile_us(0.99) - p.quantile_us(0.5);
+        if json {
+            println!(
+                "{}",
+                serde_json::json!({
+                    "steps": self.steps,
+                    "episodes": self.episodes,
+                    "latency_us": {"p50": l.quantile_us(0.5), "p99": l.quantile_us(0.99),
+                                   "p999": l.quantile_us(0.999), "max": l.quantile_us(1.0),
+                                   "mean": l.mean_us()},
+                    "period_us": {"p50": p.quantile_us(0.5), "p99": p.quantile_us(0.99), "max": p.quantile_us(1.0)},
+                    "jitter_us": jitter,
+                    "deadline_us": self.deadline_us,
+                    "deadline_misses": self.deadline_misses,
+                    "rejected_samples": self.rejected,
+                    "exit": self.exit,
+                })
+            );
+        } else {
+            eprintln!(
+                "policy-runtime: {} steps in {} episodes ({})\n  observation → action latency: p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs\n  observation period: p50 {:.1} µs, jitter (p99 − p50) {:.1} µs\n  deadline misses (> {} µs): {}; rejected samples: {}",
+                self.steps,
+                self.episodes,
+                self.exit,
+                l.quantile_us(0.5),
+                l.quantile_us(0.99),
+                l.quantile_us(0.999),
+                l.quantile_us(1.0),
+                p.quantile_us(0.5),
+                jitter,
+                self.deadline_us,
+                self.deadline_misses,
+                self.rejected
+            );
+        }
+    }
+}
+
+fn run(
+    instance: &str,
+    controller: &mut Controller,
+    mode: WaitMode,
+    deadline_us: u64,
+    connect_timeout_s: f64,
+) -> Result<RunReport> {
+    let mut side = PolicySide::create(instance)?;
+    side.wait_for_server(Duration::from_secs_f64(connect_timeout_s.max(0.0)))
+        .with_context(|| format!("waiting for sim-server instance '{instance}'"))?;
+    let mut r = RunReport {
+        steps: 0,
+        episodes: 0,
+        latency: LatencyHistogram::new(),
+        period: LatencyHistogram::new(),
+        deadline_us,
+        deadline_misses: 0,
+        rejected: 0,
+        exit: String::new(),
+    };
+    let deadline = Duration::from_micros(deadline_us);
+    let mut last_arrival: Option<(u64, Instant)> = None;
+    loop {
+        if STOP.load(std::sync::atomic::Ordering::Relaxed) {
+            r.exit = "interrupted".into();
+            break;
+        }
+        let obs = match side.wait_observation(Duration::from_millis(100), mode) {
+            Ok(o) => o,
+            Err(WaitError::Timeout { .. }) => continue,
+            Err(WaitError::Refused { source, .. }) => {
+                r.rejected += 1;
+                eprintln!("policy-runtime: refused observation: {source}");
+                continue;
+            }
+            Err(WaitError::PeerGone { .. }) => {
+                r.exit = "the sim-server went away".into();
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let arrived = Instant::now();
+        if Done::from_code(obs.done).map(Done::is_terminal).unwrap_or(true) {
+            last_arrival = None;
+            continue;
+        }
+        if obs.step == 0 {
+            controller.reset();
+            r.episodes += 1;
+        }
+        if let Some((ep, t)) = last_arrival {
+            if ep == obs.episode {
+                r.period.record(arrived - t);
+            }
+        }
+        last_arrival = Some((obs.episode, arrived));
+        let q = match controller.step(&obs.sensor) {
+            Ok(q) => q,
+            Err(e) => {
+                r.rejected += 1;
+                eprintln!("policy-runtime: episode {} step {}: {e}", obs.episode, obs.step);
+                continue;
+            }
+        };
+        side.publish_action(|a| {
+            a.episode = obs.episode;
+            a.step = obs.step;
+            a.q_target = q;
+        })?;
+        let took = arrived.elapsed();
+        r.latency.record(took);
+        if took > deadline {
+            r.deadline_misses += 1;
+        }
+        r.steps += 1;
+    }
+    Ok(r)
+}
+
+fn parse_transport(s: &str) -> Result<Transport> {
+    Ok(match s {
+        "event" => Transport::IceoryxEvent,
+        "spin" => Transport::IceoryxSpin,
+        "uds" => Transport::Uds,
+        other => bail!("unknown transport '{other}' (event, spin, uds)"),
+    })
+}
+
+/// One transport measured against an echo process.
+fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySummary> {
+    let t = parse_transport(transport)?;
+    let instance = format!("bench-{transport}-{}", std::process::id());
+    let exe = std::env::current_exe()?;
+    let mut cmd = std::process::Command::new(exe);
+    cmd.args(["echo", "--transport", transport, "--instance", &instance]);
+    if pinned {
+        cmd.args(["--cpu", "1"]);
+        pin(0)?;
+    }
+    let mut child = cmd
+        .stdin(std::process::Stdio::null())
+        .spawn()
+        .context("starting the echo process")?;
+    let summary = ipc_bench::measure_with_peer(t, &Endpoint::for_transport(t, &instance), &BenchConfig::new(&instance, iterations));
+    let status = child.wait()?;
+    let summary = summary?;
+    if !status.success() {
+        bail!("the {transport} echo process failed ({status})");
+    }
+    Ok(summary)
+}
+
+/// Rollout steps per second through `trainer rollout --via V --json`.
+fn rollout_rate(via: &str, steps: u64) -> Result<f64> {
+    let exe = std::env::current_exe()?;
+    let trainer = exe.with_file_name("trainer");
+    let out = std::process::Command::new(&trainer)
+        .args(["rollout", "--via", via, "--steps", &steps.to_string(), "--json"])
+        .output()
+        .with_context(|| format!("running {}", trainer.display()))?;
+    if !out.status.success() {
+        bail!("trainer rollout --via {via} failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    v["steps_per_s"].as_f64().context("trainer rollout printed no steps_per_s")
+}
+
+fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
+    shared_types::ipc::quiet_logging();
+    let event = measure("event", iterations, false)?;
+    let uds = measure("uds", iterations, false)?;
+    // Spinning last, pinned: the two processes on different cores (this one stays pinned).
+    let inproc = rollout_rate("inproc", rollout_steps)?;
+    let ipc = rollout_rate("ipc", rollout_steps)?;
+    let spin = measure("spin", iterations, true)?;
+    let obj = |s: &LatencySummary| {
+        serde_json::json!({"p50_us": s.p50_us, "p99_us": s.p99_us, "p999_us": s.p999_us, "max_us": s.max_us})
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "iterations": iterations,
+                "iceoryx2_event": obj(&event),
+                "iceoryx2_spin": obj(&spin),
+                "uds": obj(&uds),
+                "rollout_inproc_steps_per_s": inproc,
+                "rollout_ipc_steps_per_s": ipc,
+                "ipc_over_inproc": ipc / inproc,
+            })
+        );
+    } else {
+        println!("round trip, one observation out and one action back, {iterations} samples each:");
+        println!("  {:<28} {:>9} {:>9} {:>9} {:>10}", "", "p50 µs", "p99 µs", "p99.9 µs", "max µs");
+        for (name, s) in [
+            ("iceoryx2, event-driven", &event),
+            ("iceoryx2, spinning, pinned", &spin),
+            ("unix socket (baseline)", &uds),
+        ] {
+            println!(
+                "  {name:<28} {:>9.2} {:>9.2} {:>9.2} {:>10.1}",
+                s.p50_us, s.p99_us, s.p999_us, s.max_us
+            );
+        }
+        println!(
+            "  p99 ratio event / socket: {:.2}; spin / socket: {:.2}",
+            event.p99_us / uds.p99_us,
+            spin.p99_us / uds.p99_us
+        );
+        println!("rollout ({rollout_steps} steps, open-loop gait, flat):");
+        println!("  in process     {inproc:>8.0} steps/s");
+        println!("  over iceoryx2  {ipc:>8.0} steps/s  = {:.1} % of in process", 100.0 * ipc / inproc);
+    }
+    Ok(())
+}

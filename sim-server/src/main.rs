@@ -75,9 +75,10 @@ enum Command {
         /// Lockstep: seconds without an action before the peer counts as lost.
         #[arg(long, default_value_t = 5.0)]
         peer_timeout_s: f64,
-        /// event: block on iceoryx2 events (default); spin: busy-poll (needs a free core).
-        #[arg(long, value_enum, default_value = "event")]
-        wait: WaitArg,
+        /// event: block on iceoryx2 events (default); spin: busy-poll (needs a free core);
+        /// hybrid:US: busy-poll that many microseconds, then block.
+        #[arg(long, default_value = "event")]
+        wait: shared_types::ipc::WaitMode,
     },
     /// Run one headless episode with gait-like joint targets (no controller) and print its
     /// final state hash: the sim's determinism check across runs and processes.
@@ -95,13 +96,6 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-}
-
-/// How to wait for samples.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum WaitArg {
-    Event,
-    Spin,
 }
 
 fn load(common: &Common) -> Result<Sim> {
@@ -211,10 +205,7 @@ fn main() -> Result<()> {
                 pacing: mode,
                 rate_hz,
                 peer_timeout: std::time::Duration::from_secs_f64(peer_timeout_s),
-                wait: match wait {
-                    WaitArg::Event => shared_types::ipc::WaitMode::Event,
-                    WaitArg::Spin => shared_types::ipc::WaitMode::Spin,
-                },
+                wait,
             };
             let summary = sim_server::serve::serve(&mut sim, &opts, |line| {
                 eprintln!("sim-server[{instance}]: {line}")

@@ -164,6 +164,14 @@ pub fn serve(sim: &mut Sim, opts: &ServeOptions, mut log: impl FnMut(&str)) -> R
                 };
                 s.side
                     .respond(call, &ControlResponse::ok(ControlKind::Reset, s.episode, s.stats_now()))?;
+                // The step-0 observation reaches only subscribers that exist when it is sent:
+                // wait for the policy side to be there.
+                if let Err(e) = s.side.wait_policy(opts.peer_timeout) {
+                    log(&format!("episode {}: no policy side: {e}", s.episode));
+                    s.stats.done = Done::PeerLost.code();
+                    s.summary.peer_lost += 1;
+                    continue;
+                }
                 let episode = s.episode;
                 s.side
                     .publish_observation(|o| {

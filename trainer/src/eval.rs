@@ -405,8 +405,12 @@ pub fn summary_json(report: &EvalReport) -> serde_json::Value {
             .iter()
             .map(|r| (r.result.distance_m, r.alive()))
             .collect();
-        let table = SurvivalTable::survival(&eps, edges);
-        v["bins"] = serde_json::to_value(&table).unwrap_or_default()["bins"].clone();
+        match SurvivalTable::survival(&eps, edges) {
+            Ok(table) => {
+                v["bins"] = serde_json::to_value(&table).unwrap_or_default()["bins"].clone();
+            }
+            Err(e) => v["bins_error"] = e.to_string().into(),
+        }
     }
     let n = report.records.len().max(1) as f64;
     let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| report.records.iter().map(f).sum::<f64>() / n;

@@ -159,6 +159,18 @@ pub fn sibling_binary(name: &str) -> PathBuf {
 pub struct ChildGuard(pub Child);
 
 impl ChildGuard {
+    /// Waits up to `timeout` for the process to exit by itself; returns whether it did.
+    pub fn wait_timeout(&mut self, timeout: Duration) -> bool {
+        let start = std::time::Instant::now();
+        while start.elapsed() < timeout {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        false
+    }
+
     /// Kills the process now (SIGKILL) and reaps it.
     pub fn kill(&mut self) {
         let _ = self.0.kill();
@@ -174,9 +186,24 @@ impl Drop for ChildGuard {
 
 /// Starts `sim-server serve --instance NAME` with extra arguments (`--urdf`, `--config`).
 pub fn spawn_sim_server(instance: &str, sim_args: &[OsString]) -> std::io::Result<ChildGuard> {
+    // Serve options (`--wait`) follow the subcommand; `--urdf`/`--config` are global.
+    let (global, serve): (Vec<&OsString>, Vec<&OsString>) = {
+        let mut g = Vec::new();
+        let mut s = Vec::new();
+        let mut it = sim_args.iter();
+        while let Some(a) = it.next() {
+            let target = if a == "--wait" { &mut s } else { &mut g };
+            target.push(a);
+            if let Some(v) = it.next() {
+                target.push(v);
+            }
+        }
+        (g, s)
+    };
     let child = Command::new(sibling_binary("sim-server"))
-        .args(sim_args)
+        .args(global)
         .args(["serve", "--instance", instance])
+        .args(serve)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -202,12 +229,12 @@ impl SimWorker {
         Ok(Self { process, side })
     }
 
-    /// Asks the server to shut down, then reaps it.
-    pub fn shutdown(mut self) {
-        let _ = self
-            .side
-            .request(&ControlRequest::shutdown(), Duration::from_secs(2));
-        let _ = self.process.0.wait();
+    /// Asks the server to shut down and reaps it (killing it if it does not exit in 5 s).
+    pub fn shutdown(self) {
+        let SimWorker { mut process, mut side } = self;
+        let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(2));
+        drop(side);
+        process.wait_timeout(Duration::from_secs(5));
     }
 }
 
@@ -447,5 +474,70 @@ impl RolloutBackend for IpcPool {
 
     fn workers(&self) -> usize {
         self.jobs.len()
+    }
+}
+
+/// Runs one episode with both the sim and the controller in other processes (`sim-server
+/// serve` and `policy-runtime run` on the same instance): this process only resets the sim and
+/// polls its statistics until the episode ends. Ends at the horizon or a fall (the sim does not
+/// know `stop_at_distance_m`).
+pub fn run_episode_runtime(
+    client: &mut shared_types::ipc::ControlClient,
+    spec: &EpisodeSpec,
+) -> Result<EpisodeResult, IpcRolloutError> {
+    use crate::rollout::EpisodeEnd;
+    let instance = client.instance().as_str().to_string();
+    let reset = client.request(
+        &ControlRequest::reset(spec.seed, &spec.scenario, spec.horizon_steps),
+        REQUEST_TIMEOUT,
+    )?;
+    if !reset.is_ok() {
+        return Err(IpcRolloutError::Refused {
+            instance,
+            what: "reset",
+            code: reset.error_code,
+        });
+    }
+    let start = reset.stats.base_pos_f_world;
+    let mut last_steps = 0;
+    let mut last_progress = std::time::Instant::now();
+    loop {
+        std::thread::sleep(Duration::from_millis(5));
+        let r = client.request(&ControlRequest::stats(), REQUEST_TIMEOUT)?;
+        let st = r.stats;
+        let done = Done::from_code(st.done).unwrap_or(Done::Aborted);
+        match done {
+            Done::Running => {
+                if st.steps != last_steps {
+                    last_steps = st.steps;
+                    last_progress = std::time::Instant::now();
+                } else if last_progress.elapsed() > OBSERVATION_TIMEOUT {
+                    return Err(IpcRolloutError::Ended {
+                        instance,
+                        done: Done::PeerLost,
+                    });
+                }
+            }
+            Done::Fallen | Done::Horizon => {
+                return Ok(EpisodeResult {
+                    distance_m: st.base_pos_f_world[0] - start[0],
+                    lateral_m: st.base_pos_f_world[1] - start[1],
+                    steps: st.steps,
+                    fallen: done == Done::Fallen,
+                    end: if done == Done::Fallen {
+                        EpisodeEnd::Fallen
+                    } else {
+                        EpisodeEnd::Horizon
+                    },
+                    return_per_step: if st.steps > 0 {
+                        st.total_reward / st.steps as f64
+                    } else {
+                        0.0
+                    },
+                    state_hash: st.state_hash,
+                })
+            }
+            other => return Err(IpcRolloutError::Ended { instance, done: other }),
+        }
     }
 }

@@ -10,6 +10,7 @@ use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::Sim;
 use std::path::PathBuf;
+use trainer::ipc;
 use trainer::rollout::{run_episode, EpisodeSpec};
 
 #[derive(Parser)]
@@ -48,6 +49,16 @@ enum Command {
         /// flat, slope, rough:HEIGHT_M or incline:DEG.
         #[arg(long, default_value = "flat")]
         terrain: Terrain,
+        /// inproc: sim and controller here; ipc: a sim-server process, the controller here;
+        /// runtime: a sim-server and a policy-runtime process. All three give the same hash.
+        #[arg(long, value_enum, default_value = "inproc")]
+        via: Via,
+        /// How the sim-server waits for actions (--via ipc): event, spin or hybrid:US.
+        #[arg(long, default_value = "event")]
+        wait: shared_types::ipc::WaitMode,
+        /// How this process waits for observations (--via ipc): event, spin or hybrid:US.
+        #[arg(long, default_value = "event")]
+        policy_wait: shared_types::ipc::WaitMode,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -168,6 +179,74 @@ struct TrainArgs {
     json: bool,
 }
 
+/// Where a rollout's sim and controller run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Via {
+    /// Both in this process.
+    Inproc,
+    /// The sim in a `sim-server serve` process over iceoryx2, the controller here.
+    Ipc,
+    /// The sim in `sim-server serve`, the controller in `policy-runtime run`.
+    Runtime,
+}
+
+/// The `--urdf` / `--config` arguments to hand to child processes.
+fn sim_args(urdf: &Option<PathBuf>, config: &Option<PathBuf>) -> Vec<std::ffi::OsString> {
+    let mut a = Vec::new();
+    if let Some(u) = urdf {
+        a.push("--urdf".into());
+        a.push(u.clone().into_os_string());
+    }
+    if let Some(c) = config {
+        a.push("--config".into());
+        a.push(c.clone().into_os_string());
+    }
+    a
+}
+
+/// `--via runtime`: a sim-server and a policy-runtime process on one instance.
+fn rollout_runtime(
+    policy: &str,
+    file: &PolicyFile,
+    spec: &EpisodeSpec,
+    urdf: &Option<PathBuf>,
+    config: &Option<PathBuf>,
+) -> Result<(trainer::rollout::EpisodeResult, f64)> {
+    let instance = format!("runtime-{}", std::process::id());
+    let args = sim_args(urdf, config);
+    let _sim = ipc::spawn_sim_server(&instance, &args).context("starting sim-server")?;
+    let mut runtime = std::process::Command::new(ipc::sibling_binary("policy-runtime"));
+    runtime.args(&args).args(["run", "--instance", &instance, "--policy", policy]);
+    if policy == "zero" {
+        runtime.args(["--obs", &file.observation_space.to_string()]);
+    }
+    let _rt = ipc::ChildGuard(
+        runtime
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .context("starting policy-runtime")?,
+    );
+    let mut client = shared_types::ipc::ControlClient::create(&instance)?;
+    client.wait_for_server(ipc::REQUEST_TIMEOUT)?;
+    let started = std::time::Instant::now();
+    let r = ipc::run_episode_runtime(&mut client, spec)?;
+    let episode_s = started.elapsed().as_secs_f64();
+    let _ = client.request(
+        &shared_types::wire::ControlRequest::shutdown(),
+        std::time::Duration::from_secs(2),
+    );
+    drop(client);
+    // Both children exit by themselves once the sim has shut down; reap them before anything
+    // is killed, so they clean up their shared memory.
+    let mut sim = _sim;
+    let mut rt = _rt;
+    let _ = sim.wait_timeout(std::time::Duration::from_secs(5));
+    let _ = rt.wait_timeout(std::time::Duration::from_secs(5));
+    Ok((r, episode_s))
+}
+
 /// Loads `zero` or a policy file, checking the requested observation space against it.
 fn load_policy(spec: &str, obs: Option<ObservationSpace>) -> Result<PolicyFile> {
     if spec == "zero" {
@@ -200,25 +279,61 @@ fn main() -> Result<()> {
             seed,
             steps,
             terrain,
+            via,
+            wait,
+            policy_wait,
             json,
         } => {
             let file = load_policy(&policy, obs)?;
-            let kin = RobotKinematics::from_description(&desc);
-            let mut controller =
-                Controller::new(&kin, file.to_policy(&policy)?, file.gait, cfg.control_dt_s)?;
-            let mut sim = Sim::new(desc, cfg)?;
             let spec = EpisodeSpec {
                 scenario: Scenario::on(terrain),
                 seed,
                 horizon_steps: steps,
                 stop_at_distance_m: None,
             };
-            let r = run_episode(&mut sim, &mut controller, &spec, |_, _| {})?;
+            // Each path times its episode alone (reset to end): process start-up is not a step.
+            let (r, wall_s) = match via {
+                Via::Inproc => {
+                    let kin = RobotKinematics::from_description(&desc);
+                    let mut controller =
+                        Controller::new(&kin, file.to_policy(&policy)?, file.gait, cfg.control_dt_s)?;
+                    let mut sim = Sim::new(desc, cfg)?;
+                    let started = std::time::Instant::now();
+                    let r = run_episode(&mut sim, &mut controller, &spec, |_, _| {})?;
+                    (r, started.elapsed().as_secs_f64())
+                }
+                Via::Ipc => {
+                    let kin = RobotKinematics::from_description(&desc);
+                    let mut controller =
+                        Controller::new(&kin, file.to_policy(&policy)?, file.gait, cfg.control_dt_s)?;
+                    let instance = format!("rollout-{}", std::process::id());
+                    let mut args = sim_args(&cli.urdf, &cli.config);
+                    args.extend(["--wait".into(), wait.to_string().into()]);
+                    let mut w = ipc::SimWorker::start(&instance, &args).map_err(anyhow::Error::msg)?;
+                    let started = std::time::Instant::now();
+                    let r = ipc::run_episode_ipc(
+                        &mut w.side,
+                        &mut controller,
+                        &spec,
+                        policy_wait,
+                        |_, _| {},
+                        None,
+                    )?;
+                    let wall = started.elapsed().as_secs_f64();
+                    w.shutdown();
+                    (r, wall)
+                }
+                Via::Runtime => rollout_runtime(&policy, &file, &spec, &cli.urdf, &cli.config)?,
+            };
             if json {
-                println!("{}", r.to_json());
+                let mut v = r.to_json();
+                v["via"] = format!("{via:?}").to_lowercase().into();
+                v["wall_s"] = wall_s.into();
+                v["steps_per_s"] = (r.steps as f64 / wall_s.max(1e-9)).into();
+                println!("{v}");
             } else {
                 println!(
-                    "{policy} ({}) on {terrain}, seed {seed}: {} steps, {:.3} m forward, {:.3} m sideways, fallen {}, return/step {:.4}, state hash {}",
+                    "{policy} ({}) on {terrain}, seed {seed}, via {via:?}: {} steps, {:.3} m forward, {:.3} m sideways, fallen {}, return/step {:.4}, state hash {}",
                     file.observation_space,
                     r.steps,
                     r.distance_m,

@@ -527,6 +527,34 @@ pub enum WaitMode {
     Hybrid(Duration),
 }
 
+impl std::str::FromStr for WaitMode {
+    type Err = String;
+
+    /// `event`, `spin`, or `hybrid:MICROSECONDS` (spin that long, then block).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "event" => Ok(WaitMode::Event),
+            "spin" => Ok(WaitMode::Spin),
+            _ => match s.strip_prefix("hybrid:").map(str::parse::<u64>) {
+                Some(Ok(us)) => Ok(WaitMode::Hybrid(Duration::from_micros(us))),
+                _ => Err(format!(
+                    "wait mode '{s}': expected event, spin or hybrid:MICROSECONDS"
+                )),
+            },
+        }
+    }
+}
+
+impl fmt::Display for WaitMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            WaitMode::Event => f.write_str("event"),
+            WaitMode::Spin => f.write_str("spin"),
+            WaitMode::Hybrid(d) => write!(f, "hybrid:{}", d.as_micros()),
+        }
+    }
+}
+
 /// What a wait was waiting for (for timeout messages).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Waited {
