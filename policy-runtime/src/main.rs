@@ -12,7 +12,9 @@ use clap::{Parser, Subcommand};
 use policy_runtime::latency::LatencyHistogram;
 use policy_runtime::{Controller, PolicyFile};
 use shared_types::config::SimConfig;
-use shared_types::ipc::bench::{self as ipc_bench, BenchConfig, Endpoint, LatencySummary, Transport};
+use shared_types::ipc::bench::{
+    self as ipc_bench, BenchConfig, Endpoint, LatencySummary, Transport,
+};
 use shared_types::ipc::{PolicySide, WaitError, WaitMode};
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
@@ -22,7 +24,11 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
-#[command(name = "policy-runtime", version, about = "quadsim's controller as a real-time process")]
+#[command(
+    name = "policy-runtime",
+    version,
+    about = "quadsim's controller as a real-time process"
+)]
 struct Cli {
     /// Robot URDF file (default: the bundled robot); the IK reads its kinematics.
     #[arg(long, global = true)]
@@ -98,7 +104,10 @@ fn pin(cpu: usize) -> Result<()> {
         libc::CPU_ZERO(&mut set);
         libc::CPU_SET(cpu, &mut set);
         if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-            bail!("--cpu {cpu}: sched_setaffinity failed: {}", std::io::Error::last_os_error());
+            bail!(
+                "--cpu {cpu}: sched_setaffinity failed: {}",
+                std::io::Error::last_os_error()
+            );
         }
     }
     Ok(())
@@ -115,8 +124,14 @@ extern "C" fn on_termination(_signal: libc::c_int) {
 fn install_signal_handlers() {
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
-        libc::signal(libc::SIGINT, on_termination as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_termination as *const () as libc::sighandler_t);
+        libc::signal(
+            libc::SIGINT,
+            on_termination as *const () as libc::sighandler_t,
+        );
+        libc::signal(
+            libc::SIGTERM,
+            on_termination as *const () as libc::sighandler_t,
+        );
     }
 }
 
@@ -148,12 +163,22 @@ fn main() -> Result<()> {
             let cfg = SimConfig::load(cli.config.as_deref()).context("loading the config")?;
             let file = load_policy(&policy, obs)?;
             let kin = RobotKinematics::from_description(&desc);
-            let mut controller =
-                Controller::new(&kin, file.to_policy(&policy)?, file.gait.clone(), cfg.control_dt_s)?;
+            let mut controller = Controller::new(
+                &kin,
+                file.to_policy(&policy)?,
+                file.gait.clone(),
+                cfg.control_dt_s,
+            )?;
             let mode = wait;
             shared_types::ipc::quiet_logging();
             install_signal_handlers();
-            let report = run(&instance, &mut controller, mode, deadline_us, connect_timeout_s)?;
+            let report = run(
+                &instance,
+                &mut controller,
+                mode,
+                deadline_us,
+                connect_timeout_s,
+            )?;
             report.print(json);
         }
         Command::Bench {
@@ -170,7 +195,11 @@ fn main() -> Result<()> {
                 pin(c)?;
             }
             let t = parse_transport(&transport)?;
-            ipc_bench::run_echo_peer(t, &Endpoint::for_transport(t, &instance), Duration::from_secs(30))?;
+            ipc_bench::run_echo_peer(
+                t,
+                &Endpoint::for_transport(t, &instance),
+                Duration::from_secs(30),
+            )?;
         }
     }
     Ok(())
@@ -273,7 +302,10 @@ fn run(
             Err(e) => return Err(e.into()),
         };
         let arrived = Instant::now();
-        if Done::from_code(obs.done).map(Done::is_terminal).unwrap_or(true) {
+        if Done::from_code(obs.done)
+            .map(Done::is_terminal)
+            .unwrap_or(true)
+        {
             last_arrival = None;
             continue;
         }
@@ -291,7 +323,10 @@ fn run(
             Ok(q) => q,
             Err(e) => {
                 r.rejected += 1;
-                eprintln!("policy-runtime: episode {} step {}: {e}", obs.episode, obs.step);
+                eprintln!(
+                    "policy-runtime: episode {} step {}: {e}",
+                    obs.episode, obs.step
+                );
                 continue;
             }
         };
@@ -334,7 +369,11 @@ fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySu
         .stdin(std::process::Stdio::null())
         .spawn()
         .context("starting the echo process")?;
-    let summary = ipc_bench::measure_with_peer(t, &Endpoint::for_transport(t, &instance), &BenchConfig::new(&instance, iterations));
+    let summary = ipc_bench::measure_with_peer(
+        t,
+        &Endpoint::for_transport(t, &instance),
+        &BenchConfig::new(&instance, iterations),
+    );
     let status = child.wait()?;
     let summary = summary?;
     if !status.success() {
@@ -348,14 +387,26 @@ fn rollout_rate(via: &str, steps: u64) -> Result<f64> {
     let exe = std::env::current_exe()?;
     let trainer = exe.with_file_name("trainer");
     let out = std::process::Command::new(&trainer)
-        .args(["rollout", "--via", via, "--steps", &steps.to_string(), "--json"])
+        .args([
+            "rollout",
+            "--via",
+            via,
+            "--steps",
+            &steps.to_string(),
+            "--json",
+        ])
         .output()
         .with_context(|| format!("running {}", trainer.display()))?;
     if !out.status.success() {
-        bail!("trainer rollout --via {via} failed: {}", String::from_utf8_lossy(&out.stderr));
+        bail!(
+            "trainer rollout --via {via} failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
-    v["steps_per_s"].as_f64().context("trainer rollout printed no steps_per_s")
+    v["steps_per_s"]
+        .as_f64()
+        .context("trainer rollout printed no steps_per_s")
 }
 
 fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
@@ -366,9 +417,7 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
     let inproc = rollout_rate("inproc", rollout_steps)?;
     let ipc = rollout_rate("ipc", rollout_steps)?;
     let spin = measure("spin", iterations, true)?;
-    let obj = |s: &LatencySummary| {
-        serde_json::json!({"p50_us": s.p50_us, "p99_us": s.p99_us, "p999_us": s.p999_us, "max_us": s.max_us})
-    };
+    let obj = |s: &LatencySummary| serde_json::json!({"p50_us": s.p50_us, "p99_us": s.p99_us, "p999_us": s.p999_us, "max_us": s.max_us});
     if json {
         println!(
             "{}",
@@ -384,7 +433,10 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
         );
     } else {
         println!("round trip, one observation out and one action back, {iterations} samples each:");
-        println!("  {:<28} {:>9} {:>9} {:>9} {:>10}", "", "p50 µs", "p99 µs", "p99.9 µs", "max µs");
+        println!(
+            "  {:<28} {:>9} {:>9} {:>9} {:>10}",
+            "", "p50 µs", "p99 µs", "p99.9 µs", "max µs"
+        );
         for (name, s) in [
             ("iceoryx2, event-driven", &event),
             ("iceoryx2, spinning, pinned", &spin),
@@ -402,7 +454,10 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
         );
         println!("rollout ({rollout_steps} steps, open-loop gait, flat):");
         println!("  in process     {inproc:>8.0} steps/s");
-        println!("  over iceoryx2  {ipc:>8.0} steps/s  = {:.1} % of in process", 100.0 * ipc / inproc);
+        println!(
+            "  over iceoryx2  {ipc:>8.0} steps/s  = {:.1} % of in process",
+            100.0 * ipc / inproc
+        );
     }
     Ok(())
 }

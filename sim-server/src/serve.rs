@@ -94,7 +94,11 @@ struct Service<'a> {
 }
 
 /// Runs the service until a shutdown request. `log` receives one line per notable event.
-pub fn serve(sim: &mut Sim, opts: &ServeOptions, mut log: impl FnMut(&str)) -> Result<ServeSummary, ServeError> {
+pub fn serve(
+    sim: &mut Sim,
+    opts: &ServeOptions,
+    mut log: impl FnMut(&str),
+) -> Result<ServeSummary, ServeError> {
     let side = SimSide::create(&opts.instance)?;
     let mut s = Service {
         sim,
@@ -106,7 +110,10 @@ pub fn serve(sim: &mut Sim, opts: &ServeOptions, mut log: impl FnMut(&str)) -> R
         summary: ServeSummary::default(),
         counters_at_start: Default::default(),
     };
-    log(&format!("serving instance '{}' ({:?})", opts.instance, opts.pacing));
+    log(&format!(
+        "serving instance '{}' ({:?})",
+        opts.instance, opts.pacing
+    ));
     let mut pending: Option<ControlCall> = None;
     loop {
         let call = match pending.take() {
@@ -162,8 +169,10 @@ pub fn serve(sim: &mut Sim, opts: &ServeOptions, mut log: impl FnMut(&str)) -> R
                     base_pos_f_world: first.truth.base_pos_f_world,
                     ..EpisodeStatsWire::default()
                 };
-                s.side
-                    .respond(call, &ControlResponse::ok(ControlKind::Reset, s.episode, s.stats_now()))?;
+                s.side.respond(
+                    call,
+                    &ControlResponse::ok(ControlKind::Reset, s.episode, s.stats_now()),
+                )?;
                 // The step-0 observation reaches only subscribers that exist when it is sent:
                 // wait for the policy side to be there.
                 if let Err(e) = s.side.wait_policy(opts.peer_timeout) {
@@ -173,12 +182,11 @@ pub fn serve(sim: &mut Sim, opts: &ServeOptions, mut log: impl FnMut(&str)) -> R
                     continue;
                 }
                 let episode = s.episode;
-                s.side
-                    .publish_observation(|o| {
-                        o.episode = episode;
-                        o.step = 0;
-                        o.sensor = first;
-                    })?;
+                s.side.publish_observation(|o| {
+                    o.episode = episode;
+                    o.step = 0;
+                    o.sensor = first;
+                })?;
                 pending = match opts.pacing {
                     Pacing::Lockstep => s.lockstep(horizon_steps, &mut log)?,
                     Pacing::Realtime => s.realtime(horizon_steps, &mut log)?,
@@ -195,8 +203,12 @@ fn check_scenario(s: &shared_types::scenario::Scenario) -> Result<(), String> {
         Terrain::Incline { slope_rad } if !(slope_rad.is_finite() && slope_rad.abs() < 0.8) => {
             Err(format!("incline slope {slope_rad} rad out of range"))
         }
-        Terrain::Rough { max_height_m } if !(max_height_m.is_finite() && (0.0..=0.5).contains(&max_height_m)) => {
-            Err(format!("rough terrain height {max_height_m} m out of range"))
+        Terrain::Rough { max_height_m }
+            if !(max_height_m.is_finite() && (0.0..=0.5).contains(&max_height_m)) =>
+        {
+            Err(format!(
+                "rough terrain height {max_height_m} m out of range"
+            ))
         }
         _ => Ok(()),
     }
@@ -219,7 +231,11 @@ impl Service<'_> {
 
     /// Steps with `q_target`, updates the stats and publishes the next observation; returns
     /// the episode's end, if this step ended it.
-    fn advance(&mut self, q_target: &[f64; NUM_JOINTS], horizon: u64) -> Result<Option<Done>, ServeError> {
+    fn advance(
+        &mut self,
+        q_target: &[f64; NUM_JOINTS],
+        horizon: u64,
+    ) -> Result<Option<Done>, ServeError> {
         // Targets were checked finite on receipt (`ActionSample::admit`); a refusal here would
         // be the sim's own limit check, reported as an aborted episode rather than a panic.
         let sample = match self.sim.step(q_target) {
@@ -268,7 +284,11 @@ impl Service<'_> {
         Ok(None)
     }
 
-    fn lockstep(&mut self, horizon: u64, log: &mut impl FnMut(&str)) -> Result<Option<ControlCall>, ServeError> {
+    fn lockstep(
+        &mut self,
+        horizon: u64,
+        log: &mut impl FnMut(&str),
+    ) -> Result<Option<ControlCall>, ServeError> {
         let mut step = 0u64;
         loop {
             match self
@@ -282,7 +302,10 @@ impl Service<'_> {
                     step += 1;
                 }
                 Err(WaitError::Refused { source, .. }) => {
-                    log(&format!("episode {} step {step}: refused action: {source}", self.episode));
+                    log(&format!(
+                        "episode {} step {step}: refused action: {source}",
+                        self.episode
+                    ));
                 }
                 Err(WaitError::ControlPending { .. }) => {
                     if let Some(call) = self.interrupt()? {
@@ -290,7 +313,10 @@ impl Service<'_> {
                     }
                 }
                 Err(e @ (WaitError::Timeout { .. } | WaitError::PeerGone { .. })) => {
-                    log(&format!("episode {} step {step}: peer lost: {e}", self.episode));
+                    log(&format!(
+                        "episode {} step {step}: peer lost: {e}",
+                        self.episode
+                    ));
                     self.stats.done = Done::PeerLost.code();
                     self.summary.peer_lost += 1;
                     let (episode, sensor) = (self.episode, *self.sim.sample());
@@ -307,7 +333,11 @@ impl Service<'_> {
         }
     }
 
-    fn realtime(&mut self, horizon: u64, log: &mut impl FnMut(&str)) -> Result<Option<ControlCall>, ServeError> {
+    fn realtime(
+        &mut self,
+        horizon: u64,
+        log: &mut impl FnMut(&str),
+    ) -> Result<Option<ControlCall>, ServeError> {
         let period = Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
         let stand = self.sim.stand_targets();
         let mut held = stand;
@@ -316,7 +346,10 @@ impl Service<'_> {
         let mut step = 0u64;
         loop {
             let budget = next.saturating_duration_since(Instant::now());
-            match self.side.wait_action(self.episode, step, budget, self.opts.wait) {
+            match self
+                .side
+                .wait_action(self.episode, step, budget, self.opts.wait)
+            {
                 Ok(action) => {
                     held = action.q_target;
                     misses_in_a_row = 0;

@@ -98,8 +98,18 @@ impl Experiment {
     pub fn episode(self, base: u64, i: u64, max_steps: u64) -> EpisodeSpec {
         let seed = seed::derive(base, Stream::Scenario, &[i]);
         let (scenario, stop) = match self {
-            Experiment::Survival => (Scenario::on(Terrain::Rough { max_height_m: 0.104 }), Some(100.0)),
-            Experiment::Adapt => (Scenario::on(Terrain::Rough { max_height_m: 0.128 }), Some(100.0)),
+            Experiment::Survival => (
+                Scenario::on(Terrain::Rough {
+                    max_height_m: 0.104,
+                }),
+                Some(100.0),
+            ),
+            Experiment::Adapt => (
+                Scenario::on(Terrain::Rough {
+                    max_height_m: 0.128,
+                }),
+                Some(100.0),
+            ),
             Experiment::Flat => (Scenario::flat(), None),
             Experiment::Push => (
                 Scenario {
@@ -149,8 +159,12 @@ impl std::str::FromStr for Shard {
         let (i, n) = s
             .split_once('/')
             .ok_or_else(|| format!("shard '{s}': expected k/n, e.g. 0/4"))?;
-        let index: u64 = i.parse().map_err(|_| format!("shard '{s}': k is not a number"))?;
-        let count: u64 = n.parse().map_err(|_| format!("shard '{s}': n is not a number"))?;
+        let index: u64 = i
+            .parse()
+            .map_err(|_| format!("shard '{s}': k is not a number"))?;
+        let count: u64 = n
+            .parse()
+            .map_err(|_| format!("shard '{s}': n is not a number"))?;
         if count == 0 || index >= count {
             return Err(format!("shard '{s}': need 0 ≤ k < n"));
         }
@@ -247,7 +261,9 @@ fn file_err(file: &Path, e: impl std::fmt::Display) -> EvalError {
 
 /// Hash of a config as printed in records.
 pub fn config_hash(cfg: &SimConfig) -> String {
-    hash::hex(trace::text_hash(&serde_json::to_string(cfg).unwrap_or_default()))
+    hash::hex(trace::text_hash(
+        &serde_json::to_string(cfg).unwrap_or_default(),
+    ))
 }
 
 /// Everything a run needs besides the backend.
@@ -271,7 +287,10 @@ pub struct EvalInputs<'a> {
 }
 
 /// Runs the plan's episodes (those of the shard) on the backend.
-pub fn run(backend: &mut dyn RolloutBackend, inputs: &EvalInputs<'_>) -> Result<EvalReport, EvalError> {
+pub fn run(
+    backend: &mut dyn RolloutBackend,
+    inputs: &EvalInputs<'_>,
+) -> Result<EvalReport, EvalError> {
     let plan = &inputs.plan;
     let policy = inputs
         .policy
@@ -348,7 +367,11 @@ pub fn run(backend: &mut dyn RolloutBackend, inputs: &EvalInputs<'_>) -> Result<
 }
 
 /// RMS, peaks and (push) recovery of an attitude series (degrees).
-pub fn attitude_metrics(experiment: Experiment, series_deg: &[[f64; 2]], spec: EpisodeSpec) -> AttitudeMetrics {
+pub fn attitude_metrics(
+    experiment: Experiment,
+    series_deg: &[[f64; 2]],
+    spec: EpisodeSpec,
+) -> AttitudeMetrics {
     let n = series_deg.len().max(1) as f64;
     let rms = |k: usize| (series_deg.iter().map(|a| a[k] * a[k]).sum::<f64>() / n).sqrt();
     let dt = 0.01;
@@ -418,10 +441,15 @@ pub fn summary_json(report: &EvalReport) -> serde_json::Value {
     v["mean_steps"] = mean(&|r| r.result.steps as f64).into();
     v["dead"] = report.records.iter().filter(|r| !r.alive()).count().into();
     v["alive"] = report.records.iter().filter(|r| r.alive()).count().into();
-    let with_att: Vec<&AttitudeMetrics> = report.records.iter().filter_map(|r| r.attitude.as_ref()).collect();
+    let with_att: Vec<&AttitudeMetrics> = report
+        .records
+        .iter()
+        .filter_map(|r| r.attitude.as_ref())
+        .collect();
     if !with_att.is_empty() {
         let k = with_att.len() as f64;
-        let avg = |f: &dyn Fn(&AttitudeMetrics) -> f64| with_att.iter().map(|m| f(m)).sum::<f64>() / k;
+        let avg =
+            |f: &dyn Fn(&AttitudeMetrics) -> f64| with_att.iter().map(|m| f(m)).sum::<f64>() / k;
         v["roll_rms_deg"] = avg(&|m| m.roll_rms_deg).into();
         v["pitch_rms_deg"] = avg(&|m| m.pitch_rms_deg).into();
         v["roll_peak_deg"] = avg(&|m| m.roll_peak_deg).into();
@@ -460,7 +488,9 @@ pub fn read(dir: &Path) -> Result<EvalReport, EvalError> {
     let text = std::fs::read_to_string(&p).map_err(|e| file_err(&p, e))?;
     let mut lines = text.lines().enumerate();
     let plan: EvalPlan = match lines.next() {
-        Some((_, l)) => serde_json::from_str(l).map_err(|e| file_err(&p, format!("line 1: {e}")))?,
+        Some((_, l)) => {
+            serde_json::from_str(l).map_err(|e| file_err(&p, format!("line 1: {e}")))?
+        }
         None => return Err(file_err(&p, "empty file")),
     };
     let mut records = Vec::new();
@@ -503,7 +533,10 @@ pub fn merge(dirs: &[&Path]) -> Result<EvalReport, EvalError> {
         if r.index != want {
             return Err(EvalError::Merge {
                 file: "shards".into(),
-                message: format!("episode {want} is missing or duplicated (found {})", r.index),
+                message: format!(
+                    "episode {want} is missing or duplicated (found {})",
+                    r.index
+                ),
             });
         }
     }

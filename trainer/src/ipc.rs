@@ -62,11 +62,17 @@ impl IpcRolloutError {
     /// Whether restarting the sim and running again can help (the sim died, hung, or lost
     /// us), as opposed to a deterministic failure that would recur.
     pub fn retryable(&self) -> bool {
-        !matches!(self, IpcRolloutError::Rollout(_) | IpcRolloutError::Refused { .. })
+        !matches!(
+            self,
+            IpcRolloutError::Rollout(_) | IpcRolloutError::Refused { .. }
+        )
     }
 }
 
-fn next_observation(side: &mut PolicySide, mode: WaitMode) -> Result<ObservationSample, IpcRolloutError> {
+fn next_observation(
+    side: &mut PolicySide,
+    mode: WaitMode,
+) -> Result<ObservationSample, IpcRolloutError> {
     loop {
         match side.wait_observation(OBSERVATION_TIMEOUT, mode) {
             Ok(o) => return Ok(o),
@@ -200,10 +206,26 @@ pub fn spawn_sim_server(instance: &str, sim_args: &[OsString]) -> std::io::Resul
         }
         (g, s)
     };
-    let child = Command::new(sibling_binary("sim-server"))
-        .args(global)
+    let mut cmd = Command::new(sibling_binary("sim-server"));
+    cmd.args(global)
         .args(["serve", "--instance", instance])
-        .args(serve)
+        .args(serve);
+    spawn_guarded(cmd)
+}
+
+/// Starts a child that dies with this process (`PR_SET_PDEATHSIG`), with no standard I/O.
+pub fn spawn_guarded(mut cmd: Command) -> std::io::Result<ChildGuard> {
+    // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let child = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -222,16 +244,24 @@ pub struct SimWorker {
 impl SimWorker {
     /// Starts the process and connects to it.
     pub fn start(instance: &str, sim_args: &[OsString]) -> Result<Self, String> {
-        let process = spawn_sim_server(instance, sim_args)
-            .map_err(|e| format!("cannot start {}: {e}", sibling_binary("sim-server").display()))?;
+        let process = spawn_sim_server(instance, sim_args).map_err(|e| {
+            format!(
+                "cannot start {}: {e}",
+                sibling_binary("sim-server").display()
+            )
+        })?;
         let side = PolicySide::create(instance).map_err(|e| e.to_string())?;
-        side.wait_for_server(REQUEST_TIMEOUT).map_err(|e| e.to_string())?;
+        side.wait_for_server(REQUEST_TIMEOUT)
+            .map_err(|e| e.to_string())?;
         Ok(Self { process, side })
     }
 
     /// Asks the server to shut down and reaps it (killing it if it does not exit in 5 s).
     pub fn shutdown(self) {
-        let SimWorker { mut process, mut side } = self;
+        let SimWorker {
+            mut process,
+            mut side,
+        } = self;
         let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(2));
         drop(side);
         process.wait_timeout(Duration::from_secs(5));
@@ -286,7 +316,9 @@ impl IpcPool {
                 ready_tx.clone(),
             );
             threads.push(std::thread::spawn(move || {
-                worker(k, &instance, &setup, &sim_args, rx, &attempts, &restarts, crash, ready)
+                worker(
+                    k, &instance, &setup, &sim_args, rx, &attempts, &restarts, crash, ready,
+                )
             }));
             jobs.push(tx);
         }
@@ -308,11 +340,6 @@ impl IpcPool {
             threads,
             restarts,
         })
-    }
-
-    /// How many times a worker restarted its sim-server.
-    pub fn restarts(&self) -> u64 {
-        self.restarts.load(Ordering::Relaxed)
     }
 }
 
@@ -357,7 +384,9 @@ fn worker(
     while let Ok(batch) = jobs.recv() {
         loop {
             let i = batch.next.fetch_add(1, Ordering::Relaxed);
-            let Some(task) = batch.tasks.get(i) else { break };
+            let Some(task) = batch.tasks.get(i) else {
+                break;
+            };
             let mut last_error = String::new();
             let mut outcome = None;
             for _attempt in 0..MAX_ATTEMPTS {
@@ -475,6 +504,10 @@ impl RolloutBackend for IpcPool {
     fn workers(&self) -> usize {
         self.jobs.len()
     }
+
+    fn restarts(&self) -> u64 {
+        self.restarts.load(Ordering::Relaxed)
+    }
 }
 
 /// Runs one episode with both the sim and the controller in other processes (`sim-server
@@ -537,7 +570,12 @@ pub fn run_episode_runtime(
                     state_hash: st.state_hash,
                 })
             }
-            other => return Err(IpcRolloutError::Ended { instance, done: other }),
+            other => {
+                return Err(IpcRolloutError::Ended {
+                    instance,
+                    done: other,
+                })
+            }
         }
     }
 }

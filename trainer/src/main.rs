@@ -79,6 +79,19 @@ enum Command {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+    /// Time one ARS iteration at the paper's size (16 directions × 2 rollouts × 5000 steps,
+    /// plus the evaluation rollout) with 1 and with 2 sim-server workers.
+    Bench {
+        /// Directions (paper: 16).
+        #[arg(long, default_value_t = 16)]
+        directions: usize,
+        /// Steps per episode (paper: 5000).
+        #[arg(long, default_value_t = 5000)]
+        episode_steps: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Join the folders of a sharded evaluation (`eval --shard k/n --out DIR`) into the table an
     /// unsharded run prints.
     Merge {
@@ -92,6 +105,29 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// Where a batch of rollouts runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum PoolVia {
+    /// `sim-server serve` processes over iceoryx2, one per worker.
+    Ipc,
+    /// Threads of this process, one sim each.
+    Inproc,
+}
+
+/// The rollout backend a command asked for.
+fn make_backend(
+    via: PoolVia,
+    setup: &trainer::pool::ControllerSetup,
+    workers: usize,
+    sim_args: Vec<std::ffi::OsString>,
+    crash: Option<ipc::CrashInjection>,
+) -> Result<Box<dyn trainer::pool::RolloutBackend>> {
+    Ok(match via {
+        PoolVia::Inproc => Box::new(trainer::pool::InProcessPool::new(setup, workers)?),
+        PoolVia::Ipc => Box::new(ipc::IpcPool::new(setup, workers, sim_args, crash)?),
+    })
 }
 
 #[derive(clap::Args)]
@@ -113,6 +149,9 @@ struct EvalArgs {
     /// Rollout workers.
     #[arg(long, default_value_t = 2)]
     workers: usize,
+    /// Where the rollouts run: ipc (sim-server processes, the default) or inproc (threads).
+    #[arg(long, value_enum, default_value = "ipc")]
+    via: PoolVia,
     /// Base seed of the episodes.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -174,6 +213,15 @@ struct TrainArgs {
     /// Stop after this many completed iterations, as if killed (tests of --resume).
     #[arg(long, hide = true)]
     stop_after: Option<u64>,
+    /// Where the rollouts run: ipc (sim-server processes, the default) or inproc (threads).
+    #[arg(long, value_enum, default_value = "ipc")]
+    via: PoolVia,
+    /// Test-only: kill the sim-server running rollout attempt N (counted from 0) after
+    /// --inject-crash-steps steps, once, to exercise the restart path.
+    #[arg(long, hide = true)]
+    inject_crash: Option<u64>,
+    #[arg(long, hide = true, default_value_t = 20)]
+    inject_crash_steps: u64,
     /// No progress bar; print one JSON summary.
     #[arg(long)]
     json: bool,
@@ -216,18 +264,13 @@ fn rollout_runtime(
     let args = sim_args(urdf, config);
     let _sim = ipc::spawn_sim_server(&instance, &args).context("starting sim-server")?;
     let mut runtime = std::process::Command::new(ipc::sibling_binary("policy-runtime"));
-    runtime.args(&args).args(["run", "--instance", &instance, "--policy", policy]);
+    runtime
+        .args(&args)
+        .args(["run", "--instance", &instance, "--policy", policy]);
     if policy == "zero" {
         runtime.args(["--obs", &file.observation_space.to_string()]);
     }
-    let _rt = ipc::ChildGuard(
-        runtime
-            .stdin(std::process::Stdio::null())
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .context("starting policy-runtime")?,
-    );
+    let _rt = ipc::spawn_guarded(runtime).context("starting policy-runtime")?;
     let mut client = shared_types::ipc::ControlClient::create(&instance)?;
     client.wait_for_server(ipc::REQUEST_TIMEOUT)?;
     let started = std::time::Instant::now();
@@ -295,8 +338,12 @@ fn main() -> Result<()> {
             let (r, wall_s) = match via {
                 Via::Inproc => {
                     let kin = RobotKinematics::from_description(&desc);
-                    let mut controller =
-                        Controller::new(&kin, file.to_policy(&policy)?, file.gait, cfg.control_dt_s)?;
+                    let mut controller = Controller::new(
+                        &kin,
+                        file.to_policy(&policy)?,
+                        file.gait,
+                        cfg.control_dt_s,
+                    )?;
                     let mut sim = Sim::new(desc, cfg)?;
                     let started = std::time::Instant::now();
                     let r = run_episode(&mut sim, &mut controller, &spec, |_, _| {})?;
@@ -304,12 +351,17 @@ fn main() -> Result<()> {
                 }
                 Via::Ipc => {
                     let kin = RobotKinematics::from_description(&desc);
-                    let mut controller =
-                        Controller::new(&kin, file.to_policy(&policy)?, file.gait, cfg.control_dt_s)?;
+                    let mut controller = Controller::new(
+                        &kin,
+                        file.to_policy(&policy)?,
+                        file.gait,
+                        cfg.control_dt_s,
+                    )?;
                     let instance = format!("rollout-{}", std::process::id());
                     let mut args = sim_args(&cli.urdf, &cli.config);
                     args.extend(["--wait".into(), wait.to_string().into()]);
-                    let mut w = ipc::SimWorker::start(&instance, &args).map_err(anyhow::Error::msg)?;
+                    let mut w =
+                        ipc::SimWorker::start(&instance, &args).map_err(anyhow::Error::msg)?;
                     let started = std::time::Instant::now();
                     let r = ipc::run_episode_ipc(
                         &mut w.side,
@@ -344,8 +396,8 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::Train(args) => train(args, desc, cfg, cli.urdf.as_deref())?,
-        Command::Eval(args) => eval(args, desc, cfg, cli.urdf.as_deref())?,
+        Command::Train(args) => train(args, desc, cfg, cli.urdf.as_deref(), &cli.config)?,
+        Command::Eval(args) => eval(args, desc, cfg, cli.urdf.as_deref(), &cli.config)?,
         Command::Replay { file, verify, csv } => {
             let name = file.display().to_string();
             let t = trainer::trace::load(&file)?;
@@ -359,6 +411,19 @@ fn main() -> Result<()> {
                 bail!("{name}: replay is not bit-identical");
             }
         }
+        Command::Bench {
+            directions,
+            episode_steps,
+            json,
+        } => bench(
+            desc,
+            cfg,
+            &cli.urdf,
+            &cli.config,
+            directions,
+            episode_steps,
+            json,
+        )?,
         Command::Merge { dirs, out, json } => {
             let refs: Vec<&std::path::Path> = dirs.iter().map(|d| d.as_path()).collect();
             let report = trainer::eval::merge(&refs)?;
@@ -367,6 +432,83 @@ fn main() -> Result<()> {
             }
             print_summary(&report, json);
         }
+    }
+    Ok(())
+}
+
+/// `trainer bench`: one iteration's batch, timed, with 1 and 2 workers.
+fn bench(
+    desc: RobotDescription,
+    cfg: SimConfig,
+    urdf: &Option<PathBuf>,
+    config: &Option<PathBuf>,
+    directions: usize,
+    episode_steps: u64,
+    json: bool,
+) -> Result<()> {
+    use trainer::ars::ArsConfig;
+    use trainer::pool::ControllerSetup;
+    use trainer::train::{self, TrainPlan, TrainState};
+    let plan = TrainPlan {
+        ars: ArsConfig {
+            directions,
+            top_b: directions,
+            episode_steps,
+            ..ArsConfig::default()
+        },
+        iterations: 1,
+        gait: Default::default(),
+        sim: cfg.clone(),
+        robot: desc.source.clone(),
+    };
+    plan.ars.validate()?;
+    let state = TrainState::new(plan.clone());
+    let (tasks, _) = train::iteration_tasks(&state, true);
+    let setup = ControllerSetup {
+        robot: desc,
+        sim: cfg,
+        obs: plan.ars.obs,
+        gait: plan.gait.clone(),
+    };
+    let mut measured = Vec::new();
+    for workers in [1usize, 2] {
+        let mut backend =
+            make_backend(PoolVia::Ipc, &setup, workers, sim_args(urdf, config), None)?;
+        let started = std::time::Instant::now();
+        let outcomes = backend.run_batch(&tasks)?;
+        let wall = started.elapsed().as_secs_f64();
+        let steps: u64 = outcomes.iter().map(|o| o.result.steps).sum();
+        measured.push((workers, wall, steps));
+    }
+    let (_, w1, steps) = measured[0];
+    let (_, w2, _) = measured[1];
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "rollouts": tasks.len(),
+                "simulated_steps": steps,
+                "iteration_s_1_worker": w1,
+                "iteration_s_2_workers": w2,
+                "steps_per_s_1_worker": steps as f64 / w1,
+                "steps_per_s_2_workers": steps as f64 / w2,
+                "scaling_2_over_1": w1 / w2,
+            })
+        );
+    } else {
+        println!(
+            "one ARS iteration: {} rollouts ({directions} directions x 2 + evaluation) of up to {episode_steps} steps, {steps} simulated steps",
+            tasks.len()
+        );
+        println!(
+            "  1 worker : {w1:>7.2} s  {:>8.0} steps/s",
+            steps as f64 / w1
+        );
+        println!(
+            "  2 workers: {w2:>7.2} s  {:>8.0} steps/s  (scaling {:.2}x)",
+            steps as f64 / w2,
+            w1 / w2
+        );
     }
     Ok(())
 }
@@ -385,9 +527,10 @@ fn eval(
     desc: RobotDescription,
     cfg: SimConfig,
     urdf: Option<&std::path::Path>,
+    config: &Option<PathBuf>,
 ) -> Result<()> {
     use trainer::eval::{self, EvalInputs, EvalPlan};
-    use trainer::pool::{ControllerSetup, InProcessPool};
+    use trainer::pool::ControllerSetup;
     let file = load_policy(&args.policy, args.obs)?;
     let policy_json = file.to_json_string()?;
     let exp = args.experiment;
@@ -400,7 +543,9 @@ fn eval(
         config_hash: eval::config_hash(&cfg),
     };
     let robot_urdf = match urdf {
-        Some(p) => std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
+        }
         None => shared_types::robot::BUNDLED_URDF.to_string(),
     };
     let trace_dir = if args.trace {
@@ -420,7 +565,13 @@ fn eval(
         obs: file.observation_space,
         gait: file.gait.clone(),
     };
-    let mut backend = InProcessPool::new(&setup, args.workers)?;
+    let mut backend = make_backend(
+        args.via,
+        &setup,
+        args.workers,
+        sim_args(&urdf.map(PathBuf::from), &config),
+        None,
+    )?;
     let inputs = EvalInputs {
         plan,
         policy: &file,
@@ -431,7 +582,7 @@ fn eval(
         shard: args.shard,
         trace_dir: trace_dir.as_deref(),
     };
-    let report = eval::run(&mut backend, &inputs)?;
+    let report = eval::run(backend.as_mut(), &inputs)?;
     if let Some(out) = &args.out {
         eval::write(&report, out)?;
         trainer::report::eval_figures(&report, out)?;
@@ -445,10 +596,11 @@ fn train(
     desc: RobotDescription,
     cfg: SimConfig,
     urdf: Option<&std::path::Path>,
+    config: &Option<PathBuf>,
 ) -> Result<()> {
     use indicatif::{ProgressBar, ProgressStyle};
     use trainer::ars::ArsConfig;
-    use trainer::pool::{ControllerSetup, InProcessPool};
+    use trainer::pool::ControllerSetup;
     use trainer::train::{self, TrainPlan};
 
     let plan = TrainPlan {
@@ -482,7 +634,17 @@ fn train(
         obs: plan.ars.obs,
         gait: plan.gait.clone(),
     };
-    let mut backend = InProcessPool::new(&setup, args.workers)?;
+    let crash = args.inject_crash.map(|at| ipc::CrashInjection {
+        at,
+        after_steps: args.inject_crash_steps,
+    });
+    let mut backend = make_backend(
+        args.via,
+        &setup,
+        args.workers,
+        sim_args(&urdf.map(PathBuf::from), &config),
+        crash,
+    )?;
     let bar = if args.json {
         ProgressBar::hidden()
     } else {
@@ -510,13 +672,19 @@ fn train(
         ));
     }
     let started = std::time::Instant::now();
-    train::run(&mut backend, &folder, &mut state, args.stop_after, |p| {
-        bar.set_position(p.done);
-        bar.set_message(format!(
-            "eval return/step {:+.4}, {:.0} sim steps/s",
-            p.row.eval_return_per_step, p.steps_per_s
-        ));
-    })?;
+    train::run(
+        backend.as_mut(),
+        &folder,
+        &mut state,
+        args.stop_after,
+        |p| {
+            bar.set_position(p.done);
+            bar.set_message(format!(
+                "eval return/step {:+.4}, {:.0} sim steps/s",
+                p.row.eval_return_per_step, p.steps_per_s
+            ));
+        },
+    )?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     let best = state.best.as_ref();
@@ -529,6 +697,7 @@ fn train(
                 "final_eval_return_per_step": state.curve.last().map(|r| r.eval_return_per_step),
                 "best_iteration": best.map(|b| b.iteration),
                 "best_eval_return_per_step": best.map(|b| b.eval_return_per_step),
+                "worker_restarts": backend.restarts(),
                 "theta_hash": shared_types::hash::hex({
                     let mut h = shared_types::hash::StateHasher::new();
                     h.bytes(&train::theta_bytes(&state.theta));

@@ -7,12 +7,12 @@
 
 use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
 use crate::trace::TraceStep;
-use shared_types::sample::SensorSample;
 use policy_runtime::{Controller, GaitConfig, Normalizer, Policy, PolicyError};
 use shared_types::config::SimConfig;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
+use shared_types::sample::SensorSample;
 use sim_server::Sim;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -59,7 +59,8 @@ impl Recorder {
         if record == Record::Nothing {
             return;
         }
-        self.attitude.push([sample.imu.roll_rad, sample.imu.pitch_rad]);
+        self.attitude
+            .push([sample.imu.roll_rad, sample.imu.pitch_rad]);
         if record == Record::Trace {
             self.steps.push(TraceStep {
                 q_target: *q_target,
@@ -108,6 +109,10 @@ pub trait RolloutBackend {
     fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError>;
     /// Number of workers.
     fn workers(&self) -> usize;
+    /// How many times a worker had to be restarted (0 for backends that cannot fail so).
+    fn restarts(&self) -> u64 {
+        0
+    }
 }
 
 /// Everything a worker needs to build its controller.

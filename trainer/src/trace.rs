@@ -136,7 +136,8 @@ pub fn rebuild(header: &TraceHeader, file: &str) -> Result<(Sim, Controller), Re
         header.sim.control_dt_s,
     )
     .map_err(|e| inputs("policy", e.to_string()))?;
-    let sim = Sim::new(robot, header.sim.clone()).map_err(|e| inputs("sim config", e.to_string()))?;
+    let sim =
+        Sim::new(robot, header.sim.clone()).map_err(|e| inputs("sim config", e.to_string()))?;
     Ok((sim, controller))
 }
 
@@ -146,10 +147,9 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
     let mut k = 0usize;
     let mut first_divergence = None;
     let result = run_episode(&mut sim, &mut controller, &trace.header.spec, |s, q| {
-        let same = trace
-            .steps
-            .get(k)
-            .is_some_and(|t| bits_equal(&t.sample, s) && t.q_target.map(f64::to_bits) == q.map(f64::to_bits));
+        let same = trace.steps.get(k).is_some_and(|t| {
+            bits_equal(&t.sample, s) && t.q_target.map(f64::to_bits) == q.map(f64::to_bits)
+        });
         if !same && first_divergence.is_none() {
             first_divergence = Some(k);
         }
@@ -173,7 +173,9 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
 fn bits_equal(a: &SensorSample, b: &SensorSample) -> bool {
     // Compare through the serialized bits: every f64 by its bit pattern, so -0.0 ≠ 0.0 and
     // NaN == NaN, as a bit-identical replay means.
-    let enc = |s: &SensorSample| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap_or_default();
+    let enc = |s: &SensorSample| {
+        bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap_or_default()
+    };
     enc(a) == enc(b)
 }
 
@@ -190,7 +192,9 @@ pub fn load(path: &Path) -> Result<Trace, ContainerError> {
 /// The trace as CSV: one row per step with time, IMU, joint angles, targets, GRFs, contacts,
 /// reward and base position.
 pub fn to_csv(trace: &Trace) -> String {
-    let mut s = String::from("step,time_s,roll_rad,pitch_rad,omega_x,omega_y,omega_z,alpha_x,alpha_y,alpha_z");
+    let mut s = String::from(
+        "step,time_s,roll_rad,pitch_rad,omega_x,omega_y,omega_z,alpha_x,alpha_y,alpha_z",
+    );
     for i in 0..12 {
         s += &format!(",q{i}");
     }

@@ -272,7 +272,9 @@ pub fn open(
     Ok((folder, TrainState::new(plan)))
 }
 
-fn tasks_for(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, Vec<Vec<f64>>) {
+/// The batch of the next iteration: the evaluation rollout of θ, then (with `explore`) the
+/// 2 × directions perturbed rollouts in (direction, +/−) order; and the directions' noise.
+pub fn iteration_tasks(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, Vec<Vec<f64>>) {
     let ars = &state.plan.ars;
     let it = state.iterations_done;
     let scenario = training_scenario(ars);
@@ -369,7 +371,7 @@ pub fn run(
             return Ok(());
         }
         let explore = state.iterations_done < state.plan.iterations;
-        let (tasks, noise) = tasks_for(state, explore);
+        let (tasks, noise) = iteration_tasks(state, explore);
         let start = Instant::now();
         let outcomes = backend.run_batch(&tasks)?;
         let wall_s = start.elapsed().as_secs_f64();

@@ -149,7 +149,10 @@ impl PolicySide {
                         Err(source) => {
                             self.counters.refused_samples += 1;
                             return Err(WaitError::Refused {
-                                service: self.control.services.service_ref(ServiceKind::Observation),
+                                service: self
+                                    .control
+                                    .services
+                                    .service_ref(ServiceKind::Observation),
                                 source,
                             });
                         }
@@ -184,7 +187,10 @@ impl PolicySide {
                 }
                 Err(source) => {
                     return Err(WaitError::Listener {
-                        service: self.control.services.service_ref(ServiceKind::ObservationEvent),
+                        service: self
+                            .control
+                            .services
+                            .service_ref(ServiceKind::ObservationEvent),
                         source,
                     })
                 }

@@ -1,0 +1,315 @@
+//! The three rollout paths agree, parallel instances stay apart, and the faults of a real
+//! deployment (a dead policy, a killed server, bad samples) are handled, over real processes.
+
+use quadsim_tests::{bin, run_json};
+use shared_types::ipc::{ControlClient, PolicySide, WaitError, WaitMode};
+use shared_types::scenario::Scenario;
+use shared_types::wire::{ControlRequest, ControlResponse, Done};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A child process killed on drop.
+struct Proc(Child);
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+impl Proc {
+    fn kill9(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+    fn exited_within(&mut self, t: Duration) -> bool {
+        let start = Instant::now();
+        while start.elapsed() < t {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        false
+    }
+}
+
+fn spawn(name: &str, args: &[&str]) -> Proc {
+    Proc(
+        Command::new(bin(name))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("start {name}: {e}")),
+    )
+}
+
+/// An instance name whose leftovers (dead nodes' shared memory) are removed on drop. Declare
+/// it before the processes so that it drops after them.
+struct Instance(String);
+impl Drop for Instance {
+    fn drop(&mut self) {
+        let _ = shared_types::ipc::remove_stale_resources(&self.0);
+    }
+}
+impl std::ops::Deref for Instance {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+fn instance(tag: &str) -> Instance {
+    Instance(format!("e2e-{tag}-{}", std::process::id()))
+}
+
+fn hash_via(via: &str, terrain: &str, seed: &str) -> String {
+    let v = run_json(
+        "trainer",
+        &[
+            "rollout",
+            "--via",
+            via,
+            "--terrain",
+            terrain,
+            "--seed",
+            seed,
+            "--steps",
+            "300",
+            "--json",
+        ],
+    );
+    v["state_hash"].as_str().unwrap().to_string()
+}
+
+#[test]
+fn inproc_ipc_and_runtime_give_the_same_state_hash() {
+    for terrain in ["flat", "rough:0.104"] {
+        let a = hash_via("inproc", terrain, "3");
+        let b = hash_via("ipc", terrain, "3");
+        let c = hash_via("runtime", terrain, "3");
+        assert_eq!(a, b, "{terrain}: inproc vs ipc");
+        assert_eq!(a, c, "{terrain}: inproc vs runtime");
+    }
+}
+
+#[test]
+fn two_instances_at_once_each_match_their_inproc_hash() {
+    let run = |seed: &'static str| std::thread::spawn(move || hash_via("ipc", "rough:0.104", seed));
+    let (a, b) = (run("11"), run("12"));
+    let (a, b) = (a.join().unwrap(), b.join().unwrap());
+    assert_ne!(a, b);
+    assert_eq!(a, hash_via("inproc", "rough:0.104", "11"));
+    assert_eq!(b, hash_via("inproc", "rough:0.104", "12"));
+}
+
+fn stats(client: &mut ControlClient) -> ControlResponse {
+    client
+        .request(&ControlRequest::stats(), Duration::from_secs(5))
+        .expect("stats")
+}
+
+fn wait_until(what: &str, t: Duration, mut f: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !f() {
+        assert!(start.elapsed() < t, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
+    let name = instance("deadpolicy");
+    let _server = spawn(
+        "sim-server",
+        &["serve", "--instance", &*name, "--peer-timeout-s", "1"],
+    );
+    let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let mut client = ControlClient::create(&*name).unwrap();
+    client.wait_for_server(Duration::from_secs(20)).unwrap();
+    let r = client
+        .request(
+            &ControlRequest::reset(1, &Scenario::flat(), 0),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    assert!(r.is_ok());
+    wait_until("steps", Duration::from_secs(20), || {
+        stats(&mut client).stats.steps > 50
+    });
+    policy.kill9();
+    let killed_at = Instant::now();
+    wait_until("peer lost", Duration::from_secs(5), || {
+        stats(&mut client).stats.done == Done::PeerLost.code()
+    });
+    assert!(
+        killed_at.elapsed() < Duration::from_secs(4),
+        "noticed within the timeout"
+    );
+    // A restarted peer and a new reset work.
+    let _policy2 = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let r = client
+        .request(
+            &ControlRequest::reset(2, &Scenario::flat(), 100),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    assert!(r.is_ok(), "reset after peer loss");
+    wait_until("second episode to finish", Duration::from_secs(20), || {
+        let s = stats(&mut client).stats;
+        s.done == Done::Horizon.code() && s.steps == 100
+    });
+    let _ = client.request(&ControlRequest::shutdown(), Duration::from_secs(5));
+}
+
+#[test]
+fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
+    let name = instance("realtime");
+    let _server = spawn(
+        "sim-server",
+        &["serve", "--instance", &*name, "--mode", "realtime"],
+    );
+    let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let mut client = ControlClient::create(&*name).unwrap();
+    client.wait_for_server(Duration::from_secs(20)).unwrap();
+    client
+        .request(
+            &ControlRequest::reset(1, &Scenario::flat(), 0),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    wait_until("steps", Duration::from_secs(10), || {
+        stats(&mut client).stats.steps > 50
+    });
+    policy.kill9();
+    std::thread::sleep(Duration::from_millis(1500));
+    let s = stats(&mut client).stats;
+    assert_eq!(s.done, Done::Running.code(), "realtime keeps running");
+    assert!(
+        s.deadline_misses >= 50,
+        "misses counted: {}",
+        s.deadline_misses
+    );
+    assert!(
+        s.base_pos_f_world[2] > 0.12,
+        "still standing: base z {}",
+        s.base_pos_f_world[2]
+    );
+    let _ = client.request(&ControlRequest::shutdown(), Duration::from_secs(5));
+}
+
+#[test]
+fn a_killed_server_leaves_nothing_that_stops_the_next_one() {
+    let name = instance("kill9");
+    let mut first = spawn("sim-server", &["serve", "--instance", &*name]);
+    let mut client = ControlClient::create(&*name).unwrap();
+    client.wait_for_server(Duration::from_secs(20)).unwrap();
+    let _ = stats(&mut client);
+    first.kill9();
+    // A client waiting on the dead server gets an error, not a hang.
+    let start = Instant::now();
+    let e = client.request(&ControlRequest::stats(), Duration::from_secs(3));
+    assert!(e.is_err(), "request to a dead server must fail");
+    assert!(start.elapsed() < Duration::from_secs(5));
+    drop(client);
+    let _second = spawn("sim-server", &["serve", "--instance", &*name]);
+    let mut client = ControlClient::create(&*name).unwrap();
+    client.wait_for_server(Duration::from_secs(20)).unwrap();
+    let _policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let r = client
+        .request(
+            &ControlRequest::reset(1, &Scenario::flat(), 20),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    assert!(r.is_ok());
+    wait_until("episode on the new server", Duration::from_secs(20), || {
+        stats(&mut client).stats.done == Done::Horizon.code()
+    });
+    let _ = client.request(&ControlRequest::shutdown(), Duration::from_secs(5));
+}
+
+#[test]
+fn policy_runtime_exits_when_its_server_is_killed() {
+    let name = instance("orphan");
+    let mut server = spawn("sim-server", &["serve", "--instance", &*name]);
+    let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let mut client = ControlClient::create(&*name).unwrap();
+    client.wait_for_server(Duration::from_secs(20)).unwrap();
+    client
+        .request(
+            &ControlRequest::reset(1, &Scenario::flat(), 0),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    wait_until("steps", Duration::from_secs(10), || {
+        stats(&mut client).stats.steps > 20
+    });
+    server.kill9();
+    assert!(
+        policy.exited_within(Duration::from_secs(5)),
+        "policy-runtime must not hang"
+    );
+}
+
+#[test]
+fn bad_actions_are_refused_and_counted_by_a_real_server() {
+    let name = instance("badaction");
+    let _server = spawn("sim-server", &["serve", "--instance", &*name]);
+    let mut side = PolicySide::create(&*name).unwrap();
+    side.wait_for_server(Duration::from_secs(20)).unwrap();
+    let r = side
+        .request(
+            &ControlRequest::reset(1, &Scenario::flat(), 10),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    let episode = r.episode;
+    let obs = side
+        .wait_observation(Duration::from_secs(10), WaitMode::Event)
+        .unwrap();
+    assert_eq!(obs.step, 0);
+    let good = obs.sensor.q_joint;
+    // NaN target, a step from the future, another layout version: each refused.
+    side.publish_action(|a| {
+        a.episode = episode;
+        a.step = 0;
+        a.q_target = good;
+        a.q_target[3] = f64::NAN;
+    })
+    .unwrap();
+    side.publish_action(|a| {
+        a.episode = episode;
+        a.step = 5;
+        a.q_target = good;
+    })
+    .unwrap();
+    side.publish_action(|a| {
+        a.layout_version = 999;
+        a.episode = episode;
+        a.step = 0;
+        a.q_target = good;
+    })
+    .unwrap();
+    // The valid action still goes through.
+    side.publish_action(|a| {
+        a.episode = episode;
+        a.step = 0;
+        a.q_target = good;
+    })
+    .unwrap();
+    let next = loop {
+        match side.wait_observation(Duration::from_secs(10), WaitMode::Event) {
+            Ok(o) => break o,
+            Err(WaitError::Refused { .. }) => continue,
+            Err(e) => panic!("{e}"),
+        }
+    };
+    assert_eq!(next.step, 1);
+    let s = side
+        .request(&ControlRequest::stats(), Duration::from_secs(5))
+        .unwrap();
+    assert_eq!(s.stats.refused_samples, 3, "{:?}", s.stats);
+    let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(5));
+}
