@@ -1,0 +1,112 @@
+//! `trainer train` over real sim-server processes: worker count, kill and resume, a crashed
+//! worker, refused checkpoints.
+
+use quadsim_tests::{bin, run_failing, run_json, TempDir};
+use std::time::{Duration, Instant};
+
+const SMALL: [&str; 10] = [
+    "--iterations",
+    "3",
+    "--directions",
+    "3",
+    "--top-b",
+    "2",
+    "--episode-steps",
+    "200",
+    "--seed",
+    "5",
+];
+
+fn train(out: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["train", "--json", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(&SMALL);
+    args.extend_from_slice(extra);
+    run_json("trainer", &args)
+}
+
+#[test]
+fn same_theta_with_one_two_and_three_workers() {
+    let d = TempDir::new("workers");
+    let a = train(&d.join("w1"), &["--workers", "1"]);
+    let b = train(&d.join("w2"), &["--workers", "2"]);
+    let c = train(&d.join("w3"), &["--workers", "3"]);
+    assert_eq!(a["iterations"], 3);
+    assert_eq!(a["theta_hash"], b["theta_hash"]);
+    assert_eq!(a["theta_hash"], c["theta_hash"]);
+    let policy_a = std::fs::read(d.join("w1").join("policy.json")).unwrap();
+    let policy_c = std::fs::read(d.join("w3").join("policy.json")).unwrap();
+    assert_eq!(policy_a, policy_c, "policy files identical byte for byte");
+}
+
+#[test]
+fn killed_run_resumed_ends_with_the_same_theta() {
+    let d = TempDir::new("resume");
+    let whole = train(&d.join("whole"), &[]);
+    let out = d.join("killed");
+    let mut args: Vec<String> = ["train", "--json", "--out", out.to_str().unwrap()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    args.extend(SMALL.iter().map(|s| s.to_string()));
+    let mut child = std::process::Command::new(bin("trainer"))
+        .args(&args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it (SIGKILL) as soon as its first iteration is checkpointed.
+    let curve = out.join("curve.csv");
+    let start = Instant::now();
+    loop {
+        let rows = std::fs::read_to_string(&curve)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if rows >= 2 {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let resumed = train(&out, &["--resume"]);
+    assert_eq!(whole["theta_hash"], resumed["theta_hash"]);
+}
+
+#[test]
+fn a_crashed_worker_changes_nothing() {
+    let d = TempDir::new("crash");
+    let clean = train(&d.join("clean"), &["--workers", "2"]);
+    let crashed = train(
+        &d.join("crashed"),
+        &["--workers", "2", "--inject-crash", "4"],
+    );
+    assert_eq!(crashed["worker_restarts"], 1, "{crashed}");
+    assert_eq!(clean["theta_hash"], crashed["theta_hash"]);
+}
+
+#[test]
+fn truncated_or_foreign_checkpoints_are_refused() {
+    let d = TempDir::new("badckpt");
+    let out = d.join("run");
+    train(&out, &[]);
+    let ckpt = out.join("checkpoint.bin");
+    let bytes = std::fs::read(&ckpt).unwrap();
+    std::fs::write(&ckpt, &bytes[..bytes.len() / 2]).unwrap();
+    let mut args = vec!["train", "--resume", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(&SMALL);
+    let err = run_failing("trainer", &args);
+    assert!(
+        err.contains("checkpoint.bin") && err.contains("truncated"),
+        "{err}"
+    );
+    std::fs::write(&ckpt, b"{\"not\": \"a checkpoint\"}").unwrap();
+    let err = run_failing("trainer", &args);
+    assert!(err.contains("not a quadsim checkpoint"), "{err}");
+    // Nothing else in the folder was touched by the refused runs.
+    assert!(out.join("policy.json").exists() && out.join("curve.csv").exists());
+}
