@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// The ground.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Terrain {
     /// A flat plane at z = 0.
     Flat,

@@ -687,6 +687,11 @@ fn train(
     )?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
+    let label = plan.ars.obs.to_string();
+    if let Err(e) = trainer::report::training_curve(&[(&label, &state.curve)], &folder.dir, "curve") {
+        // The run itself is complete and saved; a missing font only costs the figure.
+        eprintln!("note: curve.png/curve.svg not written: {e}");
+    }
     let best = state.best.as_ref();
     if args.json {
         println!(

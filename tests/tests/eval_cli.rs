@@ -1,0 +1,126 @@
+//! The paper's evaluations as commands: tables that add up, bit-exact replay, sharding.
+
+use quadsim_tests::{run, run_failing, run_json, TempDir};
+
+const EXPERIMENTS: [&str; 5] = ["survival", "adapt", "flat", "push", "slope"];
+
+fn trained_policy(dir: &TempDir) -> String {
+    let out = dir.join("train");
+    run_json(
+        "trainer",
+        &[
+            "train", "--json", "--out", out.to_str().unwrap(), "--iterations", "1", "--directions",
+            "2", "--top-b", "2", "--episode-steps", "150", "--seed", "3",
+        ],
+    );
+    out.join("policy.json").to_str().unwrap().to_string()
+}
+
+#[test]
+fn every_evaluation_adds_up_for_zero_and_trained_policies() {
+    let dir = TempDir::new("evals");
+    let trained = trained_policy(&dir);
+    for policy in ["zero", trained.as_str()] {
+        for exp in EXPERIMENTS {
+            let v = run_json(
+                "trainer",
+                &["eval", exp, "--policy", policy, "--episodes", "3", "--max-steps", "300", "--json"],
+            );
+            assert_eq!(v["experiment"], exp);
+            assert_eq!(v["episodes"], 3);
+            let dead = v["dead"].as_u64().unwrap();
+            let alive = v["alive"].as_u64().unwrap();
+            assert_eq!(dead + alive, 3, "{exp}: {v}");
+            if let Some(bins) = v["bins"].as_array() {
+                let sum: u64 = bins
+                    .iter()
+                    .map(|b| b["dead"].as_u64().unwrap() + b["alive"].as_u64().unwrap())
+                    .sum();
+                assert_eq!(sum, 3, "{exp}: bins {v}");
+                assert_eq!(bins.len(), 3);
+            } else {
+                assert!(v["roll_rms_deg"].as_f64().unwrap() > 0.0, "{exp}: {v}");
+            }
+        }
+    }
+}
+
+#[test]
+fn figures_and_records_are_written() {
+    let dir = TempDir::new("evalfiles");
+    let out = dir.join("survival");
+    run_json(
+        "trainer",
+        &["eval", "survival", "--episodes", "2", "--max-steps", "200", "--out", out.to_str().unwrap(), "--json"],
+    );
+    for f in ["episodes.jsonl", "summary.json", "survival-distance.png", "survival-distance.svg", "survival-time.png"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let lines = std::fs::read_to_string(out.join("episodes.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 3, "plan line + 2 episodes");
+}
+
+#[test]
+fn recorded_episode_replays_bit_for_bit_and_a_flipped_byte_is_caught() {
+    let dir = TempDir::new("replay");
+    let out = dir.join("push");
+    run_json(
+        "trainer",
+        &["eval", "push", "--episodes", "1", "--max-steps", "400", "--trace", "--out", out.to_str().unwrap(), "--json"],
+    );
+    let trace = out.join("traces").join("push-episode-00000.trace");
+    let ok = run("trainer", &["replay", trace.to_str().unwrap(), "--verify", "--csv", dir.join("t.csv").to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&ok.stdout);
+    assert!(ok.status.success(), "{text}{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(text.contains("bit-identical"), "{text}");
+    let csv = std::fs::read_to_string(dir.join("t.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 401, "header + 400 steps");
+
+    let mut bytes = std::fs::read(&trace).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0x40;
+    let bad = dir.join("flipped.trace");
+    std::fs::write(&bad, &bytes).unwrap();
+    let err = run_failing("trainer", &["replay", bad.to_str().unwrap(), "--verify"]);
+    assert!(err.contains("flipped.trace") && err.contains("checksum"), "{err}");
+
+    let short = dir.join("short.trace");
+    std::fs::write(&short, &bytes[..k]).unwrap();
+    let err = run_failing("trainer", &["replay", short.to_str().unwrap()]);
+    assert!(err.contains("truncated"), "{err}");
+}
+
+#[test]
+fn sharded_and_merged_equals_unsharded() {
+    let dir = TempDir::new("shards");
+    let args = |extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["eval", "slope", "--episodes", "5", "--max-steps", "250", "--json"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let whole = dir.join("whole");
+    let w = args(&["--out", whole.to_str().unwrap()]);
+    let unsharded = run_json("trainer", &w.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut shard_dirs = Vec::new();
+    for k in 0..3 {
+        let d = dir.join(&format!("shard{k}"));
+        let spec = format!("{k}/3");
+        let a = args(&["--shard", &spec, "--out", d.to_str().unwrap()]);
+        run_json("trainer", &a.iter().map(String::as_str).collect::<Vec<_>>());
+        shard_dirs.push(d);
+    }
+    let mut m: Vec<&str> = vec!["merge", "--json"];
+    // Merge order must not matter.
+    let order = [2usize, 0, 1];
+    for &i in &order {
+        m.push(shard_dirs[i].to_str().unwrap());
+    }
+    let merged = run_json("trainer", &m);
+    assert_eq!(merged, unsharded);
+    // An incomplete set is refused.
+    let err = run_failing("trainer", &["merge", shard_dirs[0].to_str().unwrap(), shard_dirs[1].to_str().unwrap()]);
+    assert!(err.contains("missing") || err.contains("episodes found"), "{err}");
+}
