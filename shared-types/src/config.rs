@@ -20,14 +20,32 @@ pub enum GrfMode {
     Contacts,
 }
 
+/// How the robot's 12 revolute joints are put into rapier (see `sim_server::robot`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum JointLayout {
+    /// One multibody rooted at the base, 18 dofs (6 free + 12 revolute). Exact chains; the
+    /// dense 18×18 mass matrix is most of the step's cost.
+    #[default]
+    SingleMultibody,
+    /// The base is a plain rigid body; each leg is its own multibody rooted at the hip link
+    /// (6 free + upper + lower = 8 dofs) hung on the base by an impulse revolute joint (the hip
+    /// abduction servo, a ForceBased position motor with limits). About 5× less mass-matrix work.
+    PerLegMultibody,
+}
+
 /// Rapier solver settings (see `DESIGN.md`, "Facts about the dependencies").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverConfig {
-    /// Solver iterations per physics step (default 4; 2 or fewer explodes with 5 g feet).
+    /// Solver iterations per physics step (default 4; 2 or fewer explodes with 5 g feet; 3 is
+    /// 22 % cheaper but the standing robot creeps 1 mm/s on flat ground and 12 mm/s on a 5°
+    /// incline).
     pub num_solver_iterations: usize,
-    /// Internal PGS iterations (default 2).
-    pub num_internal_pgs_iterations: usize,
+    /// Internal PGS iterations per solver iteration (default `null`: the joint layout's own,
+    /// [`SolverConfig::pgs_iterations`]). With the single multibody, 1 instead of 2 saves only
+    /// 2 % of the step.
+    pub num_internal_pgs_iterations: Option<usize>,
     /// Internal stabilization iterations (default 1; never 0).
     pub num_internal_stabilization_iterations: usize,
     /// Natural frequency of the contact softness, dynamic and static (Hz, default 300; rapier's
@@ -41,11 +59,26 @@ impl Default for SolverConfig {
     fn default() -> Self {
         Self {
             num_solver_iterations: 4,
-            num_internal_pgs_iterations: 2,
+            num_internal_pgs_iterations: None,
             num_internal_stabilization_iterations: 1,
             contact_natural_frequency_hz: 300.0,
             contact_damping_ratio: 5.0,
         }
+    }
+}
+
+impl SolverConfig {
+    /// Internal PGS iterations for `layout`: the configured number, or the layout's measured
+    /// default — 2 for [`JointLayout::SingleMultibody`] (its joints are exact, the PGS only
+    /// solves contacts and the foot joints), 4 for [`JointLayout::PerLegMultibody`] (its
+    /// impulse hip joints converge from zero every substep, since rapier warm-starts no joint
+    /// that touches a multibody: with 2 the standing robot creeps 2 mm/s on flat ground and
+    /// 13 mm/s on a 5° incline, with 3 still 2.9 mm/s, with 4 0.6 mm/s).
+    pub fn pgs_iterations(&self, layout: JointLayout) -> usize {
+        self.num_internal_pgs_iterations.unwrap_or(match layout {
+            JointLayout::SingleMultibody => 2,
+            JointLayout::PerLegMultibody => 4,
+        })
     }
 }
 
@@ -119,6 +152,9 @@ pub struct SimConfig {
     pub physics_substeps: u32,
     /// Solver settings.
     pub solver: SolverConfig,
+    /// Joint layout of the robot in rapier (default `single-multibody`; `per-leg-multibody` is
+    /// ≈ 1.5× faster and slightly less stiff, see `sim_server::robot`).
+    pub joint_layout: JointLayout,
     /// Servo settings.
     pub servo: ServoConfig,
     /// Ground friction coefficient (default 0.8); randomized dynamics scale it per episode.
@@ -142,6 +178,7 @@ impl Default for SimConfig {
             control_dt_s: 0.01,
             physics_substeps: 1,
             solver: SolverConfig::default(),
+            joint_layout: JointLayout::SingleMultibody,
             servo: ServoConfig::default(),
             ground_friction: 0.8,
             contact_threshold_n: 1.0,
@@ -225,6 +262,13 @@ impl SimConfig {
         if self.solver.num_solver_iterations < 1 {
             return bad("solver.num_solver_iterations", "0".into(), "must be ≥ 1");
         }
+        if self.solver.num_internal_pgs_iterations == Some(0) {
+            return bad(
+                "solver.num_internal_pgs_iterations",
+                "0".into(),
+                "must be ≥ 1",
+            );
+        }
         if self.solver.num_internal_stabilization_iterations < 1 {
             return bad(
                 "solver.num_internal_stabilization_iterations",
@@ -284,6 +328,24 @@ mod tests {
         let c = SimConfig::from_json_str(r#"{"ground_friction": 0.5}"#, "c.json").unwrap();
         assert_eq!(c.ground_friction, 0.5);
         assert_eq!(c.servo, ServoConfig::default());
+    }
+
+    #[test]
+    fn joint_layout_is_kebab_case_and_sets_pgs_default() {
+        let c =
+            SimConfig::from_json_str(r#"{"joint_layout": "per-leg-multibody"}"#, "c.json").unwrap();
+        assert_eq!(c.joint_layout, JointLayout::PerLegMultibody);
+        assert_eq!(c.solver.pgs_iterations(c.joint_layout), 4);
+        let d = SimConfig::default();
+        assert_eq!(d.joint_layout, JointLayout::SingleMultibody);
+        assert_eq!(d.solver.pgs_iterations(d.joint_layout), 2);
+        let e = SimConfig::from_json_str(
+            r#"{"joint_layout": "per-leg-multibody", "solver": {"num_internal_pgs_iterations": 3}}"#,
+            "c.json",
+        )
+        .unwrap();
+        assert_eq!(e.solver.pgs_iterations(e.joint_layout), 3);
+        assert!(SimConfig::from_json_str(r#"{"joint_layout": "perleg"}"#, "c.json").is_err());
     }
 
     #[test]

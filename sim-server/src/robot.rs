@@ -1,8 +1,8 @@
 //! The robot in rapier: bodies, colliders and joints built from the [`RobotDescription`] alone.
 //!
 //! # Joint types, chosen by measurement
-//! The 12 revolute joints are **multibody** (reduced-coordinate) joints rooted at the base; each
-//! foot is a separate 5 g body on an **impulse** fixed joint to its lower leg.
+//! The 12 revolute joints are **multibody** (reduced-coordinate) joints; each foot is a separate
+//! 5 g body on an **impulse** fixed joint to its lower leg.
 //! - All-impulse joints fold or flip the robot at the 100 Hz control rate unless the solver runs
 //!   ≥ 32 passes per step (`DESIGN.md`, probe): an articulated chain of 1.375 kg → 0.05 kg links
 //!   is too ill-conditioned for an iterative solver at affordable iteration counts. Multibody
@@ -13,8 +13,36 @@
 //!   `impulses × num_solver_iterations / dt`. Hence the hybrid: the foot is its own body, hung on
 //!   an impulse fixed joint, read as a force/torque sensor. The tests in `sim` hold this reading
 //!   to the contact-impulse truth within 2 % of the weight.
-//! - Measured here with the default config: the robot stands within a millimetre, reads its
-//!   weight to better than 1 %, and 5.0° on a 5° incline; see the `stand` tests and `bench`.
+//!
+//! # Joint layouts ([`JointLayout`])
+//! - `SingleMultibody` (default): one multibody rooted at the base, 18 dofs. Every substep
+//!   rapier rebuilds its dense 18×18 articulated mass matrix (two 18×18 quadratic forms per
+//!   link, 13 links) and LU-solves it: 55 % of a control step under callgrind.
+//! - `PerLegMultibody`: the base is a plain rigid body; each leg's hip link roots its own
+//!   multibody (6 free + upper + lower = 8 dofs, 3 links), and the hip abduction joint
+//!   (base → hip) is an impulse revolute joint with the same ForceBased servo motor and limits.
+//!   Only one iterative joint sits in each chain, between the 1.375 kg base and the 0.38 kg
+//!   leg (all-impulse chains reach 0.05 kg links and fail). The hip angle is read from the
+//!   relative pose of base and hip ([`revolute_state`]); its motor needs a stiffness factor
+//!   ([`IMPULSE_MOTOR_STIFFNESS_FACTOR`]) and 4 PGS iterations (`SolverConfig::pgs_iterations`):
+//!   rapier warm-starts no joint touching a multibody, so the hip constraint restarts from zero
+//!   every substep.
+//!
+//! Measured (`sim-server bench`, `stand`, `stand --incline 5`, `trainer rollout`; callgrind
+//! instructions per control step are the stable figure, wall clock on the shared 2-core
+//! machine varies ±20 %):
+//!
+//! | layout, settings | instr/step | flat steps/s | height | Fz − W | creep | 5° θ | trot 10 s |
+//! | --- | --- | --- | --- | --- | --- | --- | --- |
+//! | single, 4 it, 2 PGS (default) | 3.10 M | 3.6–4.7k | 0.1859 m | −0.20 N | 0.25 mm/s | 5.008° | 3.26 m, −0.05 |
+//! | per-leg, 4 it, 4 PGS, factor 2 | 2.06 M | 7.0–8.0k | 0.1860 m | −0.20 N | 0.62 mm/s | 4.991° | 3.05 m, −0.10 |
+//! | per-leg, 4 it, 2 PGS, factor 1 | 1.91 M | 5.8k | 0.1750 m | −0.20 N | 4.5 mm/s | 5.411° | 2.94 m, −0.94 |
+//! | per-leg, 4 it, 3 PGS, factor 2 | 1.98 M | 7.9k | 0.1846 m | −0.20 N | 2.9 mm/s | 4.929° | 3.01 m, −0.09 |
+//! | per-leg, 3 it, 4 PGS, factor 2 | 1.61 M | 6.4k | 0.1856 m | −0.20 N | 1.3 mm/s | 5.008° | 3.04 m, −0.09 |
+//!
+//! The per-leg layout passes the Table I/II, GRF-truth and determinism tests but is slightly
+//! softer than the single multibody on every figure (creep, Fx −0.22 vs −0.16 N, lateral
+//! drift), so the single multibody stays the default.
 //!
 //! Collision groups: robot colliders belong to [`ROBOT_GROUP`] and collide only with the
 //! environment, never with each other (the legs overlap the base at the hips by design).
@@ -23,6 +51,7 @@ use crate::convert::{pose_to_rapier, vec_to_rapier};
 use nalgebra::{Isometry3, UnitQuaternion};
 use rapier3d::math::Vector;
 use rapier3d::prelude::*;
+use shared_types::config::JointLayout;
 use shared_types::robot::{JointKind, RobotDescription, Shape};
 use shared_types::{NUM_JOINTS, NUM_LEGS};
 
@@ -30,6 +59,102 @@ use shared_types::{NUM_JOINTS, NUM_LEGS};
 pub const ROBOT_GROUP: Group = Group::GROUP_1;
 /// Membership group of the ground and of thrown objects.
 pub const ENVIRONMENT_GROUP: Group = Group::GROUP_2;
+
+/// A revolute joint of the robot, whichever rapier joint set holds it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RevoluteHandle {
+    /// A multibody joint: its angle is the multibody coordinate.
+    Multibody(MultibodyJointHandle),
+    /// An impulse joint (the hips of [`JointLayout::PerLegMultibody`]): its angle is measured
+    /// from the relative pose of its two bodies.
+    Impulse(ImpulseJointHandle),
+}
+
+/// Factor on the servo stiffness handed to rapier for an impulse revolute joint, so that it
+/// acts as the same `kp` as a multibody joint's motor.
+///
+/// rapier's multibody motor drives the coordinate error `q − q*`; its impulse-joint angular
+/// motor on a joint touching a multibody (`motor_angular_generic`) drives
+/// `sin(q/2) − sin(q*/2) ≈ (q − q*)/2`, half the error, hence half the stiffness (within 5 %
+/// over the hip range ±0.6 rad). The damping term acts on the full relative angular velocity
+/// and needs no factor. Measured on the robot standing 3 s, per-leg layout: with factor 1 the
+/// front hips sit 0.028 rad off target and the base stands 0.1857 m high, with 2 0.019 rad and
+/// 0.1860 m (the single multibody: 0.011 rad, 0.1859 m).
+pub const IMPULSE_MOTOR_STIFFNESS_FACTOR: f32 = 2.0;
+
+/// Sets the position servo of a revolute joint: target `q_rad` about the joint axis, gains `kp`
+/// (N·m/rad) and `kd` (N·m·s/rad); the motor model and torque limit were set at spawn.
+pub fn set_servo_target(world: &mut PhysicsWorld, h: RevoluteHandle, q_rad: f32, kp: f32, kd: f32) {
+    match h {
+        RevoluteHandle::Multibody(h) => {
+            if let Some((mb, link_id)) = world.multibody_joints.get_mut(h) {
+                if let Some(link) = mb.link_mut(link_id) {
+                    link.joint
+                        .data
+                        .set_motor_position(JointAxis::AngX, q_rad, kp, kd);
+                }
+            }
+        }
+        RevoluteHandle::Impulse(h) => {
+            if let Some(j) = world.impulse_joints.get_mut(h, false) {
+                let kp = kp * IMPULSE_MOTOR_STIFFNESS_FACTOR;
+                j.data.set_motor_position(JointAxis::AngX, q_rad, kp, kd);
+            }
+        }
+    }
+}
+
+/// Angle (rad) and rate (rad/s) of a revolute joint, both in the URDF convention: positive is a
+/// right-handed turn of the child link about the joint axis, 0 at the URDF zero pose.
+///
+/// - Multibody joints: rapier's coordinate, `coords()[3]` (angular x of the joint frame, which
+///   [`spawn`] aligns with the URDF axis), and its generalized velocity.
+/// - Impulse joints: with `F1 = parent · local_frame1` and `F2 = child · local_frame2` (world
+///   poses of the joint frames, x along the axis), `F1⁻¹ · F2 = Rx(q)` exactly when the child
+///   sits where the URDF puts it at angle q (`child = parent · origin · R(axis, q)`); q is the
+///   twist of that relative rotation about x, `2 atan2(x, w)` wrapped to (−π, π]. The rate is
+///   `(ω_child − ω_parent) · axis_world`. This is the same convention as the multibody
+///   coordinate (`body_to_parent = frame1 · Rx(q) · frame2⁻¹`); a test holds the two layouts
+///   to the same angles at rest.
+pub fn revolute_state(world: &PhysicsWorld, h: RevoluteHandle) -> (f64, f64) {
+    match h {
+        RevoluteHandle::Multibody(h) => {
+            let Some((mb, link_id)) = world.multibody_joints.get(h) else {
+                return (0.0, 0.0);
+            };
+            let Some(link) = mb.link(link_id) else {
+                return (0.0, 0.0);
+            };
+            let q = f64::from(link.joint.coords()[3]);
+            let qd = mb
+                .joint_velocity(link)
+                .get(0)
+                .map_or(0.0, |v| f64::from(*v));
+            (q, qd)
+        }
+        RevoluteHandle::Impulse(h) => {
+            let Some(j) = world.impulse_joints.get(h) else {
+                return (0.0, 0.0);
+            };
+            let (Some(b1), Some(b2)) = (world.bodies.get(j.body1()), world.bodies.get(j.body2()))
+            else {
+                return (0.0, 0.0);
+            };
+            let r1 = *b1.rotation() * j.data.local_frame1.rotation;
+            let r2 = *b2.rotation() * j.data.local_frame2.rotation;
+            let rel = r1.inverse() * r2;
+            let mut q = 2.0 * f64::from(rel.x).atan2(f64::from(rel.w));
+            if q > std::f64::consts::PI {
+                q -= std::f64::consts::TAU;
+            } else if q <= -std::f64::consts::PI {
+                q += std::f64::consts::TAU;
+            }
+            let axis = r1 * rapier3d::math::Vector::X;
+            let qd = f64::from((b2.angvel() - b1.angvel()).dot(axis));
+            (q, qd)
+        }
+    }
+}
 
 /// Per-link physical parameters for one episode (randomized dynamics scale them).
 #[derive(Clone, Debug, PartialEq)]
@@ -46,10 +171,10 @@ pub struct LinkScales {
 pub struct RobotModel {
     /// One body per description link, in description order.
     pub link_bodies: Vec<RigidBodyHandle>,
-    /// The base body (multibody root).
+    /// The base body (the multibody root in [`JointLayout::SingleMultibody`]).
     pub base: RigidBodyHandle,
     /// The 12 revolute joints, `[leg][hip, upper, lower]` flattened in `[FL, FR, BL, BR]` order.
-    pub joints: [MultibodyJointHandle; NUM_JOINTS],
+    pub joints: [RevoluteHandle; NUM_JOINTS],
     /// The fixed foot joints (the force sensors), by leg.
     pub foot_joints: [ImpulseJointHandle; NUM_LEGS],
     /// The foot bodies, by leg.
@@ -117,9 +242,10 @@ fn cylinder_fix(shape: &Shape) -> Isometry3<f64> {
 }
 
 /// Inserts the robot with its base at `root_f_world` and its revolute joints at `q_init`
-/// (`[leg][hip, upper, lower]`), at rest.
+/// (`[leg][hip, upper, lower]`), at rest, with its joints laid out as `layout`.
 pub fn spawn(
     world: &mut PhysicsWorld,
+    layout: JointLayout,
     desc: &RobotDescription,
     root_f_world: &Isometry3<f64>,
     q_init: &[f64; NUM_JOINTS],
@@ -189,7 +315,7 @@ pub fn spawn(
         first_collider.push(first);
     }
 
-    let mut revolute_handles: Vec<Option<MultibodyJointHandle>> = vec![None; desc.joints.len()];
+    let mut revolute_handles: Vec<Option<RevoluteHandle>> = vec![None; desc.joints.len()];
     let mut fixed_handles: Vec<Option<ImpulseJointHandle>> = vec![None; desc.joints.len()];
     for (ji, j) in desc.joints.iter().enumerate() {
         let (b1, b2) = (link_bodies[j.parent], link_bodies[j.child]);
@@ -221,7 +347,19 @@ pub fn spawn(
                     .motor_max_force(JointAxis::AngX, effort_nm.min(servo_max_torque_nm) as f32)
                     .contacts_enabled(false)
                     .build();
-                revolute_handles[ji] = world.multibody_joints.insert(b1, b2, joint, true);
+                // Per-leg layout: the base is no multibody, so its revolute joints (the hips)
+                // go into the impulse set and each hip link roots its leg's multibody.
+                revolute_handles[ji] =
+                    if layout == JointLayout::PerLegMultibody && j.parent == desc.root {
+                        Some(RevoluteHandle::Impulse(
+                            world.impulse_joints.insert(b1, b2, joint, true),
+                        ))
+                    } else {
+                        world
+                            .multibody_joints
+                            .insert(b1, b2, joint, true)
+                            .map(RevoluteHandle::Multibody)
+                    };
             }
             JointKind::Fixed => {
                 let joint = FixedJointBuilder::new()
@@ -236,8 +374,9 @@ pub fn spawn(
 
     // Multibody coordinates start at 0, not at the posed angles: set them, then let rapier's
     // forward kinematics agree with the poses the bodies were created at.
+    // Impulse joints need nothing: their bodies were created at the posed angles.
     for (ji, h) in revolute_handles.iter().enumerate() {
-        if let Some(h) = h {
+        if let Some(RevoluteHandle::Multibody(h)) = h {
             if let Some((mb, link)) = world.multibody_joints.get_mut(*h) {
                 if let Some(l) = mb.link_mut(link) {
                     l.joint.apply_displacement(&[q_of_joint[ji] as f32]);
@@ -245,15 +384,22 @@ pub fn spawn(
             }
         }
     }
-    let base = link_bodies[desc.root];
-    if let Some(id) = world.multibody_joints.rigid_body_link(base).copied() {
+    // Every multibody root (the base, or each hip link) reads its pose from its body.
+    for &body in &link_bodies {
+        let Some(id) = world.multibody_joints.rigid_body_link(body).copied() else {
+            continue;
+        };
+        if id.id != 0 {
+            continue;
+        }
         if let Some(mb) = world.multibody_joints.get_multibody_mut(id.multibody) {
             mb.forward_kinematics(&world.bodies, true);
             mb.update_rigid_bodies(&mut world.bodies, true);
         }
     }
+    let base = link_bodies[desc.root];
 
-    let mut joints = [MultibodyJointHandle::invalid(); NUM_JOINTS];
+    let mut joints = [RevoluteHandle::Multibody(MultibodyJointHandle::invalid()); NUM_JOINTS];
     let mut limits_rad = [[0.0; 2]; NUM_JOINTS];
     let mut max_torque_nm = [0.0; NUM_JOINTS];
     let mut foot_joints = [ImpulseJointHandle::invalid(); NUM_LEGS];
@@ -263,7 +409,7 @@ pub fn spawn(
         let leg = lj.leg.index();
         for (k, &ji) in lj.revolute.iter().enumerate() {
             let slot = 3 * leg + k;
-            joints[slot] = revolute_handles[ji].expect("validated chains insert as multibody");
+            joints[slot] = revolute_handles[ji].expect("validated chains insert");
             if let JointKind::Revolute {
                 lower_rad,
                 upper_rad,

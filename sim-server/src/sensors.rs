@@ -7,7 +7,7 @@
 //! chain built from the *measured* joint angles, exactly as a robot would compute it.
 
 use crate::convert::{rot_from_rapier, vec_from_rapier};
-use crate::robot::RobotModel;
+use crate::robot::{self, RobotModel};
 use nalgebra::{UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use shared_types::kinematics::RobotKinematics;
@@ -44,7 +44,9 @@ pub fn imu(
     }
 }
 
-/// Reads the 12 revolute joint angles (rad) and velocities (rad/s) from the multibody.
+/// Reads the 12 revolute joint angles (rad) and velocities (rad/s), from the multibody
+/// coordinates or, for impulse joints, the relative pose of their bodies
+/// ([`robot::revolute_state`]).
 pub fn joint_state(
     world: &PhysicsWorld,
     robot: &RobotModel,
@@ -52,16 +54,7 @@ pub fn joint_state(
     qd_joint: &mut [f64; NUM_JOINTS],
 ) {
     for (i, h) in robot.joints.iter().enumerate() {
-        if let Some((mb, link_id)) = world.multibody_joints.get(*h) {
-            if let Some(link) = mb.link(link_id) {
-                // Revolute joints keep their angle in the angular-x coordinate (index 3).
-                q_joint[i] = f64::from(link.joint.coords()[3]);
-                qd_joint[i] = mb
-                    .joint_velocity(link)
-                    .get(0)
-                    .map_or(0.0, |v| f64::from(*v));
-            }
-        }
+        (q_joint[i], qd_joint[i]) = robot::revolute_state(world, *h);
     }
 }
 

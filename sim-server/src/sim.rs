@@ -192,13 +192,7 @@ impl Sim {
             let [lo, hi] = self.robot.limits_rad[i];
             let q = q_target[i].clamp(lo, hi);
             clipped += u32::from(q != q_target[i]);
-            if let Some((mb, link_id)) = self.world.multibody_joints.get_mut(*h) {
-                if let Some(link) = mb.link_mut(link_id) {
-                    link.joint
-                        .data
-                        .set_motor_position(JointAxis::AngX, q as f32, kp, kd);
-                }
-            }
+            robot::set_servo_target(&mut self.world, *h, q as f32, kp, kd);
         }
 
         let prev_x = self.sample.truth.base_pos_f_world[0];
@@ -329,7 +323,8 @@ impl Sim {
     }
 
     /// FNV-1a hash of the bits of every body's pose and velocity (insertion order), the step
-    /// count and the multibody joint coordinates: equal hashes mean equal physical states.
+    /// count and the multibody joint coordinates (impulse joints' angles follow from the body
+    /// poses): equal hashes mean equal physical states.
     pub fn state_hash(&self) -> u64 {
         let mut h = StateHasher::new();
         h.u64(self.sample.step);
@@ -347,6 +342,9 @@ impl Sim {
             }
         }
         for j in &self.robot.joints {
+            let robot::RevoluteHandle::Multibody(j) = j else {
+                continue;
+            };
             if let Some((mb, id)) = self.world.multibody_joints.get(*j) {
                 if let Some(link) = mb.link(id) {
                     h.f32(link.joint.coords()[3]);
@@ -406,7 +404,7 @@ fn integration_parameters(cfg: &SimConfig) -> IntegrationParameters {
     let mut p = IntegrationParameters {
         dt: (cfg.control_dt_s / f64::from(cfg.physics_substeps)) as f32,
         num_solver_iterations: cfg.solver.num_solver_iterations,
-        num_internal_pgs_iterations: cfg.solver.num_internal_pgs_iterations,
+        num_internal_pgs_iterations: cfg.solver.pgs_iterations(cfg.joint_layout),
         num_internal_stabilization_iterations: cfg.solver.num_internal_stabilization_iterations,
         ..IntegrationParameters::default()
     };
@@ -483,6 +481,7 @@ fn build_world(
     );
     let model = robot::spawn(
         &mut world,
+        cfg.joint_layout,
         desc,
         &root,
         stand,
@@ -491,16 +490,13 @@ fn build_world(
     );
     // Servos start holding the standing pose.
     for (i, h) in model.joints.iter().enumerate() {
-        if let Some((mb, link_id)) = world.multibody_joints.get_mut(*h) {
-            if let Some(link) = mb.link_mut(link_id) {
-                link.joint.data.set_motor_position(
-                    JointAxis::AngX,
-                    stand[i] as f32,
-                    cfg.servo.kp_nm_per_rad as f32,
-                    cfg.servo.kd_nm_s_per_rad as f32,
-                );
-            }
-        }
+        robot::set_servo_target(
+            &mut world,
+            *h,
+            stand[i] as f32,
+            cfg.servo.kp_nm_per_rad as f32,
+            cfg.servo.kd_nm_s_per_rad as f32,
+        );
     }
     (world, model, ground, scales)
 }

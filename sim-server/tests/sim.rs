@@ -1,6 +1,7 @@
-//! The simulation core against the paper's Tables I–II and the determinism contract.
+//! The simulation core against the paper's Tables I–II and the determinism contract, for both
+//! joint layouts (the `_per_leg` tests run the same checks with `PerLegMultibody`).
 
-use shared_types::config::{GrfMode, SimConfig};
+use shared_types::config::{GrfMode, JointLayout, SimConfig};
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::bench::gait_like_targets;
@@ -8,27 +9,48 @@ use sim_server::stand::{stand, StandReport};
 use sim_server::terrain::TerrainLayout;
 use sim_server::{Sim, StepError};
 
-fn sim() -> Sim {
+const PER_LEG: JointLayout = JointLayout::PerLegMultibody;
+
+fn sim_with(cfg: SimConfig) -> Sim {
     let layout = TerrainLayout {
         x_max_m: 8.0,
         ..TerrainLayout::default()
     };
-    Sim::with_layout(RobotDescription::bundled(), SimConfig::default(), layout).unwrap()
+    Sim::with_layout(RobotDescription::bundled(), cfg, layout).unwrap()
 }
 
-fn stand_on(incline_deg: f64) -> StandReport {
-    stand(&mut sim(), incline_deg.to_radians(), 3.0)
+fn layout_sim(joint_layout: JointLayout) -> Sim {
+    sim_with(SimConfig {
+        joint_layout,
+        ..SimConfig::default()
+    })
 }
 
-#[test]
-fn weight_is_the_papers() {
-    let r = stand_on(0.0);
+fn sim() -> Sim {
+    layout_sim(JointLayout::default())
+}
+
+fn stand_on(layout: JointLayout, incline_deg: f64) -> StandReport {
+    stand(&mut layout_sim(layout), incline_deg.to_radians(), 3.0)
+}
+
+fn check_weight(layout: JointLayout) {
+    let r = stand_on(layout, 0.0);
     assert!((r.weight_n - 28.6).abs() <= 0.3, "weight {}", r.weight_n);
 }
 
 #[test]
-fn flat_ground_grf_sums_to_weight() {
-    let r = stand_on(0.0);
+fn weight_is_the_papers() {
+    check_weight(JointLayout::SingleMultibody);
+}
+
+#[test]
+fn weight_is_the_papers_per_leg() {
+    check_weight(PER_LEG);
+}
+
+fn check_flat(layout: JointLayout) {
+    let r = stand_on(layout, 0.0);
     let w = r.weight_n;
     let [fx, fy, fz] = r.total_n;
     assert!((fz - w).abs() <= 0.02 * w, "Fz {fz} vs W {w}");
@@ -39,11 +61,26 @@ fn flat_ground_grf_sums_to_weight() {
     // Every foot carries load, and it stands still.
     assert!(r.feet_n.iter().all(|f| f[2] > 3.0), "{:?}", r.feet_n);
     assert!(r.creep_last_s_m < 1e-3, "creep {} m/s", r.creep_last_s_m);
+    // It stands at its height (0.186 m measured with either layout).
+    assert!(
+        (r.base_height_m - 0.186).abs() < 0.002,
+        "height {}",
+        r.base_height_m
+    );
 }
 
 #[test]
-fn five_degree_incline_leans_five_degrees() {
-    let r = stand_on(5.0);
+fn flat_ground_grf_sums_to_weight() {
+    check_flat(JointLayout::SingleMultibody);
+}
+
+#[test]
+fn flat_ground_grf_sums_to_weight_per_leg() {
+    check_flat(PER_LEG);
+}
+
+fn check_incline(layout: JointLayout) {
+    let r = stand_on(layout, 5.0);
     let w = r.weight_n;
     assert!(
         (r.resultant_n - w).abs() <= 0.02 * w,
@@ -54,13 +91,73 @@ fn five_degree_incline_leans_five_degrees() {
 }
 
 #[test]
-fn foot_joint_grf_matches_contact_truth() {
+fn five_degree_incline_leans_five_degrees() {
+    check_incline(JointLayout::SingleMultibody);
+}
+
+#[test]
+fn five_degree_incline_leans_five_degrees_per_leg() {
+    check_incline(PER_LEG);
+}
+
+fn check_grf_truth(layout: JointLayout) {
     for deg in [0.0, 5.0] {
-        let r = stand_on(deg);
+        let r = stand_on(layout, deg);
         let w = r.weight_n;
         for a in 0..3 {
             let d = r.total_n[a] - r.contact_total_n[a];
             assert!(d.abs() <= 0.02 * w, "{deg}°, axis {a}: {d} N");
+        }
+    }
+}
+
+#[test]
+fn foot_joint_grf_matches_contact_truth() {
+    check_grf_truth(JointLayout::SingleMultibody);
+}
+
+#[test]
+fn foot_joint_grf_matches_contact_truth_per_leg() {
+    check_grf_truth(PER_LEG);
+}
+
+/// The per-leg layout reads its impulse hip joints from body poses: at rest it must read what
+/// the single multibody reads from its coordinates, with the same sign (hips posed at ±0.2 rad,
+/// the other joints at the stand pose), and after standing 1 s the two still agree closely.
+#[test]
+fn per_leg_joint_angles_match_the_multibody_at_rest() {
+    for hip in [0.2, -0.2] {
+        let mut q_stand = SimConfig::default().stand_q_joint;
+        q_stand[0] = hip;
+        let mk = |joint_layout| {
+            sim_with(SimConfig {
+                joint_layout,
+                stand_q_joint: q_stand,
+                ..SimConfig::default()
+            })
+        };
+        let (mut single, mut per_leg) = (mk(JointLayout::SingleMultibody), mk(PER_LEG));
+        single.reset(&Scenario::flat(), 0);
+        per_leg.reset(&Scenario::flat(), 0);
+        let targets = single.stand_targets();
+        for (i, target) in targets.iter().enumerate() {
+            let (a, b) = (single.sample().q_joint[i], per_leg.sample().q_joint[i]);
+            assert!((a - target).abs() < 1e-6, "joint {i}: {a} vs {target}");
+            assert!(
+                (a - b).abs() < 1e-5,
+                "joint {i}: multibody {a}, per-leg {b}"
+            );
+        }
+        for _ in 0..100 {
+            single.step(&targets).unwrap();
+            per_leg.step(&targets).unwrap();
+        }
+        for i in 0..12 {
+            let (a, b) = (single.sample().q_joint[i], per_leg.sample().q_joint[i]);
+            assert!(
+                (a - b).abs() < 0.03,
+                "hip {hip}, joint {i}: multibody {a}, per-leg {b}"
+            );
         }
     }
 }
@@ -88,19 +185,48 @@ fn run(sim: &mut Sim, scenario: &Scenario, seed: u64, steps: u64) -> u64 {
     sim.state_hash()
 }
 
-#[test]
-fn same_inputs_same_state_hash() {
+fn check_determinism(layout: JointLayout) {
     let rough = Scenario::on(Terrain::Rough {
         max_height_m: 0.104,
     });
-    let mut a = sim();
+    let mut a = layout_sim(layout);
     let h1 = run(&mut a, &rough, 42, 2000);
     let h2 = run(&mut a, &rough, 42, 2000);
-    let h3 = run(&mut sim(), &rough, 42, 2000);
+    let h3 = run(&mut layout_sim(layout), &rough, 42, 2000);
     assert_eq!(h1, h2, "same sim, reset");
     assert_eq!(h1, h3, "fresh sim");
     let other = run(&mut a, &rough, 43, 2000);
     assert_ne!(h1, other, "another seed builds another terrain");
+}
+
+#[test]
+fn same_inputs_same_state_hash() {
+    check_determinism(JointLayout::SingleMultibody);
+}
+
+#[test]
+fn same_inputs_same_state_hash_per_leg() {
+    check_determinism(PER_LEG);
+}
+
+#[test]
+fn layouts_are_different_physics() {
+    let flat = Scenario::flat();
+    let a = run(&mut layout_sim(JointLayout::SingleMultibody), &flat, 1, 50);
+    let b = run(&mut layout_sim(PER_LEG), &flat, 1, 50);
+    assert_ne!(a, b, "the config's joint layout reaches the world");
+}
+
+#[test]
+fn per_leg_layout_trots_upright() {
+    let mut s = layout_sim(PER_LEG);
+    s.reset(&Scenario::flat(), 0);
+    let stand = s.stand_targets();
+    for k in 0..500 {
+        let smp = s.step(&gait_like_targets(&stand, k, 0.01)).unwrap();
+        assert!(smp.fallen == 0, "fell at step {k}");
+        assert!(smp.imu.roll_rad.abs() < 0.3 && smp.imu.pitch_rad.abs() < 0.3);
+    }
 }
 
 #[test]
