@@ -75,9 +75,11 @@ enum Command {
         /// Lockstep: seconds without an action before the peer counts as lost.
         #[arg(long, default_value_t = 5.0)]
         peer_timeout_s: f64,
-        /// event: block on iceoryx2 events (default); spin: busy-poll (needs a free core);
-        /// hybrid:US: busy-poll that many microseconds, then block.
-        #[arg(long, default_value = "event")]
+        /// event: block on iceoryx2 events; spin: busy-poll (needs a free core); hybrid:US:
+        /// busy-poll that many microseconds, then block. The default, hybrid:100, catches an
+        /// awake policy's answer without a sleep and wake-up (measured: one trainer worker
+        /// 37.5 → 31.8 s per paper-sized iteration) and costs at most 100 µs per step.
+        #[arg(long, default_value = "hybrid:100")]
         wait: shared_types::ipc::WaitMode,
     },
     /// Run one headless episode with gait-like joint targets (no controller) and print its

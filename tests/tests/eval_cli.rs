@@ -9,8 +9,20 @@ fn trained_policy(dir: &TempDir) -> String {
     run_json(
         "trainer",
         &[
-            "train", "--json", "--out", out.to_str().unwrap(), "--iterations", "1", "--directions",
-            "2", "--top-b", "2", "--episode-steps", "150", "--seed", "3",
+            "train",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+            "--iterations",
+            "1",
+            "--directions",
+            "2",
+            "--top-b",
+            "2",
+            "--episode-steps",
+            "150",
+            "--seed",
+            "3",
         ],
     );
     out.join("policy.json").to_str().unwrap().to_string()
@@ -24,7 +36,17 @@ fn every_evaluation_adds_up_for_zero_and_trained_policies() {
         for exp in EXPERIMENTS {
             let v = run_json(
                 "trainer",
-                &["eval", exp, "--policy", policy, "--episodes", "3", "--max-steps", "300", "--json"],
+                &[
+                    "eval",
+                    exp,
+                    "--policy",
+                    policy,
+                    "--episodes",
+                    "3",
+                    "--max-steps",
+                    "300",
+                    "--json",
+                ],
             );
             assert_eq!(v["experiment"], exp);
             assert_eq!(v["episodes"], 3);
@@ -51,9 +73,25 @@ fn figures_and_records_are_written() {
     let out = dir.join("survival");
     run_json(
         "trainer",
-        &["eval", "survival", "--episodes", "2", "--max-steps", "200", "--out", out.to_str().unwrap(), "--json"],
+        &[
+            "eval",
+            "survival",
+            "--episodes",
+            "2",
+            "--max-steps",
+            "200",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ],
     );
-    for f in ["episodes.jsonl", "summary.json", "survival-distance.png", "survival-distance.svg", "survival-time.png"] {
+    for f in [
+        "episodes.jsonl",
+        "summary.json",
+        "survival-distance.png",
+        "survival-distance.svg",
+        "survival-time.png",
+    ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
     let lines = std::fs::read_to_string(out.join("episodes.jsonl")).unwrap();
@@ -66,12 +104,36 @@ fn recorded_episode_replays_bit_for_bit_and_a_flipped_byte_is_caught() {
     let out = dir.join("push");
     run_json(
         "trainer",
-        &["eval", "push", "--episodes", "1", "--max-steps", "400", "--trace", "--out", out.to_str().unwrap(), "--json"],
+        &[
+            "eval",
+            "push",
+            "--episodes",
+            "1",
+            "--max-steps",
+            "400",
+            "--trace",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ],
     );
     let trace = out.join("traces").join("push-episode-00000.trace");
-    let ok = run("trainer", &["replay", trace.to_str().unwrap(), "--verify", "--csv", dir.join("t.csv").to_str().unwrap()]);
+    let ok = run(
+        "trainer",
+        &[
+            "replay",
+            trace.to_str().unwrap(),
+            "--verify",
+            "--csv",
+            dir.join("t.csv").to_str().unwrap(),
+        ],
+    );
     let text = String::from_utf8_lossy(&ok.stdout);
-    assert!(ok.status.success(), "{text}{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(
+        ok.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     assert!(text.contains("bit-identical"), "{text}");
     let csv = std::fs::read_to_string(dir.join("t.csv")).unwrap();
     assert_eq!(csv.lines().count(), 401, "header + 400 steps");
@@ -82,7 +144,10 @@ fn recorded_episode_replays_bit_for_bit_and_a_flipped_byte_is_caught() {
     let bad = dir.join("flipped.trace");
     std::fs::write(&bad, &bytes).unwrap();
     let err = run_failing("trainer", &["replay", bad.to_str().unwrap(), "--verify"]);
-    assert!(err.contains("flipped.trace") && err.contains("checksum"), "{err}");
+    assert!(
+        err.contains("flipped.trace") && err.contains("checksum"),
+        "{err}"
+    );
 
     let short = dir.join("short.trace");
     std::fs::write(&short, &bytes[..k]).unwrap();
@@ -94,10 +159,18 @@ fn recorded_episode_replays_bit_for_bit_and_a_flipped_byte_is_caught() {
 fn sharded_and_merged_equals_unsharded() {
     let dir = TempDir::new("shards");
     let args = |extra: &[&str]| -> Vec<String> {
-        let mut a: Vec<String> = ["eval", "slope", "--episodes", "5", "--max-steps", "250", "--json"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
+        let mut a: Vec<String> = [
+            "eval",
+            "slope",
+            "--episodes",
+            "5",
+            "--max-steps",
+            "250",
+            "--json",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
         a.extend(extra.iter().map(|s| s.to_string()));
         a
     };
@@ -121,6 +194,16 @@ fn sharded_and_merged_equals_unsharded() {
     let merged = run_json("trainer", &m);
     assert_eq!(merged, unsharded);
     // An incomplete set is refused.
-    let err = run_failing("trainer", &["merge", shard_dirs[0].to_str().unwrap(), shard_dirs[1].to_str().unwrap()]);
-    assert!(err.contains("missing") || err.contains("episodes found"), "{err}");
+    let err = run_failing(
+        "trainer",
+        &[
+            "merge",
+            shard_dirs[0].to_str().unwrap(),
+            shard_dirs[1].to_str().unwrap(),
+        ],
+    );
+    assert!(
+        err.contains("missing") || err.contains("episodes found"),
+        "{err}"
+    );
 }

@@ -126,7 +126,7 @@ fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
         &["serve", "--instance", &*name, "--peer-timeout-s", "1"],
     );
     let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
-    let mut client = ControlClient::create(&*name).unwrap();
+    let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     let r = client
         .request(
@@ -171,7 +171,7 @@ fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
         &["serve", "--instance", &*name, "--mode", "realtime"],
     );
     let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
-    let mut client = ControlClient::create(&*name).unwrap();
+    let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     client
         .request(
@@ -203,7 +203,7 @@ fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
 fn a_killed_server_leaves_nothing_that_stops_the_next_one() {
     let name = instance("kill9");
     let mut first = spawn("sim-server", &["serve", "--instance", &*name]);
-    let mut client = ControlClient::create(&*name).unwrap();
+    let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     let _ = stats(&mut client);
     first.kill9();
@@ -214,7 +214,7 @@ fn a_killed_server_leaves_nothing_that_stops_the_next_one() {
     assert!(start.elapsed() < Duration::from_secs(5));
     drop(client);
     let _second = spawn("sim-server", &["serve", "--instance", &*name]);
-    let mut client = ControlClient::create(&*name).unwrap();
+    let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     let _policy = spawn("policy-runtime", &["run", "--instance", &*name]);
     let r = client
@@ -235,7 +235,7 @@ fn policy_runtime_exits_when_its_server_is_killed() {
     let name = instance("orphan");
     let mut server = spawn("sim-server", &["serve", "--instance", &*name]);
     let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
-    let mut client = ControlClient::create(&*name).unwrap();
+    let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     client
         .request(
@@ -257,7 +257,7 @@ fn policy_runtime_exits_when_its_server_is_killed() {
 fn bad_actions_are_refused_and_counted_by_a_real_server() {
     let name = instance("badaction");
     let _server = spawn("sim-server", &["serve", "--instance", &*name]);
-    let mut side = PolicySide::create(&*name).unwrap();
+    let mut side = PolicySide::create(&name).unwrap();
     side.wait_for_server(Duration::from_secs(20)).unwrap();
     let r = side
         .request(

@@ -11,6 +11,10 @@ use shared_types::scenario::{Scenario, Terrain};
 use sim_server::Sim;
 use std::path::PathBuf;
 use trainer::ipc;
+
+mod cli {
+    pub mod reproduce;
+}
 use trainer::rollout::{run_episode, EpisodeSpec};
 
 #[derive(Parser)]
@@ -53,11 +57,15 @@ enum Command {
         /// runtime: a sim-server and a policy-runtime process. All three give the same hash.
         #[arg(long, value_enum, default_value = "inproc")]
         via: Via,
-        /// How the sim-server waits for actions (--via ipc): event, spin or hybrid:US.
-        #[arg(long, default_value = "event")]
+        /// How the sim-server waits for actions (--via ipc): event, spin or hybrid:US. The
+        /// default spins 100 µs (the action follows the observation within microseconds when
+        /// this side is awake), then blocks.
+        #[arg(long, default_value = "hybrid:100")]
         wait: shared_types::ipc::WaitMode,
-        /// How this process waits for observations (--via ipc): event, spin or hybrid:US.
-        #[arg(long, default_value = "event")]
+        /// How this process waits for observations (--via ipc): event, spin or hybrid:US. The
+        /// default spins 400 µs, about one physics step, then blocks: one rollout is two
+        /// processes on two cores, so neither steals the other's time.
+        #[arg(long, default_value = "hybrid:400")]
         policy_wait: shared_types::ipc::WaitMode,
         /// Print one JSON object.
         #[arg(long)]
@@ -82,6 +90,9 @@ enum Command {
     /// Time one ARS iteration at the paper's size (16 directions × 2 rollouts × 5000 steps,
     /// plus the evaluation rollout) with 1 and with 2 sim-server workers.
     Bench {
+        /// How the sim-servers wait for actions: event, spin or hybrid:US.
+        #[arg(long, default_value = "hybrid:100")]
+        sim_wait: shared_types::ipc::WaitMode,
         /// Directions (paper: 16).
         #[arg(long, default_value_t = 16)]
         directions: usize,
@@ -91,6 +102,28 @@ enum Command {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+    },
+    /// Train the three policies and run every evaluation on each, then write report.md with
+    /// our tables beside the paper's (Tables I–IV), the figures, settings, seeds and wall time.
+    Reproduce {
+        /// About 5–20 minutes on 2 cores (the default).
+        #[arg(long, conflicts_with = "full")]
+        quick: bool,
+        /// The paper's scale (many hours; see the README).
+        #[arg(long)]
+        full: bool,
+        /// Output folder (default runs/reproduce-quick or runs/reproduce-full).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Rollout workers.
+        #[arg(long, default_value_t = 2)]
+        workers: usize,
+        /// Base seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where rollouts run.
+        #[arg(long, value_enum, default_value = "ipc")]
+        via: PoolVia,
     },
     /// Join the folders of a sharded evaluation (`eval --shard k/n --out DIR`) into the table an
     /// unsharded run prints.
@@ -175,7 +208,7 @@ struct TrainArgs {
     #[arg(long, default_value = "imu-contacts")]
     obs: ObservationSpace,
     /// ARS iterations (updates).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 16)]
     iterations: u64,
     /// Rollout workers (sim-server processes with --via ipc).
     #[arg(long, default_value_t = 2)]
@@ -184,7 +217,7 @@ struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Control steps per training episode (paper: 5000 = 50 s).
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 5000)]
     episode_steps: u64,
     /// Perturbation directions per iteration (paper: 16).
     #[arg(long, default_value_t = 16)]
@@ -385,8 +418,9 @@ fn main() -> Result<()> {
                 println!("{v}");
             } else {
                 println!(
-                    "{policy} ({}) on {terrain}, seed {seed}, via {via:?}: {} steps, {:.3} m forward, {:.3} m sideways, fallen {}, return/step {:.4}, state hash {}",
+                    "{policy} ({}) on {terrain}, seed {seed}, via {}: {} steps, {:.3} m forward, {:.3} m sideways, fallen {}, return/step {:.4}, state hash {}",
                     file.observation_space,
+                    format!("{via:?}").to_lowercase(),
                     r.steps,
                     r.distance_m,
                     r.lateral_m,
@@ -412,6 +446,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Bench {
+            sim_wait,
             directions,
             episode_steps,
             json,
@@ -420,10 +455,54 @@ fn main() -> Result<()> {
             cfg,
             &cli.urdf,
             &cli.config,
+            sim_wait,
             directions,
             episode_steps,
             json,
         )?,
+        Command::Reproduce {
+            quick: _,
+            full,
+            out,
+            workers,
+            seed,
+            via,
+        } => {
+            let scale = if full {
+                cli::reproduce::Scale::full()
+            } else {
+                cli::reproduce::Scale::quick()
+            };
+            let out =
+                out.unwrap_or_else(|| PathBuf::from(format!("runs/reproduce-{}", scale.name)));
+            let robot_urdf = match &cli.urdf {
+                Some(p) => std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?,
+                None => shared_types::robot::BUNDLED_URDF.to_string(),
+            };
+            let args = sim_args(&cli.urdf, &cli.config);
+            let mut backend = |setup: &trainer::pool::ControllerSetup| {
+                make_backend(via, setup, workers, args.clone(), None)
+            };
+            let started = std::time::Instant::now();
+            let mut log = |line: &str| {
+                eprintln!(
+                    "[{:>6.1} min] {line}",
+                    started.elapsed().as_secs_f64() / 60.0
+                )
+            };
+            let path = cli::reproduce::run(cli::reproduce::ReproduceInputs {
+                scale,
+                out: &out,
+                seed,
+                robot: desc,
+                robot_urdf,
+                sim: cfg,
+                backend: &mut backend,
+                log: &mut log,
+            })?;
+            println!("wrote {}", path.display());
+        }
         Command::Merge { dirs, out, json } => {
             let refs: Vec<&std::path::Path> = dirs.iter().map(|d| d.as_path()).collect();
             let report = trainer::eval::merge(&refs)?;
@@ -437,11 +516,13 @@ fn main() -> Result<()> {
 }
 
 /// `trainer bench`: one iteration's batch, timed, with 1 and 2 workers.
+#[allow(clippy::too_many_arguments)]
 fn bench(
     desc: RobotDescription,
     cfg: SimConfig,
     urdf: &Option<PathBuf>,
     config: &Option<PathBuf>,
+    sim_wait: shared_types::ipc::WaitMode,
     directions: usize,
     episode_steps: u64,
     json: bool,
@@ -472,8 +553,9 @@ fn bench(
     };
     let mut measured = Vec::new();
     for workers in [1usize, 2] {
-        let mut backend =
-            make_backend(PoolVia::Ipc, &setup, workers, sim_args(urdf, config), None)?;
+        let mut args = sim_args(urdf, config);
+        args.extend(["--wait".into(), sim_wait.to_string().into()]);
+        let mut backend = make_backend(PoolVia::Ipc, &setup, workers, args, None)?;
         let started = std::time::Instant::now();
         let outcomes = backend.run_batch(&tasks)?;
         let wall = started.elapsed().as_secs_f64();
@@ -569,7 +651,7 @@ fn eval(
         args.via,
         &setup,
         args.workers,
-        sim_args(&urdf.map(PathBuf::from), &config),
+        sim_args(&urdf.map(PathBuf::from), config),
         None,
     )?;
     let inputs = EvalInputs {
@@ -642,7 +724,7 @@ fn train(
         args.via,
         &setup,
         args.workers,
-        sim_args(&urdf.map(PathBuf::from), &config),
+        sim_args(&urdf.map(PathBuf::from), config),
         crash,
     )?;
     let bar = if args.json {
@@ -688,7 +770,8 @@ fn train(
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     let label = plan.ars.obs.to_string();
-    if let Err(e) = trainer::report::training_curve(&[(&label, &state.curve)], &folder.dir, "curve") {
+    if let Err(e) = trainer::report::training_curve(&[(&label, &state.curve)], &folder.dir, "curve")
+    {
         // The run itself is complete and saved; a missing font only costs the figure.
         eprintln!("note: curve.png/curve.svg not written: {e}");
     }

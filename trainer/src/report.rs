@@ -108,7 +108,10 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                 let time: Vec<SortedSeries> = runs
                     .iter()
                     .map(|(l, r)| {
-                        SortedSeries::new(*l, r.records.iter().map(|e| e.result.steps as f64).collect())
+                        SortedSeries::new(
+                            *l,
+                            r.records.iter().map(|e| e.result.steps as f64).collect(),
+                        )
                     })
                     .collect();
                 plot::sorted_chart(
@@ -130,7 +133,11 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                     .map(|e| e.attitude_series_deg.clone())
                     .unwrap_or_default()
             };
-            let t0 = if exp == Experiment::Push { PUSH_TIME_S - 1.0 } else { 0.0 };
+            let t0 = if exp == Experiment::Push {
+                PUSH_TIME_S - 1.0
+            } else {
+                0.0
+            };
             for (axis, label) in [(0usize, "roll"), (1, "pitch")] {
                 let series: Vec<Series> = runs
                     .iter()
@@ -145,7 +152,10 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                     })
                     .collect();
                 let title = if exp == Experiment::Push {
-                    format!("push: {label} around the ball impact at {:.2} s", PUSH_TIME_S + 0.4 / 3.5)
+                    format!(
+                        "push: {label} around the ball impact at {:.2} s",
+                        PUSH_TIME_S + 0.4 / 3.5
+                    )
                 } else {
                     format!("flat ground: {label} while walking")
                 };
@@ -171,7 +181,11 @@ pub fn eval_figures(report: &EvalReport, dir: &Path) -> Result<(), EvalError> {
 
 /// The training curve (paper Fig. 4): evaluation return per step against iteration, one series
 /// per run.
-pub fn training_curve(runs: &[(&str, &[CurveRow])], dir: &Path, stem: &str) -> Result<(), plot::PlotError> {
+pub fn training_curve(
+    runs: &[(&str, &[CurveRow])],
+    dir: &Path,
+    stem: &str,
+) -> Result<(), plot::PlotError> {
     let series: Vec<Series> = runs
         .iter()
         .map(|(l, rows)| {
