@@ -83,6 +83,28 @@ fn next_observation(
     }
 }
 
+/// Sends the episode's reset through `request` and checks that the sim accepted it.
+fn reset_sim(
+    instance: &str,
+    spec: &EpisodeSpec,
+    request: impl FnOnce(&ControlRequest) -> Result<shared_types::wire::ControlResponse, RequestError>,
+) -> Result<shared_types::wire::ControlResponse, IpcRolloutError> {
+    let reset = request(&ControlRequest::reset(
+        spec.seed,
+        &spec.scenario,
+        spec.horizon_steps,
+    ))?;
+    if reset.is_ok() {
+        Ok(reset)
+    } else {
+        Err(IpcRolloutError::Refused {
+            instance: instance.to_string(),
+            what: "reset",
+            code: reset.error_code,
+        })
+    }
+}
+
 /// Runs one episode with the sim behind `side`. `kill_after` (tests) makes the episode kill
 /// the sim process after that many steps, to exercise the restart path.
 pub fn run_episode_ipc(
@@ -95,17 +117,7 @@ pub fn run_episode_ipc(
 ) -> Result<EpisodeResult, IpcRolloutError> {
     let instance = side.instance().as_str().to_string();
     controller.reset();
-    let reset = side.request(
-        &ControlRequest::reset(spec.seed, &spec.scenario, spec.horizon_steps),
-        REQUEST_TIMEOUT,
-    )?;
-    if !reset.is_ok() {
-        return Err(IpcRolloutError::Refused {
-            instance,
-            what: "reset",
-            code: reset.error_code,
-        });
-    }
+    reset_sim(&instance, spec, |r| side.request(r, REQUEST_TIMEOUT))?;
     let mut obs = next_observation(side, mode)?;
     let mut tracker = EpisodeTracker::new(*spec, &obs.sensor);
     while !tracker.ended() {
@@ -520,17 +532,7 @@ pub fn run_episode_runtime(
 ) -> Result<EpisodeResult, IpcRolloutError> {
     use crate::rollout::EpisodeEnd;
     let instance = client.instance().as_str().to_string();
-    let reset = client.request(
-        &ControlRequest::reset(spec.seed, &spec.scenario, spec.horizon_steps),
-        REQUEST_TIMEOUT,
-    )?;
-    if !reset.is_ok() {
-        return Err(IpcRolloutError::Refused {
-            instance,
-            what: "reset",
-            code: reset.error_code,
-        });
-    }
+    let reset = reset_sim(&instance, spec, |r| client.request(r, REQUEST_TIMEOUT))?;
     let start = reset.stats.base_pos_f_world;
     let mut last_steps = 0;
     let mut last_progress = std::time::Instant::now();

@@ -367,29 +367,22 @@ fn main() -> Result<()> {
                 horizon_steps: steps,
                 stop_at_distance_m: None,
             };
+            let kin = RobotKinematics::from_description(&desc);
+            let mut controller = Controller::new(
+                &kin,
+                file.to_policy(&policy)?,
+                file.gait.clone(),
+                cfg.control_dt_s,
+            )?;
             // Each path times its episode alone (reset to end): process start-up is not a step.
             let (r, wall_s) = match via {
                 Via::Inproc => {
-                    let kin = RobotKinematics::from_description(&desc);
-                    let mut controller = Controller::new(
-                        &kin,
-                        file.to_policy(&policy)?,
-                        file.gait,
-                        cfg.control_dt_s,
-                    )?;
                     let mut sim = Sim::new(desc, cfg)?;
                     let started = std::time::Instant::now();
                     let r = run_episode(&mut sim, &mut controller, &spec, |_, _| {})?;
                     (r, started.elapsed().as_secs_f64())
                 }
                 Via::Ipc => {
-                    let kin = RobotKinematics::from_description(&desc);
-                    let mut controller = Controller::new(
-                        &kin,
-                        file.to_policy(&policy)?,
-                        file.gait,
-                        cfg.control_dt_s,
-                    )?;
                     let instance = format!("rollout-{}", std::process::id());
                     let mut args = sim_args(&cli.urdf, &cli.config);
                     args.extend(["--wait".into(), wait.to_string().into()]);
