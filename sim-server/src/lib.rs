@@ -10,7 +10,7 @@
 //! - [`sim`]: the step API.
 //! - [`stand`]: the GRF verification of Tables I–II.
 //! - [`serve`]: the shared-memory service (lockstep and realtime).
-//! - [`bench`]: control steps per second.
+//! - [`bench`](mod@bench): control steps per second.
 
 pub mod bench;
 pub mod convert;

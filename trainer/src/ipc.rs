@@ -17,7 +17,7 @@ use shared_types::ipc::{PolicySide, PublishError, RequestError, WaitError, WaitM
 use shared_types::sample::SensorSample;
 use shared_types::wire::{ControlRequest, Done, ObservationSample};
 use std::ffi::OsString;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -155,6 +155,48 @@ pub fn run_episode_ipc(
     Ok(tracker.result(stats.stats.state_hash))
 }
 
+/// The process id in an instance name this crate makes (`t<pid>-w<k>`, `rollout-<pid>`,
+/// `runtime-<pid>`, and the tests' `…-<pid>`).
+fn instance_pid(instance: &str) -> Option<u32> {
+    if let Some(rest) = instance.strip_prefix('t') {
+        if let Some((pid, _)) = rest.split_once("-w") {
+            if let Ok(p) = pid.parse() {
+                return Some(p);
+            }
+        }
+    }
+    instance.rsplit('-').next()?.parse().ok()
+}
+
+/// Removes what the instances of dead processes left in shared memory: a trainer killed with
+/// `kill -9` takes its sim-servers with it (`PR_SET_PDEATHSIG`), and their instance names,
+/// which carry its process id, are never reused. Scans `/dev/shm` for quadsim instances whose
+/// process is gone; returns how many were cleaned.
+pub fn remove_orphaned_instances() -> usize {
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return 0;
+    };
+    let mut instances: Vec<String> = entries
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter_map(|n| n.strip_prefix("qs_")?.split('_').next().map(str::to_string))
+        .collect();
+    instances.sort();
+    instances.dedup();
+    let mut cleaned = 0;
+    for instance in instances {
+        let Some(pid) = instance_pid(&instance) else {
+            continue;
+        };
+        if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+            continue;
+        }
+        if shared_types::ipc::remove_stale_resources(&instance).is_ok() {
+            cleaned += 1;
+        }
+    }
+    cleaned
+}
+
 /// Path of a sibling binary (`sim-server`, `policy-runtime`): next to this executable, or as
 /// the environment variable `QUADSIM_<NAME>` (upper case, `-` → `_`) says.
 pub fn sibling_binary(name: &str) -> PathBuf {
@@ -256,6 +298,7 @@ pub struct SimWorker {
 impl SimWorker {
     /// Starts the process and connects to it.
     pub fn start(instance: &str, sim_args: &[OsString]) -> Result<Self, String> {
+        shared_types::ipc::quiet_logging();
         let process = spawn_sim_server(instance, sim_args).map_err(|e| {
             format!(
                 "cannot start {}: {e}",
@@ -312,6 +355,7 @@ impl IpcPool {
         crash: Option<CrashInjection>,
     ) -> Result<Self, PoolError> {
         shared_types::ipc::quiet_logging();
+        remove_orphaned_instances();
         let attempts = Arc::new(AtomicU64::new(0));
         let restarts = Arc::new(AtomicU64::new(0));
         let mut jobs = Vec::new();
@@ -579,5 +623,18 @@ pub fn run_episode_runtime(
                 })
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::instance_pid;
+
+    #[test]
+    fn pids_are_read_from_instance_names() {
+        assert_eq!(instance_pid("t1279-w0"), Some(1279));
+        assert_eq!(instance_pid("rollout-42"), Some(42));
+        assert_eq!(instance_pid("e2e-kill9-10002"), Some(10002));
+        assert_eq!(instance_pid("w0"), None);
     }
 }

@@ -323,6 +323,14 @@ fn rollout_runtime(
     Ok((r, episode_s))
 }
 
+/// The robot's URDF text, as stored in traces: the file's, or the bundled robot's.
+fn robot_urdf_text(urdf: Option<&std::path::Path>) -> Result<String> {
+    match urdf {
+        Some(p) => std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())),
+        None => Ok(shared_types::robot::BUNDLED_URDF.to_string()),
+    }
+}
+
 /// Loads `zero` or a policy file, checking the requested observation space against it.
 fn load_policy(spec: &str, obs: Option<ObservationSpace>) -> Result<PolicyFile> {
     if spec == "zero" {
@@ -346,6 +354,8 @@ fn load_policy(spec: &str, obs: Option<ObservationSpace>) -> Result<PolicyFile> 
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    shared_types::ipc::quiet_logging();
+    ipc::remove_orphaned_instances();
     let desc = RobotDescription::load(cli.urdf.as_deref()).context("loading the robot")?;
     let cfg = SimConfig::load(cli.config.as_deref()).context("loading the config")?;
     match cli.command {
@@ -468,11 +478,7 @@ fn main() -> Result<()> {
             };
             let out =
                 out.unwrap_or_else(|| PathBuf::from(format!("runs/reproduce-{}", scale.name)));
-            let robot_urdf = match &cli.urdf {
-                Some(p) => std::fs::read_to_string(p)
-                    .with_context(|| format!("reading {}", p.display()))?,
-                None => shared_types::robot::BUNDLED_URDF.to_string(),
-            };
+            let robot_urdf = robot_urdf_text(cli.urdf.as_deref())?;
             let args = sim_args(&cli.urdf, &cli.config);
             let mut backend = |setup: &trainer::pool::ControllerSetup| {
                 make_backend(via, setup, workers, args.clone(), None)
@@ -617,12 +623,7 @@ fn eval(
         policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&policy_json)),
         config_hash: eval::config_hash(&cfg),
     };
-    let robot_urdf = match urdf {
-        Some(p) => {
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
-        }
-        None => shared_types::robot::BUNDLED_URDF.to_string(),
-    };
+    let robot_urdf = robot_urdf_text(urdf)?;
     let trace_dir = if args.trace {
         let out = args
             .out

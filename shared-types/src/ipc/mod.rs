@@ -849,6 +849,46 @@ impl Deadline {
     }
 }
 
+/// Takes the next sample of `subscriber` and admits it: a fresh one is returned, stale ones are
+/// counted and skipped, a refused one is counted and returned as [`WaitError::Refused`].
+/// `Ok(None)` when there is nothing to receive. Shared by both sides' waits.
+pub(crate) fn receive_admitted<T>(
+    subscriber: &iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    counters: &mut Counters,
+    service: impl Fn() -> ServiceRef,
+    mut admit: impl FnMut(&T) -> Result<crate::wire::Admit, SampleError>,
+) -> Result<Option<T>, WaitError>
+where
+    T: Copy + fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+{
+    loop {
+        match subscriber.receive() {
+            Ok(Some(sample)) => {
+                let value = *sample.payload();
+                drop(sample);
+                match admit(&value) {
+                    Ok(crate::wire::Admit::Fresh) => return Ok(Some(value)),
+                    Ok(crate::wire::Admit::Stale) => counters.stale_samples += 1,
+                    Err(source) => {
+                        counters.refused_samples += 1;
+                        return Err(WaitError::Refused {
+                            service: service(),
+                            source,
+                        });
+                    }
+                }
+            }
+            Ok(None) => return Ok(None),
+            Err(source) => {
+                return Err(WaitError::Receive {
+                    service: service(),
+                    source,
+                })
+            }
+        }
+    }
+}
+
 fn far_future(start: Instant) -> Instant {
     start + Duration::from_secs(100 * 365 * 24 * 3600)
 }

@@ -34,12 +34,11 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{EventId, PortFactory};
 
 use super::{
-    event_id, peer_present, ControlClient, Counters, CreateError, Deadline, InstanceName, Ipc,
-    Pause, PublishError, RequestError, ServiceKind, WaitError, WaitMode, Waited,
+    event_id, peer_present, receive_admitted, ControlClient, Counters, CreateError, Deadline,
+    InstanceName, Ipc, Pause, PublishError, RequestError, ServiceKind, WaitError, WaitMode, Waited,
 };
 use crate::wire::{
-    ActionSample, Admit, ControlKind, ControlRequest, ControlResponse, ObservationOrder,
-    ObservationSample,
+    ActionSample, ControlKind, ControlRequest, ControlResponse, ObservationOrder, ObservationSample,
 };
 
 /// The policy side's ports: observation subscriber, action publisher, control client, and the
@@ -136,35 +135,15 @@ impl PolicySide {
     ) -> Result<ObservationSample, WaitError> {
         let mut deadline = Deadline::new(timeout, mode);
         loop {
-            match self.subscriber.receive() {
-                Ok(Some(sample)) => {
-                    let obs = *sample.payload();
-                    drop(sample);
-                    match self.order.admit(&obs) {
-                        Ok(Admit::Fresh) => return Ok(obs),
-                        Ok(Admit::Stale) => {
-                            self.counters.stale_samples += 1;
-                            continue;
-                        }
-                        Err(source) => {
-                            self.counters.refused_samples += 1;
-                            return Err(WaitError::Refused {
-                                service: self
-                                    .control
-                                    .services
-                                    .service_ref(ServiceKind::Observation),
-                                source,
-                            });
-                        }
-                    }
-                }
-                Ok(None) => {}
-                Err(source) => {
-                    return Err(WaitError::Receive {
-                        service: self.control.services.service_ref(ServiceKind::Observation),
-                        source,
-                    })
-                }
+            let services = &self.control.services;
+            let order = &mut self.order;
+            if let Some(obs) = receive_admitted(
+                &self.subscriber,
+                &mut self.counters,
+                || services.service_ref(ServiceKind::Observation),
+                |o: &ObservationSample| order.admit(o),
+            )? {
+                return Ok(obs);
             }
             match deadline.pause(&self.control.listener) {
                 Ok(Pause::Again) => {}

@@ -69,12 +69,12 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{EventId, Node, PortFactory};
 
 use super::{
-    create_node, event_id, peer_present, Counters, CreateError, Deadline, DomainGuard,
-    InstanceName, Ipc, Pause, PublishError, RespondError, ServiceKind, Services, WaitError,
-    WaitMode, Waited,
+    create_node, event_id, peer_present, receive_admitted, Counters, CreateError, Deadline,
+    DomainGuard, InstanceName, Ipc, Pause, PublishError, RespondError, ServiceKind, Services,
+    WaitError, WaitMode, Waited,
 };
 use crate::wire::{
-    ActionSample, Admit, Control, ControlRequest, ControlResponse, ObservationSample, SampleError,
+    ActionSample, Control, ControlRequest, ControlResponse, ObservationSample, SampleError,
 };
 
 /// A control request received by the sim, to be answered with [`SimSide::respond`]. Dropping it
@@ -250,32 +250,14 @@ impl SimSide {
     ) -> Result<ActionSample, WaitError> {
         let mut deadline = Deadline::new(timeout, mode);
         loop {
-            match self.subscriber.receive() {
-                Ok(Some(sample)) => {
-                    let action = *sample.payload();
-                    drop(sample);
-                    match action.admit(want_episode, want_step) {
-                        Ok(Admit::Fresh) => return Ok(action),
-                        Ok(Admit::Stale) => {
-                            self.counters.stale_samples += 1;
-                            continue;
-                        }
-                        Err(source) => {
-                            self.counters.refused_samples += 1;
-                            return Err(WaitError::Refused {
-                                service: self.services.service_ref(ServiceKind::Action),
-                                source,
-                            });
-                        }
-                    }
-                }
-                Ok(None) => {}
-                Err(source) => {
-                    return Err(WaitError::Receive {
-                        service: self.services.service_ref(ServiceKind::Action),
-                        source,
-                    })
-                }
+            let services = &self.services;
+            if let Some(action) = receive_admitted(
+                &self.subscriber,
+                &mut self.counters,
+                || services.service_ref(ServiceKind::Action),
+                |a: &ActionSample| a.admit(want_episode, want_step),
+            )? {
+                return Ok(action);
             }
             match self.server.has_requests() {
                 Ok(false) => {}
