@@ -417,6 +417,9 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
     let inproc = rollout_rate("inproc", rollout_steps)?;
     let ipc = rollout_rate("ipc", rollout_steps)?;
     let spin = measure("spin", iterations, true)?;
+    let controller_ns = policy_runtime::bench_steps(200_000)?;
+    // Share of one in-process control step (sim + controller) spent in the controller.
+    let controller_share = controller_ns * 1e-9 * inproc;
     let obj = |s: &LatencySummary| serde_json::json!({"p50_us": s.p50_us, "p99_us": s.p99_us, "p999_us": s.p999_us, "max_us": s.max_us});
     if json {
         println!(
@@ -429,6 +432,8 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
                 "rollout_inproc_steps_per_s": inproc,
                 "rollout_ipc_steps_per_s": ipc,
                 "ipc_over_inproc": ipc / inproc,
+                "controller_ns_per_step": controller_ns,
+                "controller_share_of_step": controller_share,
             })
         );
     } else {
@@ -457,6 +462,11 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
         println!(
             "  over iceoryx2  {ipc:>8.0} steps/s  = {:.1} % of in process",
             100.0 * ipc / inproc
+        );
+        println!(
+            "controller step (imu-force, nonzero θ): {:.2} µs = {:.2} % of an in-process control step",
+            controller_ns / 1000.0,
+            100.0 * controller_share
         );
     }
     Ok(())

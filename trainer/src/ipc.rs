@@ -299,12 +299,16 @@ impl SimWorker {
     /// Starts the process and connects to it.
     pub fn start(instance: &str, sim_args: &[OsString]) -> Result<Self, String> {
         shared_types::ipc::quiet_logging();
-        let process = spawn_sim_server(instance, sim_args).map_err(|e| {
-            format!(
-                "cannot start {}: {e}",
-                sibling_binary("sim-server").display()
-            )
-        })?;
+        let bin = sibling_binary("sim-server");
+        if !bin.exists() {
+            return Err(format!(
+                "{} not found: build it (`cargo build --release` builds all three binaries), set \
+                 QUADSIM_SIM_SERVER to its path, or run the rollouts in process with --via inproc",
+                bin.display()
+            ));
+        }
+        let process = spawn_sim_server(instance, sim_args)
+            .map_err(|e| format!("cannot start {}: {e}", bin.display()))?;
         let side = PolicySide::create(instance).map_err(|e| e.to_string())?;
         side.wait_for_server(REQUEST_TIMEOUT)
             .map_err(|e| e.to_string())?;
