@@ -183,6 +183,9 @@ pub fn remove_orphaned_instances() -> usize {
     instances.sort();
     instances.dedup();
     let mut cleaned = 0;
+    // A best-effort janitor: what it cannot remove (a segment left half-written by a process
+    // killed mid-creation) it leaves, silently, rather than warn on every start.
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
     for instance in instances {
         let Some(pid) = instance_pid(&instance) else {
             continue;
@@ -194,6 +197,7 @@ pub fn remove_orphaned_instances() -> usize {
             cleaned += 1;
         }
     }
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
     cleaned
 }
 
