@@ -7,7 +7,8 @@
 //! 2. gait phases S(t) and the observation o_t of the policy's space;
 //! 3. actions `a = θ · normalize(o_t)`, clipped and scaled ([`crate::policy`]);
 //! 4. per foot, in the base frame (m): target = nominal stance point + Bezier offset (with the
-//!    policy's clearance and penetration) + residual Δ;
+//!    policy's clearance and penetration) + the heading hold's turning sweep (yaw-rate command
+//!    ∝ −yaw from the IMU heading, see [`crate::gait`]) + residual Δ;
 //! 5. IK per leg → `[hip, upper, lower]` (rad), clamped to the joint limits.
 //!
 //! The nominal stance points are computed once, at construction, by forward kinematics of a
@@ -206,12 +207,15 @@ impl Controller {
             });
         }
         let actions = self.policy.scaling.apply(&raw, self.gait.config());
-        let gait = self.gait.evaluate(t_s, &actions.shape);
+        let yaw_rate = self.gait.config().heading_hold_yaw_rate(sample.imu.yaw_rad);
+        let gait = self.gait.evaluate_turning(t_s, &actions.shape, yaw_rate);
         let mut targets = [0.0; NUM_JOINTS];
         let mut clamps = 0;
         for leg in 0..NUM_LEGS {
-            let foot_f_base = self.nominal_foot_f_base[leg]
+            let nominal = &self.nominal_foot_f_base[leg];
+            let foot_f_base = nominal
                 + gait.offset_f_base[leg]
+                + gait.turn_offset_f_base(leg, nominal)
                 + Vector3::from(actions.residual_f_base[leg]);
             // Finite by construction (finite sample, θ and scaling); the error arm is kept for
             // the type's sake and reported rather than hidden.
@@ -283,6 +287,7 @@ fn check_sample(s: &SensorSample) -> Result<(), ControllerError> {
         ("time_s", s.time_s),
         ("imu.roll_rad", s.imu.roll_rad),
         ("imu.pitch_rad", s.imu.pitch_rad),
+        ("imu.yaw_rad", s.imu.yaw_rad),
     ];
     for (field, v) in scalars {
         if !v.is_finite() {

@@ -26,7 +26,17 @@
 //!   the control points of spot_mini_mini's `BezierGait` (doubled end points for zero lift-off and
 //!   touch-down velocity, overshoot to ±1.5 h for follow-through and retraction).
 //!
-//! y is always 0: the gait walks straight ahead, symmetric left/right, no yaw.
+//! # Turning (heading hold)
+//!
+//! A yaw-rate command ψ̇ (rad/s, + = counter-clockwise seen from above) adds to each foot a
+//! sweep about the base's z axis: over a stance the body turns by `φ = ψ̇ · stance_period_s`,
+//! so the stance foot, at nominal point p = (p_x, p_y) in the base frame, moves along the
+//! tangent `t = (−p_y, p_x)` from `+φ/2 · t` to `−φ/2 · t`, and the swing brings it back. The
+//! sweep follows the same profile as the step along x: `offset += (φ/2) · u(S) · t`, with
+//! `u(S) = x(S)/h` the x offset in units of the half step ([`GaitOutput::stride_unit`]).
+//! The controller computes the command from the IMU heading, `ψ̇ = clamp(−k_ψ · yaw)`: the
+//! heading hold of ref. [9]'s ARS environment, outside the policy, so long episodes stay on
+//! course. Without a command (ψ̇ = 0) y is 0: the gait walks straight ahead.
 //!
 //! # Start-up ramp
 //!
@@ -79,6 +89,11 @@ pub struct GaitConfig {
     pub penetration_depth_m: f64,
     /// Start-up ramp duration (s, default 0.5); 0 starts at full amplitude.
     pub ramp_time_s: f64,
+    /// Heading hold gain k_ψ: yaw-rate command per rad of heading error (1/s, default 2; 0
+    /// turns the hold off). Ref. [9] uses 5; measured here, see `docs/training.md`.
+    pub heading_gain_per_s: f64,
+    /// Largest yaw-rate command of the heading hold (rad/s, default 0.5).
+    pub max_yaw_rate_rad_s: f64,
 }
 
 impl Default for GaitConfig {
@@ -90,6 +105,8 @@ impl Default for GaitConfig {
             clearance_height_m: 0.04,
             penetration_depth_m: 0.005,
             ramp_time_s: 0.5,
+            heading_gain_per_s: 2.0,
+            max_yaw_rate_rad_s: 0.5,
         }
     }
 }
@@ -155,7 +172,25 @@ impl GaitConfig {
             self.ramp_time_s,
             self.ramp_time_s >= 0.0,
             "must be ≥ 0",
+        )?;
+        check(
+            "heading_gain_per_s",
+            self.heading_gain_per_s,
+            self.heading_gain_per_s >= 0.0,
+            "must be ≥ 0",
+        )?;
+        check(
+            "max_yaw_rate_rad_s",
+            self.max_yaw_rate_rad_s,
+            self.max_yaw_rate_rad_s >= 0.0,
+            "must be ≥ 0",
         )
+    }
+
+    /// The heading hold's yaw-rate command for a heading `yaw_rad` (rad/s).
+    pub fn heading_hold_yaw_rate(&self, yaw_rad: f64) -> f64 {
+        (-self.heading_gain_per_s * yaw_rad)
+            .clamp(-self.max_yaw_rate_rad_s, self.max_yaw_rate_rad_s)
     }
 
     /// Cycle period `T = stance + swing` (s).
@@ -185,8 +220,23 @@ pub struct GaitOutput {
     pub phase: [f64; NUM_LEGS],
     /// Whether each foot is in swing.
     pub in_swing: [bool; NUM_LEGS],
-    /// Each foot's offset from its nominal stance point, base frame (m).
+    /// Each foot's offset from its nominal stance point, base frame (m), without turning.
     pub offset_f_base: [Vector3<f64>; NUM_LEGS],
+    /// Each foot's x offset in units of the half step, u(S) (+1 front, −1 back; the swing
+    /// overshoots to ±1.5): the profile a turning sweep follows (see "Turning").
+    pub stride_unit: [f64; NUM_LEGS],
+    /// Half the body turn of one stance, `φ/2 = ψ̇ · stance_period_s / 2` with the start-up
+    /// ramp applied (rad), for [`GaitOutput::turn_offset_f_base`].
+    pub turn_half_angle_rad: f64,
+}
+
+impl GaitOutput {
+    /// The turning sweep of foot `leg` at nominal point `nominal_f_base` (m, base frame):
+    /// `(φ/2) · u(S) · (−p_y, p_x, 0)`.
+    pub fn turn_offset_f_base(&self, leg: usize, nominal_f_base: &Vector3<f64>) -> Vector3<f64> {
+        let k = self.turn_half_angle_rad * self.stride_unit[leg];
+        Vector3::new(-k * nominal_f_base.y, k * nominal_f_base.x, 0.0)
+    }
 }
 
 /// A validated trot gait.
@@ -239,8 +289,14 @@ impl BezierGait {
         }
     }
 
-    /// Phases and foot offsets at `t_s` with the given shape.
+    /// Phases and foot offsets at `t_s` with the given shape, walking straight.
     pub fn evaluate(&self, t_s: f64, shape: &StepShape) -> GaitOutput {
+        self.evaluate_turning(t_s, shape, 0.0)
+    }
+
+    /// Phases and foot offsets at `t_s` with the given shape and a yaw-rate command
+    /// `yaw_rate_rad_s` (rad/s, + counter-clockwise; see "Turning").
+    pub fn evaluate_turning(&self, t_s: f64, shape: &StepShape, yaw_rate_rad_s: f64) -> GaitOutput {
         let phase = self.phases(t_s);
         let ramp = self.ramp(t_s);
         let half_step_m = 0.5 * self.config.step_length_m * ramp;
@@ -249,33 +305,37 @@ impl BezierGait {
         let beta = self.config.duty_factor();
         let mut in_swing = [false; NUM_LEGS];
         let mut offset_f_base = [Vector3::zeros(); NUM_LEGS];
+        let mut stride_unit = [0.0; NUM_LEGS];
         for leg in 0..NUM_LEGS {
             let s = phase[leg];
-            let (x, z) = if s < beta {
-                stance_point(s / beta, half_step_m, penetration_m)
+            let (u, z) = if s < beta {
+                stance_point(s / beta, penetration_m)
             } else {
                 in_swing[leg] = true;
-                swing_point((s - beta) / (1.0 - beta), half_step_m, clearance_m)
+                swing_point((s - beta) / (1.0 - beta), clearance_m)
             };
-            offset_f_base[leg] = Vector3::new(x, 0.0, z);
+            stride_unit[leg] = u;
+            offset_f_base[leg] = Vector3::new(u * half_step_m, 0.0, z);
         }
         GaitOutput {
             phase,
             in_swing,
             offset_f_base,
+            stride_unit,
+            turn_half_angle_rad: 0.5 * yaw_rate_rad_s * self.config.stance_period_s * ramp,
         }
     }
 }
 
-/// Stance curve at stance fraction `sigma` ∈ [0, 1]: (x, z) in m.
-fn stance_point(sigma: f64, half_step_m: f64, penetration_m: f64) -> (f64, f64) {
-    let x = half_step_m * (1.0 - 2.0 * sigma);
+/// Stance curve at stance fraction `sigma` ∈ [0, 1]: (x in half steps, z in m).
+fn stance_point(sigma: f64, penetration_m: f64) -> (f64, f64) {
+    let u = 1.0 - 2.0 * sigma;
     let z = -penetration_m * (std::f64::consts::PI * sigma).sin();
-    (x, z)
+    (u, z)
 }
 
-/// Swing Bezier curve at swing fraction `s` ∈ [0, 1]: (x, z) in m.
-fn swing_point(s: f64, half_step_m: f64, clearance_m: f64) -> (f64, f64) {
+/// Swing Bezier curve at swing fraction `s` ∈ [0, 1]: (x in half steps, z in m).
+fn swing_point(s: f64, clearance_m: f64) -> (f64, f64) {
     let u = 1.0 - s;
     let mut x = 0.0;
     let mut z = 0.0;
@@ -285,7 +345,7 @@ fn swing_point(s: f64, half_step_m: f64, clearance_m: f64) -> (f64, f64) {
         x += b * SWING_X_PER_HALF_STEP[i];
         z += b * SWING_Z_PER_CLEARANCE[i];
     }
-    (x * half_step_m, z * clearance_m)
+    (x, z * clearance_m)
 }
 
 #[cfg(test)]
@@ -401,5 +461,44 @@ mod tests {
         assert!(e.to_string().contains("step_length_m"), "{e}");
         let e = serde_json::from_str::<GaitConfig>(r#"{"step_len": 0.1}"#).unwrap_err();
         assert!(e.to_string().contains("step_len"), "{e}");
+    }
+
+    #[test]
+    fn turning_sweeps_stance_feet_against_the_turn() {
+        let g = gait();
+        let shape = g.nominal_shape();
+        // FL's nominal point: front left. A counter-clockwise command (+ψ̇) must move the
+        // stance foot clockwise relative to the body: at touch-down it is ahead along the
+        // tangent (−p_y, p_x), at lift-off behind.
+        let p = Vector3::new(0.115, 0.09, -0.18);
+        let yaw_rate = 0.5;
+        let at = |t: f64| {
+            let out = g.evaluate_turning(t, &shape, yaw_rate);
+            out.turn_offset_f_base(0, &p)
+        };
+        let half = 0.5 * yaw_rate * g.config().stance_period_s;
+        let tangent = Vector3::new(-p.y, p.x, 0.0);
+        assert!((at(0.0) - half * tangent).norm() < 1e-12, "{}", at(0.0));
+        let lift = g.config().stance_period_s - 1e-9;
+        assert!((at(lift) + half * tangent).norm() < 1e-9, "{}", at(lift));
+        // No command, no sweep; the straight gait is unchanged by a command.
+        let straight = g.evaluate(0.05, &shape);
+        let turning = g.evaluate_turning(0.05, &shape, yaw_rate);
+        assert_eq!(straight.turn_offset_f_base(0, &p), Vector3::zeros());
+        assert_eq!(straight.offset_f_base, turning.offset_f_base);
+    }
+
+    #[test]
+    fn heading_hold_steers_back_and_saturates() {
+        let g = gait();
+        let c = g.config();
+        assert_eq!(g.config().heading_hold_yaw_rate(0.0), 0.0);
+        assert_eq!(c.heading_hold_yaw_rate(0.1), -c.heading_gain_per_s * 0.1);
+        assert_eq!(c.heading_hold_yaw_rate(-3.0), c.max_yaw_rate_rad_s);
+        let off = GaitConfig {
+            heading_gain_per_s: 0.0,
+            ..GaitConfig::default()
+        };
+        assert_eq!(off.heading_hold_yaw_rate(1.0), 0.0);
     }
 }

@@ -128,6 +128,21 @@ impl PolicyFile {
         Self::from_policy(&Policy::zero(space), gait, Provenance::new(0, 0))
     }
 
+    /// Whether θ is all zeros: the policy is the open-loop gait.
+    pub fn is_open_loop(&self) -> bool {
+        self.theta.values.iter().all(|v| *v == 0.0)
+    }
+
+    /// The open-loop twin of this policy: θ = 0, the same space, gait and action scaling (so
+    /// the gait it modulates is the one the policy modulates), an empty normalizer.
+    pub fn open_loop(&self) -> Self {
+        let mut f = self.clone();
+        f.theta.values.iter_mut().for_each(|v| *v = 0.0);
+        f.normalizer = crate::policy::Normalizer::new(self.observation_space.dim());
+        f.provenance = Provenance::new(0, 0);
+        f
+    }
+
     /// The file form of a runtime policy.
     pub fn from_policy(policy: &Policy, gait: GaitConfig, provenance: Provenance) -> Self {
         let space = policy.space();

@@ -123,21 +123,119 @@ impl Default for FallConfig {
     }
 }
 
-/// Weights of the per-step reward, paper eq. (4): `Δx − w_tilt(|r| + |p|) − w_ω Σ|ω|`.
+/// The forward term of the per-step reward.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ForwardTerm {
+    /// `x_t − x_0`: the base's world-x displacement from its position at reset, every step. What
+    /// the code the paper extends computes (ref. [9], `spot_bezier_env.py`: `pos[0] −
+    /// prev_pos[0]` with `prev_pos` never updated from 0), and what the paper's Fig. 4 per-step
+    /// rewards fit. The default: with it, walking 1 m further is worth 1 per remaining step, so
+    /// the forward term outweighs the tilt term and ARS learns to walk.
+    #[default]
+    Displacement,
+    /// `Δx = x_t − x_{t−1}`: the progress over the step, eq. (4) as printed. About 0.003 m per
+    /// step at gait speed against ≈ 2 of tilt on the 0.104 m terrain: ARS learns to stand still.
+    Step,
+}
+
+/// Which base-frame angular-velocity components the rate term sums.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RateAxes {
+    /// `|ω_x| + |ω_y|` (roll and pitch rates), as ref. [9]'s code sums them. The default.
+    #[default]
+    Xy,
+    /// `|ω_x| + |ω_y| + |ω_z|`, eq. (4) as printed (Σ|ω|).
+    Xyz,
+}
+
+/// The per-step reward, paper eq. (4): `w_fwd · forward − w_tilt(|r| + |p|) − w_ω Σ|ω|`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
-    /// Weight of |roll| + |pitch| (1/rad·m, default 10).
+    /// The forward term (default `displacement`, see [`ForwardTerm`]).
+    pub forward_term: ForwardTerm,
+    /// Weight of the forward term (1/m, default 1).
+    pub forward_weight: f64,
+    /// Weight of |roll| + |pitch| (1/rad, default 10).
     pub tilt_weight: f64,
-    /// Weight of Σ|ω| (default 0.03).
+    /// Weight of the summed angular rates (s/rad, default 0.03).
     pub angular_velocity_weight: f64,
+    /// The rate term's axes (default `xy`, see [`RateAxes`]).
+    pub rate_axes: RateAxes,
 }
 
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
+            forward_term: ForwardTerm::Displacement,
+            forward_weight: 1.0,
             tilt_weight: 10.0,
             angular_velocity_weight: 0.03,
+            rate_axes: RateAxes::Xy,
+        }
+    }
+}
+
+impl RewardConfig {
+    /// Eq. (4) exactly as the paper prints it: `Δx − 10(|r| + |p|) − 0.03 Σ|ω|` over all three
+    /// axes (`{"reward": {"forward_term": "step", "rate_axes": "xyz"}}` in a config file).
+    pub fn as_printed() -> Self {
+        Self {
+            forward_term: ForwardTerm::Step,
+            rate_axes: RateAxes::Xyz,
+            ..Self::default()
+        }
+    }
+}
+
+/// Shape parameters of the generated terrains (m), world frame: the robot starts at the origin
+/// facing +x, the course runs along +x.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerrainLayout {
+    /// Grid spacing of the rough and slope heightfields (default 0.1 m: 5 triangles per rough
+    /// cell; the open-loop gait's distances at 0.05 m were the same within seed spread).
+    pub resolution_m: f64,
+    /// Size of the random cells whose heights are drawn (default 0.5 m; heights are
+    /// interpolated between cell corners, so slopes stay below max height / cell size: 12° at
+    /// 0.104 m). Measured, open-loop gait, 0.104 m, 8 seeds × 3000 steps: 0.25 m cells 0.91 m
+    /// mean and 5 falls (nothing to learn from: every policy is stuck), 0.5 m 3.6 m and 0 falls
+    /// (stuck in some episodes, walking in others), 1.0 m 7.1 m (little left to learn).
+    pub rough_cell_m: f64,
+    /// Heightfield extent along x: from `x_min_m` to `x_max_m`.
+    pub x_min_m: f64,
+    /// See `x_min_m`.
+    pub x_max_m: f64,
+    /// Heightfield half width along y (default 12 m: the open-loop gait drifted ≤ 3.1 m
+    /// sideways in 27 m, so a 100 m episode stays on the course).
+    pub half_width_m: f64,
+    /// Rough terrain is flat for |x| below this (the start pad, half length)...
+    pub flat_start_x_m: f64,
+    /// ... and |y| below this (half width): the robot's standing footprint (feet at
+    /// x ±0.115 m, y ±0.093 m, radius 0.011 m) with a few cm to spare.
+    pub flat_start_y_m: f64,
+    /// Bilinear rough terrain ramps to full height over this distance beyond the pad (default
+    /// 0.6 m; with 0.25 m the open-loop gait stalled at the pad's edge in 3 of 8 episodes).
+    pub ramp_m: f64,
+    /// Grid spacing of the block terrain (ref. [9]: 0.07 m; each 2 × 2 block of vertices
+    /// shares one height, so plateaus are one spacing wide with one-spacing slopes between).
+    pub blocks_spacing_m: f64,
+}
+
+impl Default for TerrainLayout {
+    fn default() -> Self {
+        Self {
+            resolution_m: 0.1,
+            rough_cell_m: 0.5,
+            x_min_m: -1.0,
+            x_max_m: 105.0,
+            half_width_m: 12.0,
+            flat_start_x_m: 0.2,
+            flat_start_y_m: 0.15,
+            ramp_m: 0.6,
+            blocks_spacing_m: 0.07,
         }
     }
 }
@@ -170,6 +268,8 @@ pub struct SimConfig {
     pub fall: FallConfig,
     /// Reward weights.
     pub reward: RewardConfig,
+    /// Shape of the generated terrains (course extent, cell sizes, start pad).
+    pub terrain: TerrainLayout,
 }
 
 impl Default for SimConfig {
@@ -186,6 +286,7 @@ impl Default for SimConfig {
             stand_q_joint: [0.0, -0.944_112_886_868_106_7, 1.584_751_017_532_221_3],
             fall: FallConfig::default(),
             reward: RewardConfig::default(),
+            terrain: TerrainLayout::default(),
         }
     }
 }

@@ -15,6 +15,10 @@ pub struct Imu {
     pub roll_rad: f64,
     /// Pitch about the base y axis (rad).
     pub pitch_rad: f64,
+    /// Heading: yaw of the base about world z (rad, (−π, π], 0 facing +x), as an IMU with a
+    /// magnetometer reports it. Not part of any observation space; the gait's heading hold
+    /// (ref. [9]'s yaw-rate command ∝ −yaw) reads it.
+    pub yaw_rad: f64,
     /// Angular velocity ω in the base frame (rad/s).
     pub omega_f_base: [f64; 3],
     /// Angular acceleration v = Δω/Δt in the base frame (rad/s²).

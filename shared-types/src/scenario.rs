@@ -19,6 +19,9 @@ pub enum Terrain {
     Rough { max_height_m: f64 },
     /// The slope course of Table IV: flat 0–1 m, 8° up to 1.5 m, 8° down to 2 m, flat after.
     Slope,
+    /// Ref. [9]'s rough terrain: a seeded heightfield of 2 × 2-vertex blocks at 0.07 m spacing,
+    /// heights uniform in [0, `max_height_m`): 0.07 m plateaus with steep slopes between.
+    Blocks { max_height_m: f64 },
 }
 
 /// A ball launched at the robot's base (paper §V-D: 0.5 kg at 3.5 m/s along +y).
@@ -35,6 +38,9 @@ pub struct BallLaunch {
     pub speed_m_s: f64,
     /// Distance from the base along −y at release (m).
     pub distance_m: f64,
+    /// Height of the aim point above the base origin (m, default 0.035: the top edge of the
+    /// bundled robot's 0.07 m base, where a side hit tips it most; 0 aims at the centre).
+    pub aim_height_m: f64,
 }
 
 impl Default for BallLaunch {
@@ -45,6 +51,7 @@ impl Default for BallLaunch {
             radius_m: 0.04,
             speed_m_s: 3.5,
             distance_m: 0.4,
+            aim_height_m: 0.035,
         }
     }
 }
@@ -104,7 +111,9 @@ impl Scenario {
 
 /// A terrain spec on the command line could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("terrain '{spec}': {reason} (expected flat, slope, rough:HEIGHT_M or incline:DEG)")]
+#[error(
+    "terrain '{spec}': {reason} (expected flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M or incline:DEG)"
+)]
 pub struct TerrainParseError {
     /// What was given.
     pub spec: String,
@@ -115,7 +124,8 @@ pub struct TerrainParseError {
 impl std::str::FromStr for Terrain {
     type Err = TerrainParseError;
 
-    /// `flat`, `slope`, `rough:HEIGHT_M` (metres) or `incline:DEG` (degrees: the CLI's unit).
+    /// `flat`, `slope`, `rough:HEIGHT_M`, `blocks:HEIGHT_M` (metres) or `incline:DEG` (degrees:
+    /// the CLI's unit).
     fn from_str(spec: &str) -> Result<Self, Self::Err> {
         let err = |reason| TerrainParseError {
             spec: spec.to_string(),
@@ -137,12 +147,16 @@ impl std::str::FromStr for Terrain {
         match kind {
             "flat" if arg.is_none() => Ok(Terrain::Flat),
             "slope" if arg.is_none() => Ok(Terrain::Slope),
-            "rough" => {
+            "rough" | "blocks" => {
                 let h = number(arg)?;
                 if !(0.0..=0.5).contains(&h) {
                     return Err(err("height must be within 0..0.5 m"));
                 }
-                Ok(Terrain::Rough { max_height_m: h })
+                Ok(if kind == "rough" {
+                    Terrain::Rough { max_height_m: h }
+                } else {
+                    Terrain::Blocks { max_height_m: h }
+                })
             }
             "incline" => {
                 let d = number(arg)?;
@@ -165,6 +179,7 @@ impl std::fmt::Display for Terrain {
             Terrain::Flat => write!(f, "flat"),
             Terrain::Slope => write!(f, "slope"),
             Terrain::Rough { max_height_m } => write!(f, "rough:{max_height_m}"),
+            Terrain::Blocks { max_height_m } => write!(f, "blocks:{max_height_m}"),
             Terrain::Incline { slope_rad } => write!(f, "incline:{}", slope_rad.to_degrees()),
         }
     }
@@ -176,7 +191,7 @@ mod tests {
 
     #[test]
     fn terrain_specs_round_trip() {
-        for s in ["flat", "slope", "rough:0.104", "incline:5"] {
+        for s in ["flat", "slope", "rough:0.104", "blocks:0.08", "incline:5"] {
             let t: Terrain = s.parse().unwrap();
             assert_eq!(t.to_string().parse::<Terrain>().unwrap(), t);
         }

@@ -30,7 +30,7 @@ use crate::scenario::{BallLaunch, DynamicsRandomization, Scenario, Terrain};
 use crate::NUM_JOINTS;
 
 /// Version of the wire layout of every payload in this module (and of [`SensorSample`]).
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
 /// Why a received sample was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Error)]
@@ -363,6 +363,8 @@ pub mod terrain_tag {
     pub const ROUGH: u32 = 2;
     /// [`crate::scenario::Terrain::Slope`].
     pub const SLOPE: u32 = 3;
+    /// [`crate::scenario::Terrain::Blocks`]; `terrain_param` is `max_height_m`.
+    pub const BLOCKS: u32 = 4;
 }
 
 /// Bits of [`ScenarioWire::flags`].
@@ -398,6 +400,8 @@ pub struct ScenarioWire {
     pub ball_speed_m_s: f64,
     /// `BallLaunch::distance_m` (m).
     pub ball_distance_m: f64,
+    /// `BallLaunch::aim_height_m` (m).
+    pub ball_aim_height_m: f64,
     /// `DynamicsRandomization::mass_scale`.
     pub dynamics_mass_scale: f64,
     /// `DynamicsRandomization::friction_range`.
@@ -411,6 +415,7 @@ impl From<&Scenario> for ScenarioWire {
             Terrain::Incline { slope_rad } => (terrain_tag::INCLINE, slope_rad),
             Terrain::Rough { max_height_m } => (terrain_tag::ROUGH, max_height_m),
             Terrain::Slope => (terrain_tag::SLOPE, 0.0),
+            Terrain::Blocks { max_height_m } => (terrain_tag::BLOCKS, max_height_m),
         };
         let mut w = ScenarioWire {
             terrain,
@@ -424,6 +429,7 @@ impl From<&Scenario> for ScenarioWire {
             w.ball_radius_m = b.radius_m;
             w.ball_speed_m_s = b.speed_m_s;
             w.ball_distance_m = b.distance_m;
+            w.ball_aim_height_m = b.aim_height_m;
         }
         if let Some(d) = s.dynamics {
             w.flags |= scenario_flag::DYNAMICS;
@@ -472,6 +478,9 @@ impl TryFrom<&ScenarioWire> for Scenario {
                 require_zero("terrain_param", w.terrain_param)?;
                 Terrain::Slope
             }
+            terrain_tag::BLOCKS => Terrain::Blocks {
+                max_height_m: w.terrain_param,
+            },
             other => return Err(SampleError::UnknownTerrain(other)),
         };
         let ball = if w.flags & scenario_flag::BALL != 0 {
@@ -481,6 +490,7 @@ impl TryFrom<&ScenarioWire> for Scenario {
                 radius_m: w.ball_radius_m,
                 speed_m_s: w.ball_speed_m_s,
                 distance_m: w.ball_distance_m,
+                aim_height_m: w.ball_aim_height_m,
             })
         } else {
             require_zero("ball_time_s", w.ball_time_s)?;
@@ -488,6 +498,7 @@ impl TryFrom<&ScenarioWire> for Scenario {
             require_zero("ball_radius_m", w.ball_radius_m)?;
             require_zero("ball_speed_m_s", w.ball_speed_m_s)?;
             require_zero("ball_distance_m", w.ball_distance_m)?;
+            require_zero("ball_aim_height_m", w.ball_aim_height_m)?;
             None
         };
         let dynamics = if w.flags & scenario_flag::DYNAMICS != 0 {
@@ -710,8 +721,11 @@ pub struct EpisodeStatsWire {
     pub done: u32,
     /// Reserved, 0.
     pub reserved: u32,
-    /// Sum of the per-step rewards (paper eq. 4); divide by `steps` for the paper's return.
+    /// Sum of the per-step rewards (paper eq. 4).
     pub total_reward: f64,
+    /// The reward of the last step (a fallen episode's remaining steps score it, see
+    /// `trainer::rollout::return_per_step`).
+    pub last_reward: f64,
     /// Base origin in the world frame at the last step (m): the distance walked is `[0]`.
     pub base_pos_f_world: [f64; 3],
     /// Realtime mode: steps whose action came late (the last action was held).
@@ -877,7 +891,7 @@ wire_bytes!(
 const F64: usize = size_of::<f64>();
 const U32: usize = size_of::<u32>();
 const U64: usize = size_of::<u64>();
-const _: () = assert!(size_of::<Imu>() == 8 * F64);
+const _: () = assert!(size_of::<Imu>() == 9 * F64);
 const _: () = assert!(size_of::<GroundTruth>() == (12 + 3 + 4 + 3 + 3 + 1) * F64);
 const _: () = assert!(
     size_of::<SensorSample>()
@@ -894,9 +908,9 @@ const _: () = assert!(
 const _: () =
     assert!(size_of::<ObservationSample>() == 2 * U32 + 2 * U64 + size_of::<SensorSample>());
 const _: () = assert!(size_of::<ActionSample>() == 2 * U32 + 2 * U64 + NUM_JOINTS * F64);
-const _: () = assert!(size_of::<ScenarioWire>() == 2 * U32 + 9 * F64);
+const _: () = assert!(size_of::<ScenarioWire>() == 2 * U32 + 10 * F64);
 const _: () = assert!(size_of::<ControlRequest>() == 2 * U32 + 2 * U64 + size_of::<ScenarioWire>());
-const _: () = assert!(size_of::<EpisodeStatsWire>() == 7 * U64 + 2 * U32 + 5 * F64);
+const _: () = assert!(size_of::<EpisodeStatsWire>() == 7 * U64 + 2 * U32 + 6 * F64);
 const _: () =
     assert!(size_of::<ControlResponse>() == 4 * U32 + U64 + size_of::<EpisodeStatsWire>());
 
@@ -916,6 +930,7 @@ mod tests {
                 max_height_m: 0.104,
             }),
             Scenario::on(Terrain::Slope),
+            Scenario::on(Terrain::Blocks { max_height_m: 0.08 }),
             Scenario {
                 terrain: Terrain::Flat,
                 ball: Some(ball),
@@ -963,6 +978,7 @@ mod tests {
                     self.ball_radius_m,
                     self.ball_speed_m_s,
                     self.ball_distance_m,
+                    self.ball_aim_height_m,
                     self.dynamics_mass_scale,
                     self.dynamics_friction_range[0],
                     self.dynamics_friction_range[1],
@@ -1103,11 +1119,11 @@ mod tests {
         bad.done = 17;
         assert_eq!(order.admit(&bad), Err(SampleError::UnknownDone(17)));
         bad.done = Done::Horizon.code();
-        bad.layout_version = 2;
+        bad.layout_version = LAYOUT_VERSION + 1;
         assert_eq!(
             order.admit(&bad),
             Err(SampleError::LayoutVersion {
-                got: 2,
+                got: LAYOUT_VERSION + 1,
                 want: LAYOUT_VERSION
             })
         );

@@ -21,6 +21,12 @@ pub fn roll_pitch(base_f_world: &UnitQuaternion<f64>) -> (f64, f64) {
     (roll, pitch)
 }
 
+/// Heading: the yaw of the base about world z (rad, (−π, π], 0 facing +x), what an IMU with a
+/// magnetometer or a gyro integrated from reset reports. The gait's heading hold reads it.
+pub fn yaw(base_f_world: &UnitQuaternion<f64>) -> f64 {
+    base_f_world.euler_angles().2
+}
+
 /// Builds the IMU reading from the base orientation, its world angular velocity and the
 /// previous reading's base-frame angular velocity.
 pub fn imu(
@@ -39,6 +45,7 @@ pub fn imu(
     Imu {
         roll_rad,
         pitch_rad,
+        yaw_rad: yaw(base_f_world),
         omega_f_base: [omega.x, omega.y, omega.z],
         alpha_f_base: alpha,
     }

@@ -203,14 +203,19 @@ fn check_scenario(s: &shared_types::scenario::Scenario) -> Result<(), String> {
         Terrain::Incline { slope_rad } if !(slope_rad.is_finite() && slope_rad.abs() < 0.8) => {
             Err(format!("incline slope {slope_rad} rad out of range"))
         }
-        Terrain::Rough { max_height_m }
+        Terrain::Rough { max_height_m } | Terrain::Blocks { max_height_m }
             if !(max_height_m.is_finite() && (0.0..=0.5).contains(&max_height_m)) =>
         {
             Err(format!(
-                "rough terrain height {max_height_m} m out of range"
+                "{} terrain height {max_height_m} m out of range",
+                s.terrain
             ))
         }
-        _ => Ok(()),
+        Terrain::Flat
+        | Terrain::Incline { .. }
+        | Terrain::Rough { .. }
+        | Terrain::Blocks { .. }
+        | Terrain::Slope => Ok(()),
     }
 }
 
@@ -244,6 +249,7 @@ impl Service<'_> {
         };
         self.stats.steps = sample.step;
         self.stats.total_reward += sample.reward;
+        self.stats.last_reward = sample.reward;
         self.stats.base_pos_f_world = sample.truth.base_pos_f_world;
         self.stats.clipped_targets += u64::from(sample.clipped_targets);
         self.summary.steps += 1;

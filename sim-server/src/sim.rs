@@ -94,12 +94,15 @@ pub struct Sim {
     qd_joint: [f64; NUM_JOINTS],
     stand_targets: [f64; NUM_JOINTS],
     fallen: bool,
+    /// World x of the base origin at reset (m): the origin of the displacement reward.
+    start_x_m: f64,
 }
 
 impl Sim {
     /// A sim of `desc` under `cfg`, reset to flat ground with seed 0.
     pub fn new(desc: RobotDescription, cfg: SimConfig) -> Result<Self, CreateError> {
-        Self::with_layout(desc, cfg, TerrainLayout::default())
+        let layout = cfg.terrain;
+        Self::with_layout(desc, cfg, layout)
     }
 
     /// As [`Sim::new`], with a terrain layout (a shorter heightfield builds faster in tests).
@@ -108,6 +111,8 @@ impl Sim {
         cfg: SimConfig,
         layout: TerrainLayout,
     ) -> Result<Self, CreateError> {
+        let mut cfg = cfg;
+        cfg.terrain = layout;
         cfg.validate("config")?;
         let kin = RobotKinematics::from_description(&desc);
         let mut stand_targets = [0.0; NUM_JOINTS];
@@ -136,6 +141,7 @@ impl Sim {
             qd_joint: [0.0; NUM_JOINTS],
             stand_targets,
             fallen: false,
+            start_x_m: 0.0,
         };
         sim.read_sensors(0.0, &[0.0; 3]);
         Ok(sim)
@@ -165,6 +171,7 @@ impl Sim {
         self.qd_joint = [0.0; NUM_JOINTS];
         self.fallen = false;
         self.read_sensors(0.0, &[0.0; 3]);
+        self.start_x_m = self.sample.truth.base_pos_f_world[0];
         &self.sample
     }
 
@@ -224,8 +231,13 @@ impl Sim {
         self.sample.time_s = self.sample.step as f64 * dt;
         self.sample.clipped_targets = clipped;
         self.read_sensors_with(dt, &prev_omega, &fg_f_joint, &contact_f_world);
-        let dx = self.sample.truth.base_pos_f_world[0] - prev_x;
-        self.sample.reward = reward::step_reward(&self.cfg.reward, dx, &self.sample.imu);
+        self.sample.reward = reward::step_reward(
+            &self.cfg.reward,
+            self.sample.truth.base_pos_f_world[0],
+            prev_x,
+            self.start_x_m,
+            &self.sample.imu,
+        );
         Ok(&self.sample)
     }
 
@@ -244,7 +256,7 @@ impl Sim {
         // Aim so that the ball, falling under gravity, meets the base where it will be.
         let t = l.distance_m / l.speed_m_s;
         let start = p + v * t - Vector3::new(0.0, l.distance_m, 0.0)
-            + Vector3::new(0.0, 0.0, 0.5 * GRAVITY_M_S2 * t * t);
+            + Vector3::new(0.0, 0.0, l.aim_height_m + 0.5 * GRAVITY_M_S2 * t * t);
         let r = l.radius_m;
         let density = l.mass_kg / (4.0 / 3.0 * std::f64::consts::PI * r * r * r);
         let body = RigidBodyBuilder::dynamic()

@@ -16,39 +16,7 @@ use rapier3d::prelude::ColliderBuilder;
 use shared_types::scenario::Terrain;
 use shared_types::seed::{self, Stream};
 
-/// Shape parameters of the generated terrains (m).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TerrainLayout {
-    /// Grid spacing of heightfields.
-    pub resolution_m: f64,
-    /// Size of the random cells whose heights are drawn (heights are interpolated between
-    /// cell corners, so slopes stay below max height / cell size).
-    pub rough_cell_m: f64,
-    /// Heightfield extent along x: from `x_min_m` to `x_max_m`.
-    pub x_min_m: f64,
-    /// See `x_min_m`.
-    pub x_max_m: f64,
-    /// Heightfield half width along y.
-    pub half_width_m: f64,
-    /// Rough terrain is flat for |x|, |y| below this (the start pad).
-    pub flat_start_m: f64,
-    /// ... and ramps to full height over this distance beyond the pad.
-    pub ramp_m: f64,
-}
-
-impl Default for TerrainLayout {
-    fn default() -> Self {
-        Self {
-            resolution_m: 0.05,
-            rough_cell_m: 0.25,
-            x_min_m: -1.0,
-            x_max_m: 105.0,
-            half_width_m: 2.0,
-            flat_start_m: 0.4,
-            ramp_m: 0.6,
-        }
-    }
-}
+pub use shared_types::config::TerrainLayout;
 
 /// Slope course of Table IV: start and end of the 8° rise, and the end of the 8° descent (m).
 const SLOPE_UP_START_M: f64 = 1.0;
@@ -75,7 +43,10 @@ pub struct HeightGrid {
 
 impl HeightGrid {
     fn filled(layout: &TerrainLayout, f: impl Fn(f64, f64) -> f64) -> Self {
-        let step = layout.resolution_m;
+        Self::filled_at(layout, layout.resolution_m, f)
+    }
+
+    fn filled_at(layout: &TerrainLayout, step: f64, f: impl Fn(f64, f64) -> f64) -> Self {
         let nx = ((layout.x_max_m - layout.x_min_m) / step).round() as usize + 1;
         let ny = ((2.0 * layout.half_width_m) / step).round() as usize + 1;
         let x0 = layout.x_min_m;
@@ -156,6 +127,9 @@ impl TerrainModel {
             Terrain::Flat | Terrain::Incline { .. } => None,
             Terrain::Slope => Some(HeightGrid::filled(layout, |x, _| slope_course_height(x))),
             Terrain::Rough { max_height_m } => Some(rough_grid(layout, max_height_m, episode_seed)),
+            Terrain::Blocks { max_height_m } => {
+                Some(blocks_grid(layout, max_height_m, episode_seed))
+            }
         };
         Self { terrain, grid }
     }
@@ -223,9 +197,37 @@ fn rough_grid(layout: &TerrainLayout, max_height_m: f64, episode_seed: u64) -> H
         let a = corner(i, j) * (1.0 - tx) + corner(i + 1, j) * tx;
         let b = corner(i, j + 1) * (1.0 - tx) + corner(i + 1, j + 1) * tx;
         let h = a * (1.0 - ty) + b * ty;
-        let d = x.abs().max(y.abs());
-        let ramp = ((d - layout.flat_start_m) / layout.ramp_m).clamp(0.0, 1.0);
+        // Distance outside the start pad, in the larger of the two directions.
+        let d = (x.abs() - layout.flat_start_x_m).max(y.abs() - layout.flat_start_y_m);
+        let ramp = (d / layout.ramp_m).clamp(0.0, 1.0);
         h * ramp
+    })
+}
+
+/// Ref. [9]'s rough terrain (`spotmicro/heightfield.py`): vertices every `blocks_spacing_m`,
+/// heights uniform in [0, max) drawn per 2 × 2 block of vertices, so the ground is plateaus
+/// one spacing wide joined by one-spacing slopes (up to max / spacing: 56° at 0.104 m). The
+/// vertices on the start pad are at 0 (no ramp: the first block beside it is a step).
+fn blocks_grid(layout: &TerrainLayout, max_height_m: f64, episode_seed: u64) -> HeightGrid {
+    let mut rng = seed::rng(episode_seed, Stream::Terrain, &[]);
+    let step = layout.blocks_spacing_m;
+    let nx = ((layout.x_max_m - layout.x_min_m) / step).round() as usize + 1;
+    let ny = ((2.0 * layout.half_width_m) / step).round() as usize + 1;
+    let bx = nx.div_ceil(2);
+    let by = ny.div_ceil(2);
+    let blocks: Vec<f64> = (0..bx * by)
+        .map(|_| rng.random_range(0.0..1.0) * max_height_m)
+        .collect();
+    let (x0, y0) = (layout.x_min_m, -layout.half_width_m);
+    HeightGrid::filled_at(layout, step, |x, y| {
+        let ix = ((x - x0) / step).round() as usize;
+        let iy = ((y - y0) / step).round() as usize;
+        let on_pad = x.abs() <= layout.flat_start_x_m && y.abs() <= layout.flat_start_y_m;
+        if on_pad {
+            0.0
+        } else {
+            blocks[(iy / 2) * bx + ix / 2]
+        }
     })
 }
 
@@ -259,6 +261,31 @@ mod tests {
         assert!(g.heights_m.iter().all(|h| (0.0..=0.104).contains(h)));
         assert!(g.heights_m.iter().any(|h| *h > 0.09));
         assert_eq!(a.height_at(0.0, 0.0), 0.0);
-        assert_eq!(a.height_at(0.3, -0.3), 0.0);
+        assert_eq!(a.height_at(0.1, -0.1), 0.0);
+        assert_eq!(a.height_at(-0.1, 0.1), 0.0);
+    }
+
+    #[test]
+    fn blocks_are_two_by_two_plateaus_at_ref_9_spacing() {
+        let l = TerrainLayout {
+            x_max_m: 4.0,
+            half_width_m: 1.0,
+            ..TerrainLayout::default()
+        };
+        let t = Terrain::Blocks { max_height_m: 0.08 };
+        let a = TerrainModel::build(t, &l, 5);
+        assert_eq!(a, TerrainModel::build(t, &l, 5));
+        assert_ne!(a, TerrainModel::build(t, &l, 6));
+        let g = a.grid.as_ref().unwrap();
+        assert!((g.step_m - 0.07).abs() < 1e-12);
+        assert!(g.heights_m.iter().all(|h| (0.0..0.08).contains(h)));
+        // Vertices 2k and 2k+1 share a height along both axes (off the start pad).
+        let h = |ix: usize, iy: usize| g.heights_m[iy * g.nx + ix];
+        let (ix, iy) = (40, 2);
+        assert_eq!(h(ix, iy), h(ix + 1, iy));
+        assert_eq!(h(ix, iy), h(ix, iy + 1));
+        assert_eq!(h(ix, iy), h(ix + 1, iy + 1));
+        assert_ne!(h(ix, iy), h(ix + 2, iy));
+        assert_eq!(a.height_at(0.0, 0.0), 0.0);
     }
 }

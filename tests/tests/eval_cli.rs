@@ -60,6 +60,11 @@ fn every_evaluation_adds_up_for_zero_and_trained_policies() {
                     .sum();
                 assert_eq!(sum, 3, "{exp}: bins {v}");
                 assert_eq!(bins.len(), 3);
+            } else if exp == "push" {
+                // 300 steps end before the ball's impact (step 311): every episode is written
+                // and counted as such, none is averaged as a push.
+                assert_eq!(v["ended_before_impact"], 3, "{exp}: {v}");
+                assert!(v["roll_rms_deg"].is_null(), "{exp}: {v}");
             } else {
                 assert!(v["roll_rms_deg"].as_f64().unwrap() > 0.0, "{exp}: {v}");
             }

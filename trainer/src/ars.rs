@@ -13,11 +13,43 @@
 //! in between changes nothing. The two rollouts of a direction share their episode seed — the
 //! same terrain and dynamics — so that r_k+ − r_k− measures the policy, not the ground.
 
+use crate::rollout::EpisodeResult;
 use policy_runtime::{Normalizer, NUM_ACTIONS};
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 use shared_types::observation::ObservationSpace;
+use shared_types::scenario::Terrain;
 use shared_types::seed::{self, Stream};
+
+/// How a training rollout that fell is scored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum FallScoring {
+    /// The paper's: the reward sum divided by the steps the episode ran, whether it fell or
+    /// not ("reduces the penalty for abrupt failures following an otherwise successful run").
+    PerStepRun,
+    /// The steps a fallen episode did not run (up to the horizon) each score the reward of the
+    /// step that fell — the robot lying where it fell — and the sum is divided by the horizon.
+    /// A fall then costs what lying there for the rest of the episode would (tilt ≥ the fall
+    /// threshold: ≈ −10 per step), while "further before the fall" still beats "less far"
+    /// under the displacement reward. The default (measured: see `docs/training.md`).
+    #[default]
+    HoldLast,
+}
+
+impl FallScoring {
+    /// The training score of an episode with a horizon of `horizon_steps`.
+    pub fn score(self, r: &EpisodeResult, horizon_steps: u64) -> f64 {
+        match self {
+            FallScoring::HoldLast if r.fallen && horizon_steps > r.steps && r.steps > 0 => {
+                let ran = r.steps as f64;
+                let missing = (horizon_steps - r.steps) as f64;
+                (r.return_per_step * ran + missing * r.last_reward) / horizon_steps as f64
+            }
+            _ => r.return_per_step,
+        }
+    }
+}
 
 /// ARS hyperparameters (paper §IV defaults).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,10 +67,16 @@ pub struct ArsConfig {
     pub noise: f64,
     /// Control steps per training episode (paper 5000 = 50 s).
     pub episode_steps: u64,
-    /// Max height of the training heightfield (m, paper 0.104).
-    pub terrain_height_m: f64,
+    /// Training terrain (default `rough:0.104`, the paper's 0.104 m; see `docs/training.md`
+    /// for why the bilinear heightfield and not ref. [9]'s blocks).
+    pub terrain: Terrain,
+    /// Evaluation episodes per iteration, each on its own fixed seed (default 4): the curve's
+    /// evaluation figures and the choice of the best iteration are their mean.
+    pub eval_episodes: usize,
     /// Randomize masses and friction per episode (paper: yes).
     pub randomize_dynamics: bool,
+    /// How a rollout that fell is scored (default [`FallScoring::HoldLast`]).
+    pub fall_scoring: FallScoring,
     /// Base seed.
     pub seed: u64,
 }
@@ -52,8 +90,12 @@ impl Default for ArsConfig {
             step_size: 0.03,
             noise: 0.05,
             episode_steps: 5000,
-            terrain_height_m: 0.104,
+            terrain: Terrain::Rough {
+                max_height_m: 0.104,
+            },
+            eval_episodes: 4,
             randomize_dynamics: true,
+            fall_scoring: FallScoring::HoldLast,
             seed: 0,
         }
     }
@@ -100,12 +142,17 @@ impl ArsConfig {
         if self.episode_steps == 0 {
             return bad("episode_steps", "0".into(), "must be ≥ 1");
         }
-        if !(self.terrain_height_m.is_finite() && (0.0..=0.5).contains(&self.terrain_height_m)) {
-            return bad(
-                "terrain_height_m",
-                self.terrain_height_m.to_string(),
-                "must be within 0..0.5 m",
-            );
+        if let Terrain::Rough { max_height_m } | Terrain::Blocks { max_height_m } = self.terrain {
+            if !(max_height_m.is_finite() && (0.0..=0.5).contains(&max_height_m)) {
+                return bad(
+                    "terrain",
+                    self.terrain.to_string(),
+                    "height must be within 0..0.5 m",
+                );
+            }
+        }
+        if self.eval_episodes == 0 {
+            return bad("eval_episodes", "0".into(), "must be ≥ 1");
         }
         Ok(())
     }
@@ -130,10 +177,11 @@ pub fn direction_episode_seed(base: u64, iteration: u64, direction: u64) -> u64 
     seed::derive(base, Stream::Scenario, &[iteration, direction])
 }
 
-/// Episode seed of the evaluation rollouts: one terrain for the whole run, so that the curve's
-/// rows differ by the policy alone (the training rollouts never see this seed).
-pub fn evaluation_episode_seed(base: u64) -> u64 {
-    seed::derive(base, Stream::Scenario, &[u64::MAX])
+/// Episode seed of evaluation rollout `j` of every iteration: a fixed set of terrains for the
+/// whole run, so that the curve's rows differ by the policy alone (the training rollouts never
+/// see these seeds, nor does `trainer eval`, whose seeds are keyed by one index).
+pub fn evaluation_episode_seed(base: u64, j: u64) -> u64 {
+    seed::derive(base, Stream::Scenario, &[u64::MAX, j])
 }
 
 /// Standard normal draws by Box–Muller from the direction's ChaCha stream.
@@ -231,6 +279,41 @@ pub fn merge_observations(running: &mut Normalizer, batch: &[Normalizer]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rollout::EpisodeEnd;
+
+    fn result(steps: u64, fallen: bool, return_per_step: f64, last_reward: f64) -> EpisodeResult {
+        EpisodeResult {
+            distance_m: 0.0,
+            lateral_m: 0.0,
+            steps,
+            fallen,
+            end: if fallen {
+                EpisodeEnd::Fallen
+            } else {
+                EpisodeEnd::Horizon
+            },
+            return_per_step,
+            last_reward,
+            state_hash: 0,
+        }
+    }
+
+    #[test]
+    fn a_fall_scores_its_last_reward_for_the_missing_steps() {
+        // 100 steps at −2 per step, then a fall scoring −11: 900 missing steps at −11.
+        let fell = result(100, true, -2.0, -11.0);
+        let held = FallScoring::HoldLast.score(&fell, 1000);
+        assert!((held - (100.0 * -2.0 + 900.0 * -11.0) / 1000.0).abs() < 1e-12);
+        // The paper's normalization ignores the fall.
+        assert_eq!(FallScoring::PerStepRun.score(&fell, 1000), -2.0);
+        // Surviving at −2 per step now beats falling early.
+        let lived = result(1000, false, -2.0, -2.0);
+        assert!(FallScoring::HoldLast.score(&lived, 1000) > held);
+        assert_eq!(FallScoring::HoldLast.score(&lived, 1000), -2.0);
+        // Further before the fall is better than less far (displacement reward).
+        let far = result(100, true, -1.0, -8.0);
+        assert!(FallScoring::HoldLast.score(&far, 1000) > held);
+    }
 
     #[test]
     fn noise_is_standard_normal_and_keyed() {

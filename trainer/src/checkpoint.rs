@@ -69,7 +69,7 @@ pub struct Kind {
 /// Training checkpoints.
 pub const CHECKPOINT: Kind = Kind {
     magic: *b"QSIMCKPT",
-    version: 1,
+    version: 2,
     name: "checkpoint",
 };
 

@@ -7,6 +7,7 @@
 //! | `flat` | Fig. 7 | flat ground; roll and pitch every step |
 //! | `push` | Figs. 8–9 | flat ground, a 0.5 kg ball at 3.5 m/s along +y at the base; roll/pitch around the impact |
 //! | `slope` | Table IV | the slope course; ends at 3 m (alive), `max_steps` (alive) or a fall (dead); dynamics randomized per episode so episodes differ |
+//! | `sweep` | ours | episode `i` on the rough terrain of height `SWEEP_HEIGHTS_M[i % 6]` (0 … 0.128 m); survival and distance per height |
 //!
 //! Episode `i` of a run has seed `derive(base, [i])` and is recorded by its inputs (policy hash,
 //! scenario, seed, config hash) in `episodes.jsonl`. Episodes are independent, so `--shard k/n`
@@ -40,16 +41,23 @@ pub enum Experiment {
     Push,
     /// Table IV.
     Slope,
+    /// Beyond the paper: survival and distance against terrain height ([`SWEEP_HEIGHTS_M`]).
+    Sweep,
 }
+
+/// Terrain heights of the sweep (m): flat to the adaptability test's 0.128 m, with the
+/// training height 0.104 m among them. Episode `i` runs on `SWEEP_HEIGHTS_M[i % 6]`.
+pub const SWEEP_HEIGHTS_M: [f64; 6] = [0.0, 0.032, 0.064, 0.08, 0.104, 0.128];
 
 impl Experiment {
     /// Every experiment, in the paper's order.
-    pub const ALL: [Experiment; 5] = [
+    pub const ALL: [Experiment; 6] = [
         Experiment::Survival,
         Experiment::Adapt,
         Experiment::Flat,
         Experiment::Push,
         Experiment::Slope,
+        Experiment::Sweep,
     ];
 
     /// The name used on the command line and in JSON.
@@ -60,6 +68,7 @@ impl Experiment {
             Experiment::Flat => "flat",
             Experiment::Push => "push",
             Experiment::Slope => "slope",
+            Experiment::Sweep => "sweep",
         }
     }
 
@@ -70,6 +79,7 @@ impl Experiment {
             Experiment::Survival | Experiment::Adapt => 20,
             Experiment::Flat | Experiment::Push => 1,
             Experiment::Slope => 50,
+            Experiment::Sweep => 6 * 8,
         }
     }
 
@@ -82,6 +92,7 @@ impl Experiment {
             Experiment::Flat => 1_000,
             Experiment::Push => 800,
             Experiment::Slope => 6_000,
+            Experiment::Sweep => 3_000,
         }
     }
 
@@ -90,7 +101,7 @@ impl Experiment {
         match self {
             Experiment::Survival | Experiment::Adapt => Some(&[5.0, 90.0]),
             Experiment::Slope => Some(&[1.0, 2.0]),
-            Experiment::Flat | Experiment::Push => None,
+            Experiment::Flat | Experiment::Push | Experiment::Sweep => None,
         }
     }
 
@@ -130,6 +141,17 @@ impl Experiment {
                 },
                 Some(3.0),
             ),
+            Experiment::Sweep => {
+                let h = SWEEP_HEIGHTS_M[(i % SWEEP_HEIGHTS_M.len() as u64) as usize];
+                (
+                    Scenario::on(if h > 0.0 {
+                        Terrain::Rough { max_height_m: h }
+                    } else {
+                        Terrain::Flat
+                    }),
+                    None,
+                )
+            }
         };
         EpisodeSpec {
             scenario,
@@ -203,6 +225,10 @@ pub struct AttitudeMetrics {
     /// Push only: seconds from the impact until roll and pitch stay within the pre-impact band
     /// (max(2 × the peak of the second before impact, 3°)) for 0.5 s; `None` if never.
     pub recovery_s: Option<f64>,
+    /// Push only: the episode ended (fell, or hit `max_steps`) before the ball's impact, so
+    /// the peaks and recovery describe no push. `false` for other experiments.
+    #[serde(default)]
+    pub ended_before_impact: bool,
 }
 
 /// One episode as recorded in `episodes.jsonl`.
@@ -381,18 +407,24 @@ pub fn attitude_metrics(
         roll_peak_deg: series_deg.iter().map(|a| a[0].abs()).fold(0.0, f64::max),
         pitch_peak_deg: series_deg.iter().map(|a| a[1].abs()).fold(0.0, f64::max),
         recovery_s: None,
+        ended_before_impact: false,
     };
     if experiment == Experiment::Push {
         if let Some(ball) = spec.scenario.ball {
             // Step index of the impact: release plus flight time.
             let impact = ((ball.time_s + ball.distance_m / ball.speed_m_s) / dt).round() as usize;
-            let before = impact.saturating_sub(100)..impact.min(series_deg.len());
+            if series_deg.len() <= impact {
+                // Nothing after the impact to measure: say so rather than report 0° peaks.
+                m.ended_before_impact = true;
+                return m;
+            }
+            let before = impact.saturating_sub(100)..impact;
             let pre_peak = series_deg[before]
                 .iter()
                 .map(|a| a[0].abs().max(a[1].abs()))
                 .fold(0.0, f64::max);
             let band = (2.0 * pre_peak).max(3.0);
-            let after = &series_deg[impact.min(series_deg.len())..];
+            let after = &series_deg[impact..];
             m.roll_peak_deg = after.iter().map(|a| a[0].abs()).fold(0.0, f64::max);
             m.pitch_peak_deg = after.iter().map(|a| a[1].abs()).fold(0.0, f64::max);
             let hold = 50;
@@ -410,6 +442,29 @@ pub fn attitude_metrics(
         }
     }
     m
+}
+
+/// Per sweep height, in [`SWEEP_HEIGHTS_M`] order: (height m, episodes, falls, mean distance
+/// m). Heights with no episode are left out.
+pub fn sweep_summary(report: &EvalReport) -> Vec<(f64, u64, u64, f64)> {
+    SWEEP_HEIGHTS_M
+        .iter()
+        .enumerate()
+        .filter_map(|(k, &h)| {
+            let eps: Vec<&EpisodeRecord> = report
+                .records
+                .iter()
+                .filter(|r| r.index % SWEEP_HEIGHTS_M.len() as u64 == k as u64)
+                .collect();
+            if eps.is_empty() {
+                return None;
+            }
+            let n = eps.len() as u64;
+            let falls = eps.iter().filter(|r| !r.alive()).count() as u64;
+            let mean = eps.iter().map(|r| r.result.distance_m).sum::<f64>() / n as f64;
+            Some((h, n, falls, mean))
+        })
+        .collect()
 }
 
 /// The summary JSON of a report — identical for a run and the merge of its shards.
@@ -441,11 +496,31 @@ pub fn summary_json(report: &EvalReport) -> serde_json::Value {
     v["mean_steps"] = mean(&|r| r.result.steps as f64).into();
     v["dead"] = report.records.iter().filter(|r| !r.alive()).count().into();
     v["alive"] = report.records.iter().filter(|r| r.alive()).count().into();
+    if plan.experiment == Experiment::Sweep {
+        v["heights"] = sweep_summary(report)
+            .into_iter()
+            .map(|(h, n, falls, mean)| {
+                serde_json::json!({"height_m": h, "episodes": n, "dead": falls, "mean_distance_m": mean})
+            })
+            .collect::<Vec<_>>()
+            .into();
+    }
+    // A push episode that ended before the impact has no push to average.
     let with_att: Vec<&AttitudeMetrics> = report
         .records
         .iter()
         .filter_map(|r| r.attitude.as_ref())
+        .filter(|m| !m.ended_before_impact)
         .collect();
+    let ended_before_impact = report
+        .records
+        .iter()
+        .filter_map(|r| r.attitude.as_ref())
+        .filter(|m| m.ended_before_impact)
+        .count();
+    if plan.experiment == Experiment::Push {
+        v["ended_before_impact"] = ended_before_impact.into();
+    }
     if !with_att.is_empty() {
         let k = with_att.len() as f64;
         let avg =
@@ -551,4 +626,43 @@ pub fn merge(dirs: &[&Path]) -> Result<EvalReport, EvalError> {
         });
     }
     Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn push_spec(horizon_steps: u64) -> EpisodeSpec {
+        Experiment::Push.episode(0, 0, horizon_steps)
+    }
+
+    #[test]
+    fn push_that_ended_before_the_impact_is_said_so() {
+        // Impact at (3.0 + 0.4 / 3.5) s = step 311; a series of 250 steps never saw it.
+        let series = vec![[1.0, -1.0]; 250];
+        let m = attitude_metrics(Experiment::Push, &series, push_spec(800));
+        assert!(m.ended_before_impact);
+        assert_eq!(m.recovery_s, None);
+        // A series that runs past the impact is measured from it.
+        let mut series = vec![[1.0, -1.0]; 800];
+        series[320] = [12.0, 0.0];
+        let m = attitude_metrics(Experiment::Push, &series, push_spec(800));
+        assert!(!m.ended_before_impact);
+        assert_eq!(m.roll_peak_deg, 12.0);
+        assert!(m.recovery_s.is_some_and(|s| s > 0.0), "{m:?}");
+    }
+
+    #[test]
+    fn sweep_cycles_through_the_heights() {
+        for i in 0..12u64 {
+            let spec = Experiment::Sweep.episode(0, i, 100);
+            let h = SWEEP_HEIGHTS_M[(i % 6) as usize];
+            let want = if h > 0.0 {
+                Terrain::Rough { max_height_m: h }
+            } else {
+                Terrain::Flat
+            };
+            assert_eq!(spec.scenario.terrain, want);
+        }
+    }
 }

@@ -621,6 +621,7 @@ pub fn run_episode_runtime(
                     } else {
                         0.0
                     },
+                    last_reward: if st.steps > 0 { st.last_reward } else { 0.0 },
                     state_hash: st.state_hash,
                 })
             }

@@ -124,6 +124,18 @@ enum Command {
         /// Where rollouts run.
         #[arg(long, value_enum, default_value = "ipc")]
         via: PoolVia,
+        /// Override the scale's ARS iterations per policy.
+        #[arg(long)]
+        iterations: Option<u64>,
+        /// Override the scale's steps per training episode.
+        #[arg(long)]
+        episode_steps: Option<u64>,
+        /// Override the scale's survival and adaptability episodes per policy.
+        #[arg(long)]
+        survival_episodes: Option<u64>,
+        /// Override their step limit.
+        #[arg(long)]
+        survival_max_steps: Option<u64>,
     },
     /// Join the folders of a sharded evaluation (`eval --shard k/n --out DIR`) into the table an
     /// unsharded run prints.
@@ -197,6 +209,10 @@ struct EvalArgs {
     /// Also write every episode's full per-step trace (bincode) under OUT/traces.
     #[arg(long)]
     trace: bool,
+    /// Do not run the open-loop gait (θ = 0) on the same episodes beside the policy (by
+    /// default its row is in every table and figure, and its records in OUT/open-loop).
+    #[arg(long)]
+    no_open_loop: bool,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -208,7 +224,7 @@ struct TrainArgs {
     #[arg(long, default_value = "imu-contacts")]
     obs: ObservationSpace,
     /// ARS iterations (updates).
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 20)]
     iterations: u64,
     /// Rollout workers (sim-server processes with --via ipc).
     #[arg(long, default_value_t = 2)]
@@ -216,8 +232,9 @@ struct TrainArgs {
     /// Base seed: the run's result depends on it and the settings, not on --workers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Control steps per training episode (paper: 5000 = 50 s).
-    #[arg(long, default_value_t = 5000)]
+    /// Control steps per training episode (paper: 5000 = 50 s; the default 2000 keeps the
+    /// README's main job near 5 minutes).
+    #[arg(long, default_value_t = 2000)]
     episode_steps: u64,
     /// Perturbation directions per iteration (paper: 16).
     #[arg(long, default_value_t = 16)]
@@ -231,9 +248,18 @@ struct TrainArgs {
     /// Exploration noise ν (paper: 0.05).
     #[arg(long, default_value_t = 0.05)]
     noise: f64,
-    /// Max height of the training heightfield (m; paper: 0.104; 0 trains on flat ground).
-    #[arg(long, default_value_t = 0.104)]
-    terrain_height: f64,
+    /// Training terrain: rough:HEIGHT_M (the paper's 0.104 m heightfield), blocks:HEIGHT_M
+    /// (ref. [9]'s), flat, slope or incline:DEG.
+    #[arg(long, default_value = "rough:0.104")]
+    terrain: Terrain,
+    /// Evaluation episodes per iteration, on fixed seeds; the curve and the best iteration
+    /// use their mean.
+    #[arg(long, default_value_t = 4)]
+    eval_episodes: usize,
+    /// How a rollout that fell is scored: hold-last (its missing steps score the fall step's
+    /// reward) or per-step-run (the paper's: reward sum / steps run).
+    #[arg(long, value_enum, default_value = "hold-last")]
+    fall_scoring: trainer::ars::FallScoring,
     /// Do not randomize masses and friction between episodes.
     #[arg(long)]
     no_randomize: bool,
@@ -470,12 +496,35 @@ fn main() -> Result<()> {
             workers,
             seed,
             via,
+            iterations,
+            episode_steps,
+            survival_episodes,
+            survival_max_steps,
         } => {
-            let scale = if full {
+            let mut scale = if full {
                 cli::reproduce::Scale::full()
             } else {
                 cli::reproduce::Scale::quick()
             };
+            let custom = [
+                iterations,
+                episode_steps,
+                survival_episodes,
+                survival_max_steps,
+            ]
+            .iter()
+            .any(Option::is_some);
+            scale.iterations = iterations.unwrap_or(scale.iterations);
+            scale.episode_steps = episode_steps.unwrap_or(scale.episode_steps);
+            scale.survival_episodes = survival_episodes.unwrap_or(scale.survival_episodes);
+            scale.survival_max_steps = survival_max_steps.unwrap_or(scale.survival_max_steps);
+            if custom {
+                scale.name = if full {
+                    "full, custom"
+                } else {
+                    "quick, custom"
+                };
+            }
             let out =
                 out.unwrap_or_else(|| PathBuf::from(format!("runs/reproduce-{}", scale.name)));
             let robot_urdf = robot_urdf_text(cli.urdf.as_deref())?;
@@ -659,11 +708,44 @@ fn eval(
         trace_dir: trace_dir.as_deref(),
     };
     let report = eval::run(backend.as_mut(), &inputs)?;
+    // The open-loop gait (θ = 0, the same gait) on the same episodes: what the policy adds.
+    let open_loop = if args.no_open_loop || file.is_open_loop() {
+        None
+    } else {
+        let ol = file.open_loop();
+        let ol_json = ol.to_json_string()?;
+        let ol_inputs = EvalInputs {
+            plan: EvalPlan {
+                policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&ol_json)),
+                ..inputs.plan.clone()
+            },
+            policy: &ol,
+            policy_json: &ol_json,
+            trace_dir: None,
+            ..inputs
+        };
+        Some(eval::run(backend.as_mut(), &ol_inputs)?)
+    };
+    let mut runs: Vec<(&str, &trainer::eval::EvalReport)> = vec![("policy", &report)];
+    if let Some(ol) = &open_loop {
+        runs.push(("open loop", ol));
+    }
     if let Some(out) = &args.out {
         eval::write(&report, out)?;
-        trainer::report::eval_figures(&report, out)?;
+        if let Some(ol) = &open_loop {
+            eval::write(ol, &out.join("open-loop"))?;
+        }
+        trainer::report::figures(&runs, out)?;
     }
-    print_summary(&report, args.json);
+    if args.json {
+        let mut v = trainer::eval::summary_json(&report);
+        if let Some(ol) = &open_loop {
+            v["open_loop"] = trainer::eval::summary_json(ol);
+        }
+        println!("{v}");
+    } else {
+        println!("{}", trainer::report::summary_text_of(&runs));
+    }
     Ok(())
 }
 
@@ -687,7 +769,9 @@ fn train(
             step_size: args.step_size,
             noise: args.noise,
             episode_steps: args.episode_steps,
-            terrain_height_m: args.terrain_height,
+            terrain: args.terrain,
+            eval_episodes: args.eval_episodes,
+            fall_scoring: args.fall_scoring,
             randomize_dynamics: !args.no_randomize,
             seed: args.seed,
         },
@@ -756,15 +840,16 @@ fn train(
         |p| {
             bar.set_position(p.done);
             bar.set_message(format!(
-                "eval return/step {:+.4}, {:.0} sim steps/s",
-                p.row.eval_return_per_step, p.steps_per_s
+                "eval return/step {:+.4}, distance {:.2} m, {:.0} sim steps/s",
+                p.row.eval_return_per_step, p.row.eval_distance_m, p.steps_per_s
             ));
         },
     )?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     let label = plan.ars.obs.to_string();
-    if let Err(e) = trainer::report::training_curve(&[(&label, &state.curve)], &folder.dir, "curve")
+    if let Err(e) =
+        trainer::report::training_figures(&[(&label, &state.curve)], &folder.dir, "curve")
     {
         // The run itself is complete and saved; a missing font only costs the figure.
         eprintln!("note: curve.png/curve.svg not written: {e}");
@@ -791,8 +876,12 @@ fn train(
     } else {
         for r in &state.curve {
             println!(
-                "iteration {:>3}: eval return/step {:+.4}, eval distance {:6.2} m",
-                r.iteration, r.eval_return_per_step, r.eval_distance_m
+                "iteration {:>3}: eval return/step {:+.4}, eval distance {:6.2} m, {} of {} fell",
+                r.iteration,
+                r.eval_return_per_step,
+                r.eval_distance_m,
+                r.eval_falls,
+                plan.ars.eval_episodes
             );
         }
         println!(

@@ -29,7 +29,15 @@ pub fn survival_table(report: &EvalReport) -> Option<SurvivalTable> {
 
 /// The terminal rendering of an evaluation summary.
 pub fn summary_text(report: &EvalReport) -> String {
-    let v = summary_json(report);
+    summary_text_of(&[("policy", report)])
+}
+
+/// The terminal rendering of evaluations of the same plan by several policies (the policy and
+/// the open-loop gait, θ = 0): one table, a row per policy.
+pub fn summary_text_of(runs: &[(&str, &EvalReport)]) -> String {
+    let Some((_, report)) = runs.first() else {
+        return String::new();
+    };
     let exp = report.plan.experiment;
     let mut out = format!(
         "{} ({} episodes, max {} steps, seed {}, policy {})\n",
@@ -39,37 +47,94 @@ pub fn summary_text(report: &EvalReport) -> String {
         report.plan.seed,
         report.plan.policy_hash
     );
-    if let Some(t) = survival_table(report) {
-        if let Ok(text) = table::survival_text(&[("policy", &t)], "m") {
+    let tables: Vec<(&str, SurvivalTable)> = runs
+        .iter()
+        .filter_map(|(l, r)| survival_table(r).map(|t| (*l, t)))
+        .collect();
+    if exp == Experiment::Sweep {
+        out += &sweep_text(runs);
+    } else if !tables.is_empty() {
+        let refs: Vec<(&str, &SurvivalTable)> = tables.iter().map(|(l, t)| (*l, t)).collect();
+        if let Ok(text) = table::survival_text(&refs, "m") {
             out += &text;
         }
-        out += &format!(
-            "mean distance {:.2} m, mean {:.0} steps; {} dead, {} alive\n",
-            v["mean_distance_m"].as_f64().unwrap_or(f64::NAN),
-            v["mean_steps"].as_f64().unwrap_or(f64::NAN),
-            v["dead"],
-            v["alive"]
-        );
+        for (label, r) in runs {
+            let v = summary_json(r);
+            out += &format!(
+                "{label}: mean distance {:.2} m, mean {:.0} steps; {} dead, {} alive\n",
+                v["mean_distance_m"].as_f64().unwrap_or(f64::NAN),
+                v["mean_steps"].as_f64().unwrap_or(f64::NAN),
+                v["dead"],
+                v["alive"]
+            );
+        }
     } else {
-        let f = |k: &str| v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
-        let mut headers = vec!["roll RMS °", "pitch RMS °", "roll peak °", "pitch peak °"];
-        let mut row = vec![
-            f("roll_rms_deg"),
-            f("pitch_rms_deg"),
-            f("roll_peak_deg"),
-            f("pitch_peak_deg"),
+        let mut headers = vec![
+            "policy",
+            "roll RMS °",
+            "pitch RMS °",
+            "roll peak °",
+            "pitch peak °",
         ];
         if exp == Experiment::Push {
-            headers.extend(["recovered", "recovery s", "fallen"]);
-            row.extend([
-                format!("{}/{}", v["recovered"], report.records.len()),
-                f("mean_recovery_s"),
-                v["dead"].to_string(),
-            ]);
+            headers.extend(["recovered", "recovery s", "ended before impact", "fallen"]);
         }
-        out += &table::text_table(&headers, &[row]);
+        let rows: Vec<Vec<String>> = runs
+            .iter()
+            .map(|(label, r)| {
+                let v = summary_json(r);
+                let f = |k: &str| v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
+                let mut row = vec![
+                    label.to_string(),
+                    f("roll_rms_deg"),
+                    f("pitch_rms_deg"),
+                    f("roll_peak_deg"),
+                    f("pitch_peak_deg"),
+                ];
+                if exp == Experiment::Push {
+                    row.extend([
+                        format!("{}/{}", v["recovered"], r.records.len()),
+                        f("mean_recovery_s"),
+                        v["ended_before_impact"].to_string(),
+                        v["dead"].to_string(),
+                    ]);
+                }
+                row
+            })
+            .collect();
+        out += &table::text_table(&headers, &rows);
     }
     out
+}
+
+/// Per terrain height of a sweep: episodes, falls, mean distance (m), for each policy.
+pub fn sweep_rows(runs: &[(&str, &EvalReport)]) -> Vec<Vec<String>> {
+    let mut rows = Vec::new();
+    for (label, r) in runs {
+        for (h, n, falls, mean) in crate::eval::sweep_summary(r) {
+            rows.push(vec![
+                label.to_string(),
+                format!("{h:.3}"),
+                n.to_string(),
+                falls.to_string(),
+                format!("{mean:.2}"),
+            ]);
+        }
+    }
+    rows
+}
+
+/// Headings of [`sweep_rows`].
+pub const SWEEP_HEADINGS: [&str; 5] = [
+    "policy",
+    "terrain height m",
+    "episodes",
+    "fell",
+    "mean distance m",
+];
+
+fn sweep_text(runs: &[(&str, &EvalReport)]) -> String {
+    table::text_table(&SWEEP_HEADINGS, &sweep_rows(runs))
 }
 
 /// Writes an experiment's figures for one or more policies into `dir`:
@@ -170,6 +235,37 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                 .map_err(plot_err)?;
             }
         }
+        Experiment::Sweep => {
+            let per = |f: &dyn Fn(u64, u64, f64) -> f64| -> Vec<Series> {
+                runs.iter()
+                    .map(|(l, r)| {
+                        let pts = crate::eval::sweep_summary(r)
+                            .into_iter()
+                            .map(|(h, n, falls, mean)| (h, f(n, falls, mean)))
+                            .collect();
+                        Series::new(*l, pts)
+                    })
+                    .collect()
+            };
+            plot::line_chart(
+                dir,
+                "sweep-distance",
+                "terrain-height sweep: mean distance per episode",
+                "max terrain height (m)",
+                "mean distance (m)",
+                &per(&|_, _, mean| mean),
+            )
+            .map_err(plot_err)?;
+            plot::line_chart(
+                dir,
+                "sweep-survival",
+                "terrain-height sweep: episodes alive",
+                "max terrain height (m)",
+                "alive (fraction)",
+                &per(&|n, falls, _| 1.0 - falls as f64 / n.max(1) as f64),
+            )
+            .map_err(plot_err)?;
+        }
     }
     Ok(())
 }
@@ -177,6 +273,36 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
 /// One evaluation's figures.
 pub fn eval_figures(report: &EvalReport, dir: &Path) -> Result<(), EvalError> {
     figures(&[("policy", report)], dir)
+}
+
+/// Training figures of one or more runs: `STEM.png/svg` the mean evaluation return per step
+/// against iteration (Fig. 4) and `STEM-distance.png/svg` the mean evaluation distance.
+pub fn training_figures(
+    runs: &[(&str, &[CurveRow])],
+    dir: &Path,
+    stem: &str,
+) -> Result<(), plot::PlotError> {
+    training_curve(runs, dir, stem)?;
+    let series: Vec<Series> = runs
+        .iter()
+        .map(|(l, rows)| {
+            Series::new(
+                *l,
+                rows.iter()
+                    .map(|r| (r.iteration as f64, r.eval_distance_m))
+                    .collect(),
+            )
+        })
+        .collect();
+    plot::line_chart(
+        dir,
+        &format!("{stem}-distance"),
+        "evaluation distance (mean over the evaluation seeds)",
+        "iteration",
+        "distance per episode (m)",
+        &series,
+    )
+    .map(|_| ())
 }
 
 /// The training curve (paper Fig. 4): evaluation return per step against iteration, one series

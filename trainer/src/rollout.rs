@@ -50,8 +50,12 @@ pub struct EpisodeResult {
     pub fallen: bool,
     /// How it ended.
     pub end: EpisodeEnd,
-    /// Sum of the per-step rewards (eq. 4) divided by the steps (the paper's normalization).
+    /// Sum of the per-step rewards (eq. 4) divided by the steps taken: the paper's
+    /// normalization ("reduces the penalty for abrupt failures following an otherwise
+    /// successful run"). Training may score falls differently ([`crate::ars::FallScoring`]).
     pub return_per_step: f64,
+    /// The reward of the last step (for [`crate::ars::FallScoring::HoldLast`]).
+    pub last_reward: f64,
     /// The sim's state hash at the end.
     pub state_hash: u64,
 }
@@ -149,6 +153,7 @@ impl EpisodeTracker {
             } else {
                 0.0
             },
+            last_reward: if steps > 0 { self.last.reward } else { 0.0 },
             state_hash,
         }
     }

@@ -21,7 +21,7 @@ use std::path::Path;
 /// Trace files.
 pub const TRACE: Kind = Kind {
     magic: *b"QSIMTRCE",
-    version: 1,
+    version: 2,
     name: "trace",
 };
 

@@ -5,22 +5,24 @@
 //! - `checkpoint.bin`: the whole training state after the last completed iteration (checksummed
 //!   container, written atomically); `--resume` continues from it;
 //! - `policy.json` (θ after the last iteration) and `best.json` (best evaluation so far);
-//! - `curve.csv`: iteration, evaluation return per step, mean and max of the rollouts' returns,
-//!   simulated steps, wall seconds — the paper's Fig. 4 data;
+//! - `curve.csv`: iteration, evaluation return per step and distance (means over the run's
+//!   fixed evaluation seeds) and falls, mean and max of the rollouts' returns, simulated steps,
+//!   wall seconds — the paper's Fig. 4 data;
 //! - `curve.png`, `curve.svg` (written by the caller's plotting).
 //!
 //! Row `i` of the curve is the evaluation of θ_i, the policy after `i` updates (row 0: the
-//! initial θ = 0, the open-loop gait). The evaluation rollout runs in the same batch as the
-//! iteration's 2 × directions exploration rollouts; a last batch evaluates θ_N.
+//! initial θ = 0, the open-loop gait). The evaluation rollouts (`eval_episodes` fixed seeds) run
+//! in the same batch as the iteration's 2 × directions exploration rollouts; a last batch
+//! evaluates θ_N. The best iteration is the one with the highest mean evaluation return.
 
 use crate::ars::{self, ArsConfig, DirectionReturns, UpdateStats};
 use crate::checkpoint::{self, ContainerError, CHECKPOINT};
 use crate::pool::{PoolError, Record, RolloutBackend, RolloutTask};
-use crate::rollout::EpisodeSpec;
+use crate::rollout::{EpisodeResult, EpisodeSpec};
 use policy_runtime::{GaitConfig, LinearPolicy, Normalizer, Policy, PolicyFile, Provenance};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
-use shared_types::scenario::{DynamicsRandomization, Scenario, Terrain};
+use shared_types::scenario::{DynamicsRandomization, Scenario};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -46,10 +48,13 @@ pub struct TrainPlan {
 pub struct CurveRow {
     /// θ_i has had `iteration` updates.
     pub iteration: u64,
-    /// Evaluation return per step of θ_i.
+    /// Evaluation return per step of θ_i as training scores it ([`crate::ars::FallScoring`]):
+    /// the mean over the run's evaluation seeds.
     pub eval_return_per_step: f64,
-    /// Evaluation distance (m).
+    /// Evaluation distance (m): the mean over the evaluation seeds.
     pub eval_distance_m: f64,
+    /// Evaluation episodes that fell.
+    pub eval_falls: u64,
     /// Mean return per step of the iteration's exploration rollouts (NaN for the last row).
     pub mean_return_per_step: f64,
     /// Max of them.
@@ -65,8 +70,10 @@ pub struct CurveRow {
 pub struct Best {
     /// Its iteration.
     pub iteration: u64,
-    /// Its evaluation return per step.
+    /// Its evaluation return per step (mean over the evaluation seeds).
     pub eval_return_per_step: f64,
+    /// Its evaluation distance (m, mean over the evaluation seeds).
+    pub eval_distance_m: f64,
     /// θ.
     pub theta: Vec<f64>,
     /// Normalizer.
@@ -172,17 +179,11 @@ impl TrainState {
     }
 }
 
-/// The training scenario of an episode: the heightfield of the plan's height, with randomized
-/// dynamics if asked for.
+/// The training scenario of an episode: the plan's terrain, with randomized dynamics if asked
+/// for.
 pub fn training_scenario(ars: &ArsConfig) -> Scenario {
     Scenario {
-        terrain: if ars.terrain_height_m > 0.0 {
-            Terrain::Rough {
-                max_height_m: ars.terrain_height_m,
-            }
-        } else {
-            Terrain::Flat
-        },
+        terrain: ars.terrain,
         ball: None,
         dynamics: ars.randomize_dynamics.then(DynamicsRandomization::default),
     }
@@ -272,8 +273,9 @@ pub fn open(
     Ok((folder, TrainState::new(plan)))
 }
 
-/// The batch of the next iteration: the evaluation rollout of θ, then (with `explore`) the
-/// 2 × directions perturbed rollouts in (direction, +/−) order; and the directions' noise.
+/// The batch of the next iteration: the `eval_episodes` evaluation rollouts of θ, then (with
+/// `explore`) the 2 × directions perturbed rollouts in (direction, +/−) order; and the
+/// directions' noise.
 pub fn iteration_tasks(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, Vec<Vec<f64>>) {
     let ars = &state.plan.ars;
     let it = state.iterations_done;
@@ -285,13 +287,16 @@ pub fn iteration_tasks(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, 
         horizon_steps: ars.episode_steps,
         stop_at_distance_m: None,
     };
-    let mut tasks = vec![RolloutTask {
-        theta: Arc::new(state.theta.clone()),
-        normalizer: normalizer.clone(),
-        spec: spec(ars::evaluation_episode_seed(ars.seed)),
-        record_observations: false,
-        record: Record::Nothing,
-    }];
+    let theta = Arc::new(state.theta.clone());
+    let mut tasks: Vec<RolloutTask> = (0..ars.eval_episodes as u64)
+        .map(|j| RolloutTask {
+            theta: theta.clone(),
+            normalizer: normalizer.clone(),
+            spec: spec(ars::evaluation_episode_seed(ars.seed, j)),
+            record_observations: false,
+            record: Record::Nothing,
+        })
+        .collect();
     let mut noise = Vec::new();
     if explore {
         for k in 0..ars.directions as u64 {
@@ -340,14 +345,15 @@ fn save_files(folder: &RunFolder, state: &TrainState) -> Result<(), TrainError> 
 /// The curve as CSV text.
 pub fn curve_csv(rows: &[CurveRow]) -> String {
     let mut s = String::from(
-        "iteration,eval_return_per_step,eval_distance_m,mean_return_per_step,max_return_per_step,steps,wall_s\n",
+        "iteration,eval_return_per_step,eval_distance_m,eval_falls,mean_return_per_step,max_return_per_step,steps,wall_s\n",
     );
     for r in rows {
         s += &format!(
-            "{},{},{},{},{},{},{:.3}\n",
+            "{},{},{},{},{},{},{},{:.3}\n",
             r.iteration,
             r.eval_return_per_step,
             r.eval_distance_m,
+            r.eval_falls,
             r.mean_return_per_step,
             r.max_return_per_step,
             r.steps,
@@ -376,11 +382,18 @@ pub fn run(
         let outcomes = backend.run_batch(&tasks)?;
         let wall_s = start.elapsed().as_secs_f64();
         let steps: u64 = outcomes.iter().map(|o| o.result.steps).sum();
-        let eval = outcomes[0].result;
+        let ars = state.plan.ars.clone();
+        let score = |r: &EpisodeResult| ars.fall_scoring.score(r, ars.episode_steps);
+        let (evals, explored) = outcomes.split_at(ars.eval_episodes);
+        let n_eval = evals.len() as f64;
+        // Summed in task order: the same bits at any worker count.
+        let eval_return = evals.iter().map(|o| score(&o.result)).sum::<f64>() / n_eval;
+        let eval_distance = evals.iter().map(|o| o.result.distance_m).sum::<f64>() / n_eval;
         let mut row = CurveRow {
             iteration: state.iterations_done,
-            eval_return_per_step: eval.return_per_step,
-            eval_distance_m: eval.distance_m,
+            eval_return_per_step: eval_return,
+            eval_distance_m: eval_distance,
+            eval_falls: evals.iter().filter(|o| o.result.fallen).count() as u64,
             mean_return_per_step: f64::NAN,
             max_return_per_step: f64::NAN,
             steps,
@@ -389,29 +402,27 @@ pub fn run(
         if state
             .best
             .as_ref()
-            .is_none_or(|b| eval.return_per_step > b.eval_return_per_step)
+            .is_none_or(|b| eval_return > b.eval_return_per_step)
         {
             state.best = Some(Best {
                 iteration: state.iterations_done,
-                eval_return_per_step: eval.return_per_step,
+                eval_return_per_step: eval_return,
+                eval_distance_m: eval_distance,
                 theta: state.theta.clone(),
                 normalizer: state.normalizer.clone(),
             });
         }
         if explore {
-            let returns: Vec<DirectionReturns> = outcomes[1..]
+            let returns: Vec<DirectionReturns> = explored
                 .chunks(2)
                 .map(|p| DirectionReturns {
-                    plus: p[0].result.return_per_step,
-                    minus: p[1].result.return_per_step,
+                    plus: score(&p[0].result),
+                    minus: score(&p[1].result),
                 })
                 .collect();
             let stats: UpdateStats =
                 ars::update(&state.plan.ars, &mut state.theta, &noise, &returns);
-            let batch: Vec<Normalizer> = outcomes[1..]
-                .iter()
-                .map(|o| o.observations.clone())
-                .collect();
+            let batch: Vec<Normalizer> = explored.iter().map(|o| o.observations.clone()).collect();
             ars::merge_observations(&mut state.normalizer, &batch);
             row.mean_return_per_step = stats.mean_return;
             row.max_return_per_step = stats.max_return;
@@ -432,4 +443,64 @@ pub fn run(
 /// The exact bytes of θ (little-endian f64s), for comparing runs.
 pub fn theta_bytes(theta: &[f64]) -> Vec<u8> {
     theta.iter().flat_map(|t| t.to_le_bytes()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn curve_csv_has_a_column_per_field() {
+        let row = CurveRow {
+            iteration: 3,
+            eval_return_per_step: 0.5,
+            eval_distance_m: 2.25,
+            eval_falls: 1,
+            mean_return_per_step: -0.5,
+            max_return_per_step: 1.5,
+            steps: 1000,
+            wall_s: 1.25,
+        };
+        let text = curve_csv(&[row]);
+        let mut lines = text.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let cells: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(head.len(), cells.len());
+        let get = |name: &str| cells[head.iter().position(|h| *h == name).unwrap()];
+        assert_eq!(get("iteration"), "3");
+        assert_eq!(get("eval_distance_m"), "2.25");
+        assert_eq!(get("eval_falls"), "1");
+        assert_eq!(get("wall_s"), "1.250");
+    }
+
+    #[test]
+    fn evaluation_seeds_are_fixed_and_distinct() {
+        let plan = TrainPlan {
+            ars: ArsConfig {
+                eval_episodes: 4,
+                directions: 2,
+                top_b: 2,
+                ..ArsConfig::default()
+            },
+            iterations: 3,
+            gait: Default::default(),
+            sim: SimConfig::default(),
+            robot: "bundled".into(),
+        };
+        let mut state = TrainState::new(plan);
+        let (a, _) = iteration_tasks(&state, true);
+        state.iterations_done = 2;
+        let (b, _) = iteration_tasks(&state, true);
+        assert_eq!(a.len(), 4 + 2 * 2);
+        let seeds = |t: &[RolloutTask]| t.iter().map(|t| t.spec.seed).collect::<Vec<_>>();
+        // The 4 evaluation seeds: the same every iteration, all different, and never an
+        // exploration seed.
+        assert_eq!(seeds(&a)[..4], seeds(&b)[..4]);
+        let mut e = seeds(&a)[..4].to_vec();
+        e.sort_unstable();
+        e.dedup();
+        assert_eq!(e.len(), 4);
+        assert!(seeds(&a)[4..].iter().all(|s| !e.contains(s)));
+        assert_ne!(seeds(&a)[4..], seeds(&b)[4..]);
+    }
 }

@@ -63,13 +63,12 @@ fn zero_policy_is_the_same_gait_in_every_space() {
 
 #[test]
 fn a_fall_ends_the_episode() {
-    // The open-loop gait does not survive 50 s of the adaptability terrain on this seed.
+    // The open-loop gait does not survive 50 s of a 0.2 m heightfield on this seed (measured:
+    // it falls at 0.74 m).
     let r = rollout(
         ObservationSpace::Imu,
-        Terrain::Rough {
-            max_height_m: 0.128,
-        },
-        0,
+        Terrain::Rough { max_height_m: 0.2 },
+        1,
         5000,
     );
     assert!(r.fallen && r.steps < 5000, "{r:?}");

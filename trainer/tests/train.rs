@@ -3,6 +3,7 @@
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
+use shared_types::scenario::Terrain;
 use trainer::ars::ArsConfig;
 use trainer::pool::{ControllerSetup, InProcessPool};
 use trainer::train::{self, TrainPlan, TrainState};
@@ -14,7 +15,8 @@ fn plan(iterations: u64) -> TrainPlan {
             directions: 4,
             top_b: 4,
             episode_steps: 150,
-            terrain_height_m: 0.06,
+            terrain: Terrain::Rough { max_height_m: 0.06 },
+            eval_episodes: 2,
             seed: 21,
             ..ArsConfig::default()
         },
@@ -110,21 +112,39 @@ fn a_fresh_run_refuses_an_existing_run_folder() {
 #[test]
 fn learning_is_real() {
     // Small but genuine: 8 directions × 2 × 500 steps on the 0.104 m heightfield, 5 updates.
-    // Evaluations run on one fixed terrain, so rows differ by the policy alone.
+    // Evaluations run on fixed terrains, so rows differ by the policy alone.
     let d = dir("learn");
     let mut p = plan(5);
     p.ars.directions = 8;
     p.ars.top_b = 8;
     p.ars.episode_steps = 500;
-    p.ars.terrain_height_m = 0.104;
+    p.ars.terrain = Terrain::Rough {
+        max_height_m: 0.104,
+    };
     p.ars.seed = 2;
     let (folder, mut state) = train::open(&d.0, p, false).unwrap();
     let mut pool = InProcessPool::new(&setup(), 2).unwrap();
     train::run(&mut pool, &folder, &mut state, None, |_| {}).unwrap();
-    let first = state.curve.first().unwrap().eval_return_per_step;
-    let last = state.curve.last().unwrap().eval_return_per_step;
-    assert!(last > first, "eval return/step went {first} -> {last}");
-    assert!(state.best.as_ref().unwrap().iteration > 0);
+    let first = state.curve.first().unwrap();
+    let last = state.curve.last().unwrap();
+    assert!(
+        last.eval_return_per_step > first.eval_return_per_step,
+        "eval return/step went {} -> {}",
+        first.eval_return_per_step,
+        last.eval_return_per_step
+    );
+    // Learning to walk, not to stand: the mean evaluation distance grows too, and no more
+    // evaluation episodes fall than the open loop's (row 0 is θ = 0).
+    let best = state.best.as_ref().unwrap();
+    assert!(best.iteration > 0);
+    assert!(
+        best.eval_distance_m > first.eval_distance_m,
+        "best iteration {} walked {} m, the open loop {} m",
+        best.iteration,
+        best.eval_distance_m,
+        first.eval_distance_m
+    );
+    assert!(last.eval_falls <= first.eval_falls);
     for f in [
         "checkpoint.bin",
         "policy.json",

@@ -3,7 +3,7 @@
 //! and a `report.md` that puts our numbers beside the paper's.
 
 use policy_runtime::PolicyFile;
-use shared_types::config::SimConfig;
+use shared_types::config::{ForwardTerm, RateAxes, SimConfig};
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use sim_server::stand::StandReport;
@@ -36,6 +36,10 @@ pub struct Scale {
     pub slope_episodes: u64,
     /// Its step limit.
     pub slope_max_steps: u64,
+    /// Episodes of the terrain-height sweep (a multiple of its 6 heights).
+    pub sweep_episodes: u64,
+    /// Their step limit.
+    pub sweep_max_steps: u64,
 }
 
 impl Scale {
@@ -51,6 +55,8 @@ impl Scale {
             survival_max_steps: 10_000,
             slope_episodes: 50,
             slope_max_steps: 3000,
+            sweep_episodes: 24,
+            sweep_max_steps: 3000,
         }
     }
 
@@ -66,6 +72,8 @@ impl Scale {
             survival_max_steps: 50_000,
             slope_episodes: 50,
             slope_max_steps: 50_000,
+            sweep_episodes: 60,
+            sweep_max_steps: 5000,
         }
     }
 }
@@ -192,12 +200,28 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
         ObservationSpace::ImuContacts,
     ];
     let mut policies: Vec<(ObservationSpace, PolicyFile, Vec<train::CurveRow>)> = Vec::new();
+    let ars0 = ArsConfig::default();
     md += &format!(
-        "## Training (paper §IV, Fig. 4)\n\nARS V2-t, {} iterations × {} directions × 2 rollouts × {} steps, step size 0.03, noise 0.05, \
-         0.104 m heightfield with randomized masses (±20 %) and friction per episode.\n\n",
-        inp.scale.iterations, inp.scale.directions, inp.scale.episode_steps
+        "## Training (paper §IV, Fig. 4)\n\nARS V2-t, {} iterations × {} directions × 2 rollouts × {} steps, step size {}, noise {}, \
+         terrain `{}` with randomized masses (±20 %) and friction per episode; each iteration evaluates θ on {} fixed evaluation seeds \
+         and the best iteration is the best mean. Reward: {}. A fallen training rollout is scored `{:?}`.\n\n\
+         Deviations from the paper, each measured (see `docs/training.md`): the forward term is the displacement from the start \
+         (ref. [9]'s code, not eq. 4's Δx), the rate term sums |ω_x| + |ω_y| (ref. [9]), a heading hold outside the policy \
+         (yaw-rate command ∝ −yaw, ref. [9]), the heightfield's cells are {} m (our robot could not cross 0.25 m cells at 0.104 m), \
+         and a fall's missing steps score the fall step's reward.\n\n",
+        inp.scale.iterations,
+        inp.scale.directions,
+        inp.scale.episode_steps,
+        ars0.step_size,
+        ars0.noise,
+        ars0.terrain,
+        ars0.eval_episodes,
+        reward_text(&inp.sim),
+        ars0.fall_scoring,
+        inp.sim.terrain.rough_cell_m,
     );
     let mut rows = Vec::new();
+    let mut total_steps = 0u64;
     for space in spaces {
         (inp.log)(&format!("training {space}"));
         let plan = TrainPlan {
@@ -257,9 +281,18 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
                 best.as_ref().map_or(0, |b| b.iteration),
                 best.as_ref().map_or(f64::NAN, |b| b.eval_return_per_step)
             ),
+            format!(
+                "{:.2}",
+                state.curve.first().map_or(f64::NAN, |r| r.eval_distance_m)
+            ),
+            format!(
+                "{:.2}",
+                best.as_ref().map_or(f64::NAN, |b| b.eval_distance_m)
+            ),
             format!("{:.0} s", t.elapsed().as_secs_f64()),
         ]);
-        report::training_curve(&[(&space.to_string(), &state.curve)], &folder.dir, "curve")?;
+        report::training_figures(&[(&space.to_string(), &state.curve)], &folder.dir, "curve")?;
+        total_steps += state.curve.iter().map(|r| r.steps).sum::<u64>();
         policies.push((space, file, state.curve.clone()));
     }
     let curves: Vec<(String, &[train::CurveRow])> = policies
@@ -268,20 +301,34 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
         .collect();
     let refs: Vec<(&str, &[train::CurveRow])> =
         curves.iter().map(|(s, c)| (s.as_str(), *c)).collect();
-    report::training_curve(&refs, out, "fig4-training")?;
+    report::training_figures(&refs, out, "fig4-training")?;
     md += &table::markdown_table(
         &[
             "policy",
-            "eval return/step at iteration 0",
+            "eval return/step at iteration 0 (open loop)",
             "at the end",
             "best iteration (return)",
+            "eval distance m: iteration 0 (open loop)",
+            "best iteration",
             "wall",
         ],
         &rows,
     );
-    md += "\n![Fig. 4](fig4-training.png)\n\nEvaluations below use each policy's best iteration (`train/<obs>/best.json`).\n\n";
+    md += "\n![Fig. 4](fig4-training.png)\n![distance](fig4-training-distance.png)\n\nRow 0 of every curve is θ = 0, the open-loop gait. \
+           Evaluations below use each policy's best iteration (`train/<obs>/best.json`), on episode seeds the training never saw, \
+           beside the open-loop gait (θ = 0, the same gait) on the same seeds.\n\n";
 
-    // Evaluations.
+    // Evaluations: the three policies and the open-loop gait (θ = 0, the policies' gait), every
+    // experiment on the same episode seeds. A finished evaluation folder whose plan matches is
+    // read back instead of re-run, so a killed reproduction resumes where it stopped.
+    let mut entries: Vec<(String, ObservationSpace, PolicyFile)> = policies
+        .iter()
+        .map(|(s, f, _)| (s.to_string(), *s, f.clone()))
+        .collect();
+    if let Some((_, space, f)) = entries.last() {
+        let ol = (OPEN_LOOP.to_string(), *space, f.open_loop());
+        entries.push(ol);
+    }
     let mut reports: Vec<(Experiment, Vec<(String, EvalReport)>)> = Vec::new();
     for exp in Experiment::ALL {
         let (episodes, max_steps) = match exp {
@@ -289,12 +336,32 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
                 (inp.scale.survival_episodes, inp.scale.survival_max_steps)
             }
             Experiment::Slope => (inp.scale.slope_episodes, inp.scale.slope_max_steps),
-            _ => (exp.default_episodes(), exp.default_max_steps()),
+            Experiment::Sweep => (inp.scale.sweep_episodes, inp.scale.sweep_max_steps),
+            Experiment::Flat | Experiment::Push => {
+                (exp.default_episodes(), exp.default_max_steps())
+            }
         };
         let mut per_policy = Vec::new();
-        for (space, file, _) in &policies {
-            (inp.log)(&format!("evaluating {space}: {}", exp.name()));
+        for (name, space, file) in &entries {
             let policy_json = file.to_json_string()?;
+            let plan = EvalPlan {
+                experiment: exp,
+                episodes,
+                max_steps,
+                seed: inp.seed,
+                policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&policy_json)),
+                config_hash: eval::config_hash(&inp.sim),
+            };
+            let dir = out.join("eval").join(exp.name()).join(name);
+            if let Ok(done) = eval::read(&dir) {
+                if done.plan == plan && done.records.len() as u64 == plan.episodes {
+                    (inp.log)(&format!("{name}: {} already evaluated", exp.name()));
+                    total_steps += done.records.iter().map(|r| r.result.steps).sum::<u64>();
+                    per_policy.push((name.clone(), done));
+                    continue;
+                }
+            }
+            (inp.log)(&format!("evaluating {name}: {}", exp.name()));
             let setup = ControllerSetup {
                 robot: inp.robot.clone(),
                 sim: inp.sim.clone(),
@@ -303,14 +370,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
             };
             let mut backend = (inp.backend)(&setup)?;
             let inputs = EvalInputs {
-                plan: EvalPlan {
-                    experiment: exp,
-                    episodes,
-                    max_steps,
-                    seed: inp.seed,
-                    policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&policy_json)),
-                    config_hash: eval::config_hash(&inp.sim),
-                },
+                plan,
                 policy: file,
                 policy_json: &policy_json,
                 sim: &inp.sim,
@@ -320,11 +380,9 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
                 trace_dir: None,
             };
             let r = eval::run(backend.as_mut(), &inputs)?;
-            eval::write(
-                &r,
-                &out.join("eval").join(exp.name()).join(space.to_string()),
-            )?;
-            per_policy.push((space.to_string(), r));
+            total_steps += r.records.iter().map(|r| r.result.steps).sum::<u64>();
+            eval::write(&r, &dir)?;
+            per_policy.push((name.clone(), r));
         }
         let refs: Vec<(&str, &EvalReport)> =
             per_policy.iter().map(|(s, r)| (s.as_str(), r)).collect();
@@ -333,124 +391,335 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
     }
 
     for (exp, per_policy) in &reports {
-        match exp {
-            Experiment::Survival | Experiment::Adapt | Experiment::Slope => {
-                let (title, paper_rows, figs): (&str, PaperRows, &[&str]) = match exp {
-                    Experiment::Survival => (
-                        "## Survival, 0.104 m terrain (Table III, Fig. 5)",
-                        &paper::TABLE_III,
-                        &["survival-distance", "survival-time"],
-                    ),
-                    Experiment::Adapt => (
-                        "## Adaptability, 0.128 m terrain (Fig. 6)",
-                        &[],
-                        &["adapt-distance", "adapt-time"],
-                    ),
-                    _ => (
-                        "## Slope course (Table IV)",
-                        &paper::TABLE_IV,
-                        &["slope-distance"],
-                    ),
-                };
-                let p0 = &per_policy[0].1.plan;
-                md += &format!(
-                    "{title}\n\n{} episodes per policy, at most {} steps.\n\n",
-                    p0.episodes, p0.max_steps
-                );
-                let heads = match exp {
-                    Experiment::Slope => [
-                        "policy",
-                        "0–1 m dead",
-                        "alive",
-                        "1–2 m dead",
-                        "alive",
-                        ">2 m dead",
-                        "alive",
-                    ],
-                    _ => [
-                        "policy",
-                        "0–5 m dead",
-                        "alive",
-                        "5–90 m dead",
-                        "alive",
-                        ">90 m dead",
-                        "alive",
-                    ],
-                };
-                let mut rows = Vec::new();
-                for (name, r) in per_policy {
-                    if let Some(t) = report::survival_table(r) {
-                        let mut row = vec![format!("{name} (ours)")];
-                        row.extend(fmt_row(&ours_row(&t)));
-                        rows.push(row);
-                    }
-                    if let Some((_, p)) = paper_rows.iter().find(|(n, _)| n == name) {
-                        let mut row = vec![format!("{name} (paper)")];
-                        row.extend(fmt_row(p));
-                        rows.push(row);
-                    }
-                }
-                md += &table::markdown_table(&heads, &rows);
-                md += "\n";
-                for f in figs.iter() {
-                    md += &format!("![{f}]({f}.png)\n");
-                }
-                md += "\n";
-            }
-            Experiment::Flat | Experiment::Push => {
-                let title = if *exp == Experiment::Flat {
-                    "## Flat-ground stability (Fig. 7)"
-                } else {
-                    "## Push recovery: 0.5 kg ball at 3.5 m/s along y (Figs. 8–9)"
-                };
-                md += &format!("{title}\n\n");
-                let mut rows = Vec::new();
-                for (name, r) in per_policy {
-                    let v = eval::summary_json(r);
-                    let f = |k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{x:.2}"));
-                    let mut row = vec![
-                        name.clone(),
-                        f("roll_rms_deg"),
-                        f("pitch_rms_deg"),
-                        f("roll_peak_deg"),
-                        f("pitch_peak_deg"),
-                    ];
-                    if *exp == Experiment::Push {
-                        row.push(f("mean_recovery_s"));
-                        row.push(if v["dead"].as_u64() == Some(0) {
-                            "no".into()
-                        } else {
-                            "yes".into()
-                        });
-                    }
-                    rows.push(row);
-                }
-                let mut heads = vec![
-                    "policy",
-                    "roll RMS °",
-                    "pitch RMS °",
-                    "roll peak °",
-                    "pitch peak °",
-                ];
-                if *exp == Experiment::Push {
-                    heads.extend(["recovery s", "fell"]);
-                }
-                md += &table::markdown_table(&heads, &rows);
-                let stem = exp.name();
-                md += &format!("\n![roll]({stem}-roll.png)\n![pitch]({stem}-pitch.png)\n\n");
-                if *exp == Experiment::Push {
-                    md += "Paper: peak angles follow IMU > IMU+Contact > IMU+Force.\n\n";
-                } else {
-                    md += "Paper: IMU+Force has the lowest roll on flat ground.\n\n";
-                }
-            }
-        }
+        md += &experiment_section(*exp, per_policy);
     }
+    md += &claims_section(&policies, &reports);
+    let wall_s = started.elapsed().as_secs_f64();
     md += &format!(
-        "## Run\n\nWall time {:.1} min.\n",
-        started.elapsed().as_secs_f64() / 60.0
+        "## Run\n\nWall time {:.1} min for {} simulated control steps ({:.0} steps/s overall, training and evaluation, \
+         this run's share only when resumed).\n",
+        wall_s / 60.0,
+        total_steps,
+        total_steps as f64 / wall_s.max(1e-9)
     );
     let path = out.join("report.md");
     trainer::checkpoint::write_atomic(&path, md.as_bytes())?;
     Ok(path)
+}
+
+/// Label of the open-loop gait (θ = 0) in the report's tables and figures.
+pub const OPEN_LOOP: &str = "open-loop";
+
+fn reward_text(sim: &SimConfig) -> String {
+    let r = &sim.reward;
+    let forward = match r.forward_term {
+        ForwardTerm::Displacement => "(x_t − x_0)",
+        ForwardTerm::Step => "Δx",
+    };
+    let rates = match r.rate_axes {
+        RateAxes::Xy => "|ω_x| + |ω_y|",
+        RateAxes::Xyz => "Σ|ω|",
+    };
+    format!(
+        "r_t = {} {forward} − {} (|r| + |p|) − {} ({rates})",
+        r.forward_weight, r.tilt_weight, r.angular_velocity_weight
+    )
+}
+
+/// One experiment's tables and figures, every policy and the open loop.
+fn experiment_section(exp: Experiment, per_policy: &[(String, EvalReport)]) -> String {
+    let mut md = String::new();
+    let Some((_, first)) = per_policy.first() else {
+        return md;
+    };
+    let p0 = &first.plan;
+    match exp {
+        Experiment::Survival | Experiment::Adapt | Experiment::Slope => {
+            let (title, paper_rows, figs): (&str, PaperRows, &[&str]) = match exp {
+                Experiment::Survival => (
+                    "## Survival, 0.104 m terrain (Table III, Fig. 5)",
+                    &paper::TABLE_III,
+                    &["survival-distance", "survival-time"],
+                ),
+                Experiment::Adapt => (
+                    "## Adaptability, 0.128 m terrain (Fig. 6)",
+                    &[],
+                    &["adapt-distance", "adapt-time"],
+                ),
+                _ => (
+                    "## Slope course (Table IV)",
+                    &paper::TABLE_IV,
+                    &["slope-distance"],
+                ),
+            };
+            md += &format!(
+                "{title}\n\n{} episodes per policy, at most {} steps.\n\n",
+                p0.episodes, p0.max_steps
+            );
+            let heads = match exp {
+                Experiment::Slope => [
+                    "policy",
+                    "0–1 m dead",
+                    "alive",
+                    "1–2 m dead",
+                    "alive",
+                    ">2 m dead",
+                    "alive",
+                    "mean distance m",
+                ],
+                _ => [
+                    "policy",
+                    "0–5 m dead",
+                    "alive",
+                    "5–90 m dead",
+                    "alive",
+                    ">90 m dead",
+                    "alive",
+                    "mean distance m",
+                ],
+            };
+            let mut rows = Vec::new();
+            for (name, r) in per_policy {
+                if let Some(t) = report::survival_table(r) {
+                    let mut row = vec![format!("{name} (ours)")];
+                    row.extend(fmt_row(&ours_row(&t)));
+                    row.push(format!("{:.2}", mean_distance(r)));
+                    rows.push(row);
+                }
+                if let Some((_, p)) = paper_rows.iter().find(|(n, _)| n == name) {
+                    let mut row = vec![format!("{name} (paper)")];
+                    row.extend(fmt_row(p));
+                    row.push("-".into());
+                    rows.push(row);
+                }
+            }
+            md += &table::markdown_table(&heads, &rows);
+            md += "\n";
+            for f in figs.iter() {
+                md += &format!("![{f}]({f}.png)\n");
+            }
+            md += "\n";
+        }
+        Experiment::Flat | Experiment::Push => {
+            let title = if exp == Experiment::Flat {
+                "## Flat-ground stability (Fig. 7)"
+            } else {
+                "## Push recovery: 0.5 kg ball at 3.5 m/s along y at the base's top edge (Figs. 8–9)"
+            };
+            md += &format!("{title}\n\n");
+            let mut rows = Vec::new();
+            for (name, r) in per_policy {
+                let v = eval::summary_json(r);
+                let f = |k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{x:.2}"));
+                let mut row = vec![
+                    name.clone(),
+                    f("roll_rms_deg"),
+                    f("pitch_rms_deg"),
+                    f("roll_peak_deg"),
+                    f("pitch_peak_deg"),
+                ];
+                if exp == Experiment::Push {
+                    row.push(f("mean_recovery_s"));
+                    row.push(v["ended_before_impact"].to_string());
+                    row.push(if v["dead"].as_u64() == Some(0) {
+                        "no".into()
+                    } else {
+                        "yes".into()
+                    });
+                }
+                rows.push(row);
+            }
+            let mut heads = vec![
+                "policy",
+                "roll RMS °",
+                "pitch RMS °",
+                "roll peak °",
+                "pitch peak °",
+            ];
+            if exp == Experiment::Push {
+                heads.extend(["recovery s", "ended before impact", "fell"]);
+            }
+            md += &table::markdown_table(&heads, &rows);
+            let stem = exp.name();
+            md += &format!("\n![roll]({stem}-roll.png)\n![pitch]({stem}-pitch.png)\n\n");
+            if exp == Experiment::Push {
+                md += "Paper: peak angles follow IMU > IMU+Contact > IMU+Force.\n\n";
+            } else {
+                md += "Paper: IMU+Force has the lowest roll on flat ground.\n\n";
+            }
+        }
+        Experiment::Sweep => {
+            md += &format!(
+                "## Terrain-height sweep (beyond the paper)\n\n{} episodes per policy ({} per height), at most {} steps.\n\n",
+                p0.episodes,
+                p0.episodes / eval::SWEEP_HEIGHTS_M.len() as u64,
+                p0.max_steps
+            );
+            let refs: Vec<(&str, &EvalReport)> =
+                per_policy.iter().map(|(s, r)| (s.as_str(), r)).collect();
+            md += &table::markdown_table(&report::SWEEP_HEADINGS, &report::sweep_rows(&refs));
+            md += "\n![sweep distance](sweep-distance.png)\n![sweep survival](sweep-survival.png)\n\n";
+        }
+    }
+    md
+}
+
+fn mean_distance(r: &EvalReport) -> f64 {
+    let n = r.records.len().max(1) as f64;
+    r.records.iter().map(|e| e.result.distance_m).sum::<f64>() / n
+}
+
+fn report_of<'a>(
+    reports: &'a [(Experiment, Vec<(String, EvalReport)>)],
+    exp: Experiment,
+    name: &str,
+) -> Option<&'a EvalReport> {
+    reports
+        .iter()
+        .find(|(e, _)| *e == exp)?
+        .1
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, r)| r)
+}
+
+/// Episodes past 90 m (alive) of a survival-like report.
+fn past_90(r: &EvalReport) -> u64 {
+    r.records
+        .iter()
+        .filter(|e| e.alive() && e.result.distance_m > 90.0)
+        .count() as u64
+}
+
+/// Each of the paper's claims beside our figures, marked reproduced or not. The orderings
+/// are by the figure each claim names; ties count as not reproduced.
+fn claims_section(
+    policies: &[(ObservationSpace, PolicyFile, Vec<train::CurveRow>)],
+    reports: &[(Experiment, Vec<(String, EvalReport)>)],
+) -> String {
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    let mark = |ok: bool| if ok { "reproduced" } else { "not reproduced" }.to_string();
+    let name = |s: ObservationSpace| s.to_string();
+    let (imu, force, contacts) = (
+        name(ObservationSpace::Imu),
+        name(ObservationSpace::ImuForce),
+        name(ObservationSpace::ImuContacts),
+    );
+    // Fig. 4: reward per step after the first iteration, IMU+Force > IMU+Contacts > IMU.
+    let after_first = |s: &str| {
+        policies
+            .iter()
+            .find(|(p, _, _)| p.to_string() == s)
+            .and_then(|(_, _, c)| c.get(1))
+            .map_or(f64::NAN, |r| r.eval_return_per_step)
+    };
+    let (a, b, c) = (
+        after_first(&force),
+        after_first(&contacts),
+        after_first(&imu),
+    );
+    rows.push(vec![
+        "Fig. 4: reward/step after the first iteration, IMU+Force > IMU+Contacts > IMU".into(),
+        format!("{force} {a:+.3}, {contacts} {b:+.3}, {imu} {c:+.3}"),
+        mark(a > b && b > c),
+    ]);
+    // Table III / Fig. 5: augmented policies outperform IMU in survival and distance.
+    let metric = |exp, n: &str| -> (f64, u64, u64) {
+        report_of(reports, exp, n).map_or((f64::NAN, 0, 0), |r| {
+            (
+                mean_distance(r),
+                r.records.iter().filter(|e| !e.alive()).count() as u64,
+                past_90(r),
+            )
+        })
+    };
+    let s_imu = metric(Experiment::Survival, &imu);
+    let s_force = metric(Experiment::Survival, &force);
+    let s_cont = metric(Experiment::Survival, &contacts);
+    let s_ol = metric(Experiment::Survival, OPEN_LOOP);
+    rows.push(vec![
+        "Table III/Fig. 5: IMU+Force and IMU+Contacts outperform IMU in distance and survival"
+            .into(),
+        format!(
+            "mean distance / falls: {imu} {:.2} m / {}, {force} {:.2} m / {}, {contacts} {:.2} m / {}, open loop {:.2} m / {}",
+            s_imu.0, s_imu.1, s_force.0, s_force.1, s_cont.0, s_cont.1, s_ol.0, s_ol.1
+        ),
+        mark(
+            s_force.0 > s_imu.0 && s_cont.0 > s_imu.0 && s_force.1 <= s_imu.1 && s_cont.1 <= s_imu.1,
+        ),
+    ]);
+    rows.push(vec![
+        "Table III: most episodes past 90 m for IMU+Contacts, then IMU+Force, then IMU".into(),
+        format!(
+            "past 90 m: {contacts} {}, {force} {}, {imu} {}",
+            s_cont.2, s_force.2, s_imu.2
+        ),
+        mark(s_cont.2 > s_force.2 && s_force.2 > s_imu.2),
+    ]);
+    let a_imu = metric(Experiment::Adapt, &imu);
+    let a_force = metric(Experiment::Adapt, &force);
+    let a_cont = metric(Experiment::Adapt, &contacts);
+    rows.push(vec![
+        "Fig. 6: on 0.128 m, episodes completing 100 m IMU+Contacts > IMU+Force > IMU".into(),
+        format!(
+            "past 90 m: {contacts} {}, {force} {}, {imu} {}; mean distance {:.2} / {:.2} / {:.2} m",
+            a_cont.2, a_force.2, a_imu.2, a_cont.0, a_force.0, a_imu.0
+        ),
+        mark(a_cont.2 > a_force.2 && a_force.2 > a_imu.2),
+    ]);
+    let slope_ok = |n: &str| {
+        report_of(reports, Experiment::Slope, n).map_or((0, 0), |r| {
+            (
+                r.records
+                    .iter()
+                    .filter(|e| e.alive() && e.result.distance_m > 2.0)
+                    .count() as u64,
+                r.records.len() as u64,
+            )
+        })
+    };
+    let (sc, si, sf, so) = (
+        slope_ok(&contacts),
+        slope_ok(&imu),
+        slope_ok(&force),
+        slope_ok(OPEN_LOOP),
+    );
+    rows.push(vec![
+        "Table IV: IMU+Contacts crosses the slope in every episode, more than IMU+Force and IMU"
+            .into(),
+        format!(
+            "crossed (alive past 2 m): {contacts} {}/{}, {force} {}/{}, {imu} {}/{}, open loop {}/{}",
+            sc.0, sc.1, sf.0, sf.1, si.0, si.1, so.0, so.1
+        ),
+        mark(sc.0 == sc.1 && sc.1 > 0 && sc.0 > sf.0 && sc.0 > si.0),
+    ]);
+    let peak = |n: &str| {
+        report_of(reports, Experiment::Push, n)
+            .map(eval::summary_json)
+            .map_or(f64::NAN, |v| {
+                v["roll_peak_deg"].as_f64().unwrap_or(f64::NAN)
+                    + v["pitch_peak_deg"].as_f64().unwrap_or(f64::NAN)
+            })
+    };
+    let (pi, pc, pf, po) = (peak(&imu), peak(&contacts), peak(&force), peak(OPEN_LOOP));
+    rows.push(vec![
+        "Figs. 8–9: peak roll + pitch after the push IMU > IMU+Contacts > IMU+Force".into(),
+        format!("{imu} {pi:.2}°, {contacts} {pc:.2}°, {force} {pf:.2}°, open loop {po:.2}°"),
+        mark(pi > pc && pc > pf),
+    ]);
+    let flat_roll = |n: &str| {
+        report_of(reports, Experiment::Flat, n)
+            .map(eval::summary_json)
+            .map_or(f64::NAN, |v| v["roll_rms_deg"].as_f64().unwrap_or(f64::NAN))
+    };
+    let (fi, fc, ff) = (flat_roll(&imu), flat_roll(&contacts), flat_roll(&force));
+    rows.push(vec![
+        "Fig. 7: IMU+Force has the lowest roll on flat ground".into(),
+        format!("roll RMS {imu} {fi:.2}°, {contacts} {fc:.2}°, {force} {ff:.2}°"),
+        mark(ff < fi && ff < fc),
+    ]);
+    format!(
+        "## The paper's claims beside ours\n\n{}\n",
+        table::markdown_table(&["claim", "ours", "verdict"], &rows)
+    )
 }
