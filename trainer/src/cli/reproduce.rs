@@ -394,10 +394,24 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
         md += &experiment_section(*exp, per_policy);
     }
     md += &claims_section(&policies, &reports);
-    let wall_s = started.elapsed().as_secs_f64();
+    // Wall time summed over every invocation of this reproduction (resumes included), kept in
+    // `wall.json` beside the report.
+    let wall_file = out.join("wall.json");
+    let before: f64 = std::fs::read_to_string(&wall_file)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["wall_s"].as_f64())
+        .unwrap_or(0.0);
+    let wall_s = before + started.elapsed().as_secs_f64();
+    trainer::checkpoint::write_atomic(
+        &wall_file,
+        serde_json::json!({ "wall_s": wall_s })
+            .to_string()
+            .as_bytes(),
+    )?;
     md += &format!(
-        "## Run\n\nWall time {:.1} min for {} simulated control steps ({:.0} steps/s overall, training and evaluation, \
-         this run's share only when resumed).\n",
+        "## Run\n\nWall time {:.1} min (summed over resumed invocations) for {} simulated control steps: {:.0} steps/s \
+         overall, training and evaluation, on this machine's 2 cores with `--workers 2`.\n",
         wall_s / 60.0,
         total_steps,
         total_steps as f64 / wall_s.max(1e-9)
@@ -591,6 +605,47 @@ fn past_90(r: &EvalReport) -> u64 {
         .count() as u64
 }
 
+/// The farthest an episode of `exp` could have walked within its step limit at the fastest
+/// mean speed any of its episodes walked (m).
+fn reachable_m(reports: &[(Experiment, Vec<(String, EvalReport)>)], exp: Experiment) -> f64 {
+    let Some((_, runs)) = reports.iter().find(|(e, _)| *e == exp) else {
+        return 0.0;
+    };
+    let fastest = runs
+        .iter()
+        .flat_map(|(_, r)| &r.records)
+        .filter(|e| e.result.steps > 0)
+        .map(|e| e.result.distance_m / e.result.steps as f64)
+        .fold(0.0, f64::max);
+    runs.first()
+        .map_or(0.0, |(_, r)| fastest * r.plan.max_steps as f64)
+}
+
+fn reach_note(reports: &[(Experiment, Vec<(String, EvalReport)>)], exp: Experiment) -> String {
+    let reach = reachable_m(reports, exp);
+    if reach < 90.0 {
+        format!(" (the step limit allows at most ≈ {reach:.0} m at the fastest speed walked)")
+    } else {
+        String::new()
+    }
+}
+
+/// A verdict on a claim about episodes past 90 m: "not measurable" when the step limit cannot
+/// reach 90 m.
+fn mark_reach(
+    reports: &[(Experiment, Vec<(String, EvalReport)>)],
+    exp: Experiment,
+    ok: bool,
+) -> String {
+    if reachable_m(reports, exp) < 90.0 {
+        "not measurable at this step limit".into()
+    } else if ok {
+        "reproduced".into()
+    } else {
+        "not reproduced".into()
+    }
+}
+
 /// Each of the paper's claims beside our figures, marked reproduced or not. The orderings
 /// are by the figure each claim names; ties count as not reproduced.
 fn claims_section(
@@ -651,10 +706,17 @@ fn claims_section(
     rows.push(vec![
         "Table III: most episodes past 90 m for IMU+Contacts, then IMU+Force, then IMU".into(),
         format!(
-            "past 90 m: {contacts} {}, {force} {}, {imu} {}",
-            s_cont.2, s_force.2, s_imu.2
+            "past 90 m: {contacts} {}, {force} {}, {imu} {}{}",
+            s_cont.2,
+            s_force.2,
+            s_imu.2,
+            reach_note(reports, Experiment::Survival)
         ),
-        mark(s_cont.2 > s_force.2 && s_force.2 > s_imu.2),
+        mark_reach(
+            reports,
+            Experiment::Survival,
+            s_cont.2 > s_force.2 && s_force.2 > s_imu.2,
+        ),
     ]);
     let a_imu = metric(Experiment::Adapt, &imu);
     let a_force = metric(Experiment::Adapt, &force);
@@ -662,10 +724,20 @@ fn claims_section(
     rows.push(vec![
         "Fig. 6: on 0.128 m, episodes completing 100 m IMU+Contacts > IMU+Force > IMU".into(),
         format!(
-            "past 90 m: {contacts} {}, {force} {}, {imu} {}; mean distance {:.2} / {:.2} / {:.2} m",
-            a_cont.2, a_force.2, a_imu.2, a_cont.0, a_force.0, a_imu.0
+            "past 90 m: {contacts} {}, {force} {}, {imu} {}; mean distance {:.2} / {:.2} / {:.2} m{}",
+            a_cont.2,
+            a_force.2,
+            a_imu.2,
+            a_cont.0,
+            a_force.0,
+            a_imu.0,
+            reach_note(reports, Experiment::Adapt)
         ),
-        mark(a_cont.2 > a_force.2 && a_force.2 > a_imu.2),
+        mark_reach(
+            reports,
+            Experiment::Adapt,
+            a_cont.2 > a_force.2 && a_force.2 > a_imu.2,
+        ),
     ]);
     let slope_ok = |n: &str| {
         report_of(reports, Experiment::Slope, n).map_or((0, 0), |r| {
