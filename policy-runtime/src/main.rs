@@ -15,7 +15,7 @@ use shared_types::config::SimConfig;
 use shared_types::ipc::bench::{
     self as ipc_bench, BenchConfig, Endpoint, LatencySummary, Transport,
 };
-use shared_types::ipc::{PolicySide, WaitError, WaitMode};
+use shared_types::ipc::{stop, PolicySide, WaitError, WaitMode};
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
@@ -43,6 +43,13 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Serve as the policy side of a sim-server instance until interrupted or the sim goes.
+    ///
+    /// SIGINT / SIGTERM (also while waiting for the sim-server to appear) end the loop at its
+    /// next wake-up; the latency report is printed and the process exits 0. A second signal
+    /// exits at once (130 / 143). SIGSTOP / SIGCONT are survived: the loop carries on.
+    ///
+    /// Exit codes: 0 when stopped by a signal or when the sim-server goes away; 1 on an error
+    /// (no sim-server within --connect-timeout-s, a bad policy file, ...).
     Run {
         /// Instance name of the sim-server.
         #[arg(long)]
@@ -50,9 +57,10 @@ enum Command {
         /// `zero` (θ = 0, the open-loop gait) or a policy file.
         #[arg(long, default_value = "zero")]
         policy: String,
-        /// Observation space of the zero policy.
-        #[arg(long, default_value = "imu-contacts")]
-        obs: ObservationSpace,
+        /// Observation space of the zero policy (default imu-contacts); with a policy file it
+        /// must match the file's.
+        #[arg(long)]
+        obs: Option<ObservationSpace>,
         /// How to wait for observations: event (default: costs no CPU while waiting), spin
         /// (busy-poll; use with --cpu on a machine with a core to spare) or hybrid:US.
         #[arg(long, default_value = "event")]
@@ -113,34 +121,25 @@ fn pin(cpu: usize) -> Result<()> {
     Ok(())
 }
 
-/// Set by SIGINT / SIGTERM: the loop ends at its next wake-up (≤ 100 ms) and prints its report.
-static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-extern "C" fn on_termination(_signal: libc::c_int) {
-    // Only an atomic store: async-signal-safe.
-    STOP.store(true, std::sync::atomic::Ordering::Relaxed);
-}
-
-fn install_signal_handlers() {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(
-            libc::SIGINT,
-            on_termination as *const () as libc::sighandler_t,
-        );
-        libc::signal(
-            libc::SIGTERM,
-            on_termination as *const () as libc::sighandler_t,
-        );
-    }
-}
-
-fn load_policy(spec: &str, obs: ObservationSpace) -> Result<PolicyFile> {
+/// `zero` in `obs` (default imu-contacts), or a policy file, whose own observation space
+/// `--obs` must match when given (as the trainer checks).
+fn load_policy(spec: &str, obs: Option<ObservationSpace>) -> Result<PolicyFile> {
     if spec == "zero" {
-        Ok(PolicyFile::zero(obs, Default::default()))
-    } else {
-        Ok(PolicyFile::load(std::path::Path::new(spec))?)
+        return Ok(PolicyFile::zero(
+            obs.unwrap_or(ObservationSpace::ImuContacts),
+            Default::default(),
+        ));
     }
+    let file = PolicyFile::load(std::path::Path::new(spec))?;
+    if let Some(want) = obs {
+        if want != file.observation_space {
+            bail!(
+                "{spec}: the policy uses observation space {} but --obs {want} was asked for",
+                file.observation_space
+            );
+        }
+    }
+    Ok(file)
 }
 
 fn main() -> Result<()> {
@@ -156,9 +155,16 @@ fn main() -> Result<()> {
             connect_timeout_s,
             json,
         } => {
+            // First, so that a signal during start-up or while waiting for the server is a
+            // clean stop.
+            shared_types::ipc::stop::install_handlers().context("installing signal handlers")?;
             if let Some(c) = cpu {
                 pin(c)?;
             }
+            anyhow::ensure!(
+                connect_timeout_s.is_finite() && connect_timeout_s > 0.0,
+                "--connect-timeout-s {connect_timeout_s}: must be > 0"
+            );
             let desc = RobotDescription::load(cli.urdf.as_deref()).context("loading the robot")?;
             let cfg = SimConfig::load(cli.config.as_deref()).context("loading the config")?;
             let file = load_policy(&policy, obs)?;
@@ -171,7 +177,6 @@ fn main() -> Result<()> {
             )?;
             let mode = wait;
             shared_types::ipc::quiet_logging();
-            install_signal_handlers();
             let report = run(
                 &instance,
                 &mut controller,
@@ -268,8 +273,6 @@ fn run(
     connect_timeout_s: f64,
 ) -> Result<RunReport> {
     let mut side = PolicySide::create(instance)?;
-    side.wait_for_server(Duration::from_secs_f64(connect_timeout_s.max(0.0)))
-        .with_context(|| format!("waiting for sim-server instance '{instance}'"))?;
     let mut r = RunReport {
         steps: 0,
         episodes: 0,
@@ -280,16 +283,29 @@ fn run(
         rejected: 0,
         exit: String::new(),
     };
+    match side.wait_for_server(Duration::from_secs_f64(connect_timeout_s)) {
+        Ok(()) => {}
+        Err(WaitError::Stopped { signal, .. }) => {
+            r.exit = format!(
+                "stopped by {} before a sim-server appeared",
+                stop::signal_name(signal)
+            );
+            return Ok(r);
+        }
+        Err(e) => {
+            return Err(e).with_context(|| format!("waiting for sim-server instance '{instance}'"))
+        }
+    }
     let deadline = Duration::from_micros(deadline_us);
     let mut last_arrival: Option<(u64, Instant)> = None;
     loop {
-        if STOP.load(std::sync::atomic::Ordering::Relaxed) {
-            r.exit = "interrupted".into();
-            break;
-        }
         let obs = match side.wait_observation(Duration::from_millis(100), mode) {
             Ok(o) => o,
             Err(WaitError::Timeout { .. }) => continue,
+            Err(WaitError::Stopped { signal, .. }) => {
+                r.exit = format!("stopped by {}", stop::signal_name(signal));
+                break;
+            }
             Err(WaitError::Refused { source, .. }) => {
                 r.rejected += 1;
                 eprintln!("policy-runtime: refused observation: {source}");

@@ -149,10 +149,13 @@ impl PolicyFile {
     /// Reads and validates a policy file.
     pub fn load(path: &Path) -> Result<Self, PolicyFileError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| PolicyFileError::Io {
-            file: file.clone(),
-            action: "cannot read",
-            source,
+        // θ and the normalizer of the largest space are a few KB of JSON: 16 MiB is generous.
+        let text = shared_types::config::read_limited(path, 16 << 20).map_err(|source| {
+            PolicyFileError::Io {
+                file: file.clone(),
+                action: "cannot read",
+                source,
+            }
         })?;
         Self::from_json_str(&text, &file)
     }
@@ -231,6 +234,22 @@ impl PolicyFile {
                 self.normalizer.m2.len(),
                 space.dim()
             )));
+        }
+        // Ranges a foot can physically use: the legs reach ~0.25 m, so a scaling of 1e9 m is a
+        // corrupt or mistyped file, not a policy.
+        let sc = &self.action_scaling;
+        for (field, value, max) in [
+            ("clearance_range_m", sc.clearance_range_m, 0.1),
+            ("penetration_range_m", sc.penetration_range_m, 0.05),
+            ("residual_range_m[0]", sc.residual_range_m[0], 0.1),
+            ("residual_range_m[1]", sc.residual_range_m[1], 0.1),
+            ("residual_range_m[2]", sc.residual_range_m[2], 0.1),
+        ] {
+            if !(value.is_finite() && (0.0..=max).contains(&value)) {
+                return Err(invalid(format!(
+                    "action_scaling.{field} = {value}: must be in [0, {max}] m"
+                )));
+            }
         }
         self.to_policy_unchecked()
             .map_err(|e| invalid(e.to_string()))?;

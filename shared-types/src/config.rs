@@ -217,7 +217,7 @@ impl SimConfig {
     /// Reads a JSON config file; fields not given keep their defaults.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = read_limited(path, MAX_CONFIG_BYTES).map_err(|source| ConfigError::Io {
             file: file.clone(),
             source,
         })?;
@@ -236,7 +236,7 @@ impl SimConfig {
     pub fn from_json_str(text: &str, file: &str) -> Result<Self, ConfigError> {
         let cfg: Self = serde_json::from_str(text).map_err(|e| ConfigError::Parse {
             file: file.to_string(),
-            message: e.to_string(),
+            message: json_error_with_field(text, &e),
         })?;
         cfg.validate(file)?;
         Ok(cfg)
@@ -305,7 +305,311 @@ impl SimConfig {
                 "must be finite",
             );
         }
+        self.validate_ranges(file)
+    }
+}
+
+/// Reads a text file of at most `limit` bytes. A larger file, or a stream that does not end
+/// within the limit (`/dev/zero`, a pipe), fails after reading `limit + 1` bytes at most, with
+/// an `InvalidData` error that states the limit; a file that is not UTF-8 fails likewise.
+pub fn read_limited(path: &Path, limit: u64) -> std::io::Result<String> {
+    let bytes = read_limited_bytes(path, limit)?;
+    String::from_utf8(bytes).map_err(|e| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+        )
+    })
+}
+
+/// [`read_limited`] for binary files.
+pub fn read_limited_bytes(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let file = std::fs::File::open(path)?;
+    let too_big = |size: String| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("{size} bytes, more than the {limit}-byte limit for this kind of file"),
+        )
+    };
+    if let Ok(meta) = file.metadata() {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        // A device (`/dev/zero`, `/dev/urandom`) never ends: refuse it before reading.
+        if t.is_char_device() || t.is_block_device() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "a device, not a regular file",
+            ));
+        }
+        if meta.is_file() && meta.len() > limit {
+            return Err(too_big(meta.len().to_string()));
+        }
+    }
+    let mut bytes = Vec::new();
+    file.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_big("at least ".to_string() + &(limit + 1).to_string()));
+    }
+    Ok(bytes)
+}
+
+/// Largest config file read (a config is a few hundred bytes; `/dev/zero` must fail fast).
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// serde_json's message, with the path of the field it failed in when serde does not name it
+/// (a number out of range such as `1e400` is reported by position only).
+pub fn json_error_with_field(text: &str, e: &serde_json::Error) -> String {
+    let message = e.to_string();
+    if e.line() == 0 || message.contains("field `") {
+        return message;
+    }
+    match json_path_at(text, e.line(), e.column()) {
+        Some(path) if !path.is_empty() => format!("field '{path}': {message}"),
+        _ => message,
+    }
+}
+
+/// The key path (`servo.kp_nm_per_rad`, `stand_q_joint[1]`) of the value at `line`:`column`
+/// (1-based, as serde_json reports) of a JSON text, from a minimal scan of its structure.
+pub fn json_path_at(text: &str, line: usize, column: usize) -> Option<String> {
+    enum Frame {
+        Object(Option<String>),
+        Array(usize),
+    }
+    let offset = text
+        .split_inclusive('\n')
+        .take(line.saturating_sub(1))
+        .map(str::len)
+        .sum::<usize>()
+        + column.saturating_sub(1);
+    let bytes = text.as_bytes();
+    let mut stack: Vec<Frame> = Vec::new();
+    let mut i = 0;
+    let mut last_string: Option<String> = None;
+    while i < bytes.len().min(offset) {
+        match bytes[i] {
+            b'"' => {
+                let start = i + 1;
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' {
+                    if bytes[i] == b'\\' {
+                        i += 1;
+                    }
+                    i += 1;
+                }
+                last_string = text.get(start..i.min(text.len())).map(str::to_owned);
+            }
+            b'{' => stack.push(Frame::Object(None)),
+            b'[' => stack.push(Frame::Array(0)),
+            b'}' | b']' => {
+                stack.pop();
+            }
+            b':' => {
+                if let Some(Frame::Object(key)) = stack.last_mut() {
+                    *key = last_string.take();
+                }
+            }
+            b',' => match stack.last_mut() {
+                Some(Frame::Array(n)) => *n += 1,
+                Some(Frame::Object(key)) => *key = None,
+                None => {}
+            },
+            _ => {}
+        }
+        i += 1;
+    }
+    let mut path = String::new();
+    for f in &stack {
+        match f {
+            Frame::Object(Some(k)) => {
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(k);
+            }
+            Frame::Object(None) => {}
+            Frame::Array(n) => path.push_str(&format!("[{n}]")),
+        }
+    }
+    Some(path)
+}
+
+/// Allowed ranges of the values today's fields can hold (called by [`SimConfig::validate`]).
+/// Each error names the field, its value and the allowed range.
+impl SimConfig {
+    fn validate_ranges(&self, file: &str) -> Result<(), ConfigError> {
+        let bad = |field: &'static str, value: String, reason: &'static str| {
+            Err(ConfigError::Invalid {
+                file: file.to_string(),
+                field,
+                value,
+                reason,
+            })
+        };
+        let within = |x: f64, lo: f64, hi: f64| x.is_finite() && x >= lo && x <= hi;
+        // 10 Hz to 10 kHz: beyond, one control step is no longer a servo update (1000 s moved
+        // the base 1e9 m; 1e-300 s never advances).
+        if !within(self.control_dt_s, 1e-4, 0.1) {
+            let v = self.control_dt_s.to_string();
+            return bad("control_dt_s", v, "must be in [0.0001, 0.1] s");
+        }
+        // Each substep is a full rapier step (≈ 0.2 ms): 4e9 of them is a hang, not a setting.
+        if self.physics_substeps > 100 {
+            let v = self.physics_substeps.to_string();
+            return bad("physics_substeps", v, "must be in [1, 100]");
+        }
+        if self.solver.num_solver_iterations > 100 {
+            let v = self.solver.num_solver_iterations.to_string();
+            return bad("solver.num_solver_iterations", v, "must be in [1, 100]");
+        }
+        if self
+            .solver
+            .num_internal_pgs_iterations
+            .is_some_and(|n| n > 100)
+        {
+            let v = format!("{:?}", self.solver.num_internal_pgs_iterations);
+            return bad(
+                "solver.num_internal_pgs_iterations",
+                v,
+                "must be in [1, 100]",
+            );
+        }
+        if self.solver.num_internal_stabilization_iterations > 100 {
+            let v = self
+                .solver
+                .num_internal_stabilization_iterations
+                .to_string();
+            return bad(
+                "solver.num_internal_stabilization_iterations",
+                v,
+                "must be in [1, 100]",
+            );
+        }
+        if !within(self.solver.contact_natural_frequency_hz, 1e-3, 1e5) {
+            let v = self.solver.contact_natural_frequency_hz.to_string();
+            return bad(
+                "solver.contact_natural_frequency_hz",
+                v,
+                "must be in (0, 100000] Hz",
+            );
+        }
+        if !within(self.solver.contact_damping_ratio, 0.0, 1e3) {
+            let v = self.solver.contact_damping_ratio.to_string();
+            return bad("solver.contact_damping_ratio", v, "must be in [0, 1000]");
+        }
+        if !within(self.servo.kp_nm_per_rad, 0.0, 1e4) {
+            let v = self.servo.kp_nm_per_rad.to_string();
+            return bad("servo.kp_nm_per_rad", v, "must be in [0, 10000] N·m/rad");
+        }
+        if !within(self.servo.kd_nm_s_per_rad, 0.0, 1e3) {
+            let v = self.servo.kd_nm_s_per_rad.to_string();
+            return bad("servo.kd_nm_s_per_rad", v, "must be in [0, 1000] N·m·s/rad");
+        }
+        if !within(self.servo.max_torque_nm, 1e-6, 1e3) {
+            let v = self.servo.max_torque_nm.to_string();
+            return bad("servo.max_torque_nm", v, "must be in (0, 1000] N·m");
+        }
+        if !within(self.ground_friction, 0.0, 100.0) {
+            let v = self.ground_friction.to_string();
+            return bad("ground_friction", v, "must be in [0, 100]");
+        }
+        if !within(self.contact_threshold_n, 0.0, 1e4) {
+            let v = self.contact_threshold_n.to_string();
+            return bad("contact_threshold_n", v, "must be in [0, 10000] N");
+        }
+        if self
+            .stand_q_joint
+            .iter()
+            .any(|q| !within(*q, -std::f64::consts::PI, std::f64::consts::PI))
+        {
+            let v = format!("{:?}", self.stand_q_joint);
+            return bad("stand_q_joint", v, "each angle must be in [-π, π] rad");
+        }
+        // ≤ 0 never falls (−1 was accepted); above π every pose is upright.
+        if !(self.fall.max_tilt_rad.is_finite()
+            && self.fall.max_tilt_rad > 0.0
+            && self.fall.max_tilt_rad <= std::f64::consts::PI)
+        {
+            let v = self.fall.max_tilt_rad.to_string();
+            return bad("fall.max_tilt_rad", v, "must be in (0, π] rad");
+        }
+        if !within(self.fall.min_base_height_m, 0.0, 10.0) {
+            let v = self.fall.min_base_height_m.to_string();
+            return bad("fall.min_base_height_m", v, "must be in [0, 10] m");
+        }
+        if !self.reward.tilt_weight.is_finite() {
+            let v = self.reward.tilt_weight.to_string();
+            return bad("reward.tilt_weight", v, "must be finite");
+        }
+        if !self.reward.angular_velocity_weight.is_finite() {
+            let v = self.reward.angular_velocity_weight.to_string();
+            return bad("reward.angular_velocity_weight", v, "must be finite");
+        }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod validation_tests {
+    use super::*;
+
+    fn err(json: &str) -> String {
+        SimConfig::from_json_str(json, "c.json")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn out_of_range_values_name_field_value_and_range() {
+        for (json, field, value) in [
+            (
+                r#"{"servo": {"kp_nm_per_rad": -1}}"#,
+                "servo.kp_nm_per_rad",
+                "-1",
+            ),
+            (
+                r#"{"servo": {"kd_nm_s_per_rad": -0.5}}"#,
+                "servo.kd_nm_s_per_rad",
+                "-0.5",
+            ),
+            (
+                r#"{"solver": {"contact_damping_ratio": -2}}"#,
+                "solver.contact_damping_ratio",
+                "-2",
+            ),
+            (r#"{"control_dt_s": 1000}"#, "control_dt_s", "1000"),
+            (r#"{"control_dt_s": 1e-300}"#, "control_dt_s", "1e-300"),
+            (
+                r#"{"fall": {"max_tilt_rad": -1}}"#,
+                "fall.max_tilt_rad",
+                "-1",
+            ),
+            (r#"{"fall": {"max_tilt_rad": 0}}"#, "fall.max_tilt_rad", "0"),
+            (
+                r#"{"physics_substeps": 4000000000}"#,
+                "physics_substeps",
+                "4000000000",
+            ),
+        ] {
+            let m = err(json);
+            assert!(
+                m.contains("c.json")
+                    && m.contains(field)
+                    && m.contains(value)
+                    && m.contains("must be in"),
+                "{json}: {m}"
+            );
+        }
+        assert!(SimConfig::default().validate("d").is_ok());
+    }
+
+    #[test]
+    fn a_number_out_of_range_names_its_field() {
+        let m = err("{\n  \"servo\": {\"kd_nm_s_per_rad\": 1e400}\n}");
+        assert!(m.contains("field 'servo.kd_nm_s_per_rad'"), "{m}");
+        let m = err(r#"{"stand_q_joint": [0, 1e400, 0]}"#);
+        assert!(m.contains("field 'stand_q_joint[1]'"), "{m}");
     }
 }
 

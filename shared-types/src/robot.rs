@@ -234,6 +234,9 @@ fn finite(file: &str, element: &str, field: &'static str, v: f64) -> Result<f64,
     }
 }
 
+/// Largest mass accepted for one link (kg).
+pub const MAX_LINK_MASS_KG: f64 = 1000.0;
+
 fn positive(file: &str, element: &str, field: &'static str, v: f64) -> Result<f64, UrdfError> {
     let v = finite(file, element, field, v)?;
     if v > 0.0 {
@@ -276,7 +279,8 @@ impl RobotDescription {
     /// Reads and validates a URDF file.
     pub fn from_urdf_file(path: &Path) -> Result<Self, UrdfError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
+        // A URDF is text of a few KB (meshes are separate files): 16 MiB is generous.
+        let text = crate::config::read_limited(path, 16 << 20).map_err(|source| UrdfError::Io {
             file: file.clone(),
             source,
         })?;
@@ -414,6 +418,17 @@ impl RobotDescription {
 fn link(file: &str, l: &urdf_rs::Link) -> Result<LinkDesc, UrdfError> {
     let element = format!("link '{}'", l.name);
     let mass_kg = positive(file, &element, "inertial mass", l.inertial.mass.value)?;
+    // A small quadruped's link weighs grams to kilograms; 1e30 kg "runs" but reads nonsense
+    // (9.8e30 N of weight against 14.8 N of GRF), so it is a typo, refused with the range.
+    if mass_kg > MAX_LINK_MASS_KG {
+        return Err(UrdfError::OutOfRange {
+            file: file.to_string(),
+            element,
+            field: "inertial mass",
+            value: mass_kg,
+            reason: "must be in (0, 1000] kg",
+        });
+    }
     let inertial_f_link = pose(file, &element, &l.inertial.origin)?;
     let i = &l.inertial.inertia;
     for (field, v) in [

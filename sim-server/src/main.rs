@@ -62,6 +62,13 @@ enum Command {
     /// Serve episodes over iceoryx2 shared memory until a shutdown request (see the library's
     /// `serve` module): control requests reset / stats / shutdown; one observation sample per
     /// control step on quadsim/<instance>/observation, actions on quadsim/<instance>/action.
+    /// With --episodes N it runs N episodes by itself (no control client needed) and exits.
+    ///
+    /// SIGINT / SIGTERM: the episode in hand is abandoned, the instance's shared memory is
+    /// removed and the server exits 0; a second signal exits at once (130 / 143).
+    ///
+    /// Exit codes: 0 after a shutdown request, a stop signal or the last --episodes episode;
+    /// 1 on an error (e.g. the instance is already served; the message names the pid).
     Serve {
         /// Instance name: every service name carries it, so instances never meet.
         #[arg(long)]
@@ -81,6 +88,32 @@ enum Command {
         /// 37.5 → 31.8 s per paper-sized iteration) and costs at most 100 µs per step.
         #[arg(long, default_value = "hybrid:100")]
         wait: shared_types::ipc::WaitMode,
+        /// Self-driving: run this many episodes without control requests, each as soon as a
+        /// policy side (e.g. `policy-runtime run`) is attached, then exit.
+        #[arg(long)]
+        episodes: Option<u64>,
+        /// Self-driving: terrain of the episodes (flat, slope, rough:HEIGHT_M, incline:DEG).
+        #[arg(long, default_value = "flat", requires = "episodes")]
+        terrain: Terrain,
+        /// Self-driving: seed of the first episode; episode i uses SEED + i.
+        #[arg(long, default_value_t = 0, requires = "episodes")]
+        seed: u64,
+        /// Self-driving: control steps per episode (an episode also ends when the robot falls).
+        #[arg(long, default_value_t = 1000, requires = "episodes")]
+        steps: u64,
+        /// Self-driving: seconds to wait for a policy side before each episode.
+        #[arg(long, default_value_t = 60.0, requires = "episodes")]
+        attach_timeout_s: f64,
+    },
+    /// List the quadsim instances on this machine (name, server pid, alive or dead, files,
+    /// bytes); with --clean, remove the files of the dead ones.
+    Instances {
+        /// Remove the files of every instance no live process uses.
+        #[arg(long)]
+        clean: bool,
+        /// Print one JSON array.
+        #[arg(long)]
+        json: bool,
     },
     /// Run one headless episode with gait-like joint targets (no controller) and print its
     /// final state hash: the sim's determinism check across runs and processes.
@@ -104,6 +137,68 @@ fn load(common: &Common) -> Result<Sim> {
     let desc = RobotDescription::load(common.urdf.as_deref()).context("loading the robot")?;
     let cfg = SimConfig::load(common.config.as_deref()).context("loading the config")?;
     Ok(Sim::new(desc, cfg)?)
+}
+
+/// `sim-server instances [--clean]`.
+fn instances(clean: bool, json: bool) -> Result<()> {
+    use shared_types::ipc::instances;
+    shared_types::ipc::quiet_logging();
+    let list = instances::list()?;
+    let mut removed = Vec::new();
+    if clean {
+        for i in list.iter().filter(|i| !i.alive()) {
+            removed.push((i.name.clone(), instances::clean(i)));
+        }
+    }
+    if json {
+        let v: Vec<serde_json::Value> = list
+            .iter()
+            .map(|i| {
+                let r = removed.iter().find(|(n, _)| *n == i.name).map(|(_, r)| r);
+                serde_json::json!({
+                    "name": i.name,
+                    "server_pid": i.server_pid,
+                    "alive": i.alive(),
+                    "live_pids": i.live_pids,
+                    "dead_nodes": i.dead_nodes,
+                    "files": i.files.len(),
+                    "bytes": i.bytes(),
+                    "removed_files": r.map(|r| r.removed),
+                    "left_files": r.map(|r| r.left.len()),
+                })
+            })
+            .collect();
+        println!("{}", serde_json::Value::Array(v));
+        return Ok(());
+    }
+    if list.is_empty() {
+        println!(
+            "no quadsim instances (root {})",
+            shared_types::ipc::ipc_root()?
+        );
+        return Ok(());
+    }
+    println!(
+        "{:<40} {:>10} {:<6} {:>6} {:>10}",
+        "instance", "server pid", "state", "files", "bytes"
+    );
+    for i in &list {
+        println!(
+            "{:<40} {:>10} {:<6} {:>6} {:>10}",
+            i.name,
+            i.server_pid.map_or("-".to_string(), |p| p.to_string()),
+            if i.alive() { "alive" } else { "dead" },
+            i.files.len(),
+            i.bytes()
+        );
+    }
+    for (name, r) in &removed {
+        println!("removed {name}: {} files", r.removed);
+        for (path, e) in &r.left {
+            println!("  left {path}: {e}");
+        }
+    }
+    Ok(())
 }
 
 fn main() -> Result<()> {
@@ -191,15 +286,29 @@ fn main() -> Result<()> {
             rate_hz,
             peer_timeout_s,
             wait,
+            episodes,
+            terrain,
+            seed,
+            steps,
+            attach_timeout_s,
         } => {
             anyhow::ensure!(
-                rate_hz.is_finite() && rate_hz > 0.0,
-                "--rate-hz {rate_hz}: must be > 0"
+                rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 10_000.0,
+                "--rate-hz {rate_hz}: must be in (0, 10000]"
             );
             anyhow::ensure!(
                 peer_timeout_s.is_finite() && peer_timeout_s > 0.0,
                 "--peer-timeout-s {peer_timeout_s}: must be > 0"
             );
+            if let Some(n) = episodes {
+                anyhow::ensure!(n > 0, "--episodes 0: must be at least 1");
+                anyhow::ensure!(
+                    attach_timeout_s.is_finite() && attach_timeout_s > 0.0,
+                    "--attach-timeout-s {attach_timeout_s}: must be > 0"
+                );
+            }
+            // Before anything slow, so a stop during start-up is a clean stop too.
+            shared_types::ipc::stop::install_handlers().context("installing signal handlers")?;
             shared_types::ipc::quiet_logging();
             let mut sim = load(&cli.common)?;
             let opts = sim_server::serve::ServeOptions {
@@ -208,22 +317,34 @@ fn main() -> Result<()> {
                 rate_hz,
                 peer_timeout: std::time::Duration::from_secs_f64(peer_timeout_s),
                 wait,
+                drive: episodes.map(|n| sim_server::serve::DriveOptions {
+                    episodes: n,
+                    scenario: Scenario::on(terrain),
+                    seed,
+                    horizon_steps: steps,
+                    attach_timeout: std::time::Duration::from_secs_f64(attach_timeout_s),
+                }),
             };
             let summary = sim_server::serve::serve(&mut sim, &opts, |line| {
                 eprintln!("sim-server[{instance}]: {line}")
             })
             .with_context(|| format!("serving instance '{instance}'"))?;
+            let how = summary.stopped_by.map_or(String::new(), |s| {
+                format!(" (stopped by {})", shared_types::ipc::stop::signal_name(s))
+            });
             eprintln!(
-                "sim-server[{instance}]: {} episodes, {} steps, {} peer lost, {} deadline misses",
+                "sim-server[{instance}]: {} episodes, {} steps, {} peer lost, {} deadline misses{how}",
                 summary.episodes, summary.steps, summary.peer_lost, summary.deadline_misses
             );
         }
+        Command::Instances { clean, json } => instances(clean, json)?,
         Command::Run {
             seed,
             steps,
             terrain,
             json,
         } => {
+            anyhow::ensure!(steps > 0, "--steps 0: at least 1 step is needed");
             let mut sim = load(&cli.common)?;
             sim.reset(&Scenario::on(terrain), seed);
             let stand = sim.stand_targets();

@@ -14,9 +14,21 @@
 //!
 //! A `stats` request during an episode is answered without disturbing it; a `reset` or
 //! `shutdown` aborts the running episode.
+//!
+//! **Self-driving** ([`ServeOptions::drive`]): the service starts its own episodes — episode
+//! `i` on the given terrain with seed `seed + i` — each as soon as a policy side is attached,
+//! logs one line per episode and returns after the last. That is how `sim-server serve` and a
+//! `policy-runtime run` started by hand run real episodes with no third process.
+//!
+//! **Stopping**: a SIGINT/SIGTERM (see [`shared_types::ipc::stop`]) ends the wait in hand; a
+//! running episode is abandoned (its policy side gets a final `aborted` observation) and
+//! [`serve`] returns normally with [`ServeSummary::stopped_by`] set, so the caller drops the
+//! ports, which removes the instance's shared memory.
 
 use crate::sim::Sim;
-use shared_types::ipc::{ControlCall, CreateError, RespondError, SimSide, WaitError, WaitMode};
+use shared_types::ipc::{
+    stop, ControlCall, CreateError, RespondError, SimSide, WaitError, WaitMode,
+};
 use shared_types::wire::{
     Control, ControlErrorCode, ControlKind, ControlResponse, Done, EpisodeStatsWire,
 };
@@ -49,6 +61,23 @@ pub struct ServeOptions {
     pub peer_timeout: Duration,
     /// How to wait.
     pub wait: WaitMode,
+    /// Start episodes without control requests (see the module docs).
+    pub drive: Option<DriveOptions>,
+}
+
+/// The episodes a self-driving service runs.
+#[derive(Clone, Debug)]
+pub struct DriveOptions {
+    /// How many.
+    pub episodes: u64,
+    /// Scenario of every episode.
+    pub scenario: shared_types::scenario::Scenario,
+    /// Seed of the first; episode `i` uses `seed + i`.
+    pub seed: u64,
+    /// Steps per episode (0: until a fall).
+    pub horizon_steps: u64,
+    /// How long to wait for a policy side before each episode.
+    pub attach_timeout: Duration,
 }
 
 /// Why the service stopped with an error.
@@ -79,6 +108,18 @@ pub struct ServeSummary {
     pub steps: u64,
     /// Realtime deadline misses.
     pub deadline_misses: u64,
+    /// The signal that stopped the service, if one did.
+    pub stopped_by: Option<i32>,
+}
+
+/// How an episode loop ended.
+enum EpisodeExit {
+    /// The episode ended (horizon, fall, peer lost).
+    Ended,
+    /// A control request other than `stats` arrived: the main loop handles it.
+    Call(ControlCall),
+    /// A stop was requested.
+    Stopped(i32),
 }
 
 struct Service<'a> {
@@ -91,9 +132,12 @@ struct Service<'a> {
     summary: ServeSummary,
     /// Counters of the side at the episode's start, to report per-episode counts.
     counters_at_start: shared_types::ipc::Counters,
+    /// Base x at the episode's start (for the self-driving log line).
+    start_x: f64,
 }
 
-/// Runs the service until a shutdown request. `log` receives one line per notable event.
+/// Runs the service until a shutdown request, a stop signal, or (self-driving) the last
+/// episode. `log` receives one line per notable event.
 pub fn serve(
     sim: &mut Sim,
     opts: &ServeOptions,
@@ -109,20 +153,80 @@ pub fn serve(
         started: Instant::now(),
         summary: ServeSummary::default(),
         counters_at_start: Default::default(),
+        start_x: 0.0,
     };
     log(&format!(
-        "serving instance '{}' ({:?})",
-        opts.instance, opts.pacing
+        "serving instance '{}' ({:?}, pid {})",
+        opts.instance,
+        opts.pacing,
+        std::process::id()
     ));
     let mut pending: Option<ControlCall> = None;
+    let mut driven = 0u64;
     loop {
+        if let Some(signal) = stop::stop_signal() {
+            s.summary.stopped_by = Some(signal);
+            return Ok(s.summary);
+        }
         let call = match pending.take() {
             Some(c) => c,
-            None => match s.side.wait_control(Duration::from_secs(3600), opts.wait) {
-                Ok(c) => c,
-                Err(WaitError::Timeout { .. }) => continue,
-                Err(e) => return Err(e.into()),
-            },
+            None => {
+                if let Some(d) = &opts.drive {
+                    if driven >= d.episodes {
+                        log(&format!("{driven} episodes driven; done"));
+                        return Ok(s.summary);
+                    }
+                    // Serve what came in meanwhile (stats, shutdown) before the next episode.
+                    if let Some(c) = s.side.poll_control()? {
+                        pending = Some(c);
+                        continue;
+                    }
+                    match s.side.wait_policy(d.attach_timeout) {
+                        Ok(()) => {}
+                        Err(WaitError::Stopped { signal, .. }) => {
+                            s.summary.stopped_by = Some(signal);
+                            return Ok(s.summary);
+                        }
+                        Err(e) => {
+                            log(&format!("no policy side attached: {e}"));
+                            return Err(e.into());
+                        }
+                    }
+                    let seed = d.seed.wrapping_add(driven);
+                    driven += 1;
+                    match s.run_episode(seed, d.scenario, d.horizon_steps, None, &mut log)? {
+                        EpisodeExit::Ended => {
+                            let st = s.stats_now();
+                            log(&format!(
+                                "episode {} ({}, seed {seed}): {} steps, {}, {:+.3} m, return/step {:+.4}, {} deadline misses, state hash {}",
+                                s.episode,
+                                d.scenario.terrain,
+                                st.steps,
+                                done_name(st.done),
+                                st.base_pos_f_world[0] - s.start_x,
+                                if st.steps > 0 { st.total_reward / st.steps as f64 } else { 0.0 },
+                                st.deadline_misses,
+                                shared_types::hash::hex(st.state_hash),
+                            ));
+                        }
+                        EpisodeExit::Call(c) => pending = Some(c),
+                        EpisodeExit::Stopped(signal) => {
+                            s.summary.stopped_by = Some(signal);
+                            return Ok(s.summary);
+                        }
+                    }
+                    continue;
+                }
+                match s.side.wait_control(Duration::from_secs(3600), opts.wait) {
+                    Ok(c) => c,
+                    Err(WaitError::Timeout { .. }) => continue,
+                    Err(WaitError::Stopped { signal, .. }) => {
+                        s.summary.stopped_by = Some(signal);
+                        return Ok(s.summary);
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
         };
         match call.decode() {
             Err(e) => {
@@ -147,52 +251,27 @@ pub fn serve(
                 seed,
                 scenario,
                 horizon_steps,
-            }) => {
-                if let Err(reason) = check_scenario(&scenario) {
-                    log(&format!("refused reset: {reason}"));
-                    let r = ControlResponse::refused(
-                        call.request().kind,
-                        ControlErrorCode::InvalidScenario,
-                        s.episode,
-                        s.stats_now(),
-                    );
-                    s.side.respond(call, &r)?;
-                    continue;
+            }) => match s.run_episode(seed, scenario, horizon_steps, Some(call), &mut log)? {
+                EpisodeExit::Ended => {}
+                EpisodeExit::Call(c) => pending = Some(c),
+                EpisodeExit::Stopped(signal) => {
+                    s.summary.stopped_by = Some(signal);
+                    return Ok(s.summary);
                 }
-                let first = *s.sim.reset(&scenario, seed);
-                s.episode += 1;
-                s.summary.episodes += 1;
-                s.started = Instant::now();
-                s.counters_at_start = s.side.counters();
-                s.stats = EpisodeStatsWire {
-                    episode: s.episode,
-                    base_pos_f_world: first.truth.base_pos_f_world,
-                    ..EpisodeStatsWire::default()
-                };
-                s.side.respond(
-                    call,
-                    &ControlResponse::ok(ControlKind::Reset, s.episode, s.stats_now()),
-                )?;
-                // The step-0 observation reaches only subscribers that exist when it is sent:
-                // wait for the policy side to be there.
-                if let Err(e) = s.side.wait_policy(opts.peer_timeout) {
-                    log(&format!("episode {}: no policy side: {e}", s.episode));
-                    s.stats.done = Done::PeerLost.code();
-                    s.summary.peer_lost += 1;
-                    continue;
-                }
-                let episode = s.episode;
-                s.side.publish_observation(|o| {
-                    o.episode = episode;
-                    o.step = 0;
-                    o.sensor = first;
-                })?;
-                pending = match opts.pacing {
-                    Pacing::Lockstep => s.lockstep(horizon_steps, &mut log)?,
-                    Pacing::Realtime => s.realtime(horizon_steps, &mut log)?,
-                };
-            }
+            },
         }
+    }
+}
+
+/// How an episode ended, for log lines.
+fn done_name(code: u32) -> &'static str {
+    match Done::from_code(code) {
+        Ok(Done::Running) => "running",
+        Ok(Done::Fallen) => "fallen",
+        Ok(Done::Horizon) => "horizon",
+        Ok(Done::PeerLost) => "peer lost",
+        Ok(Done::Aborted) => "aborted",
+        Err(_) => "unknown",
     }
 }
 
@@ -215,6 +294,94 @@ fn check_scenario(s: &shared_types::scenario::Scenario) -> Result<(), String> {
 }
 
 impl Service<'_> {
+    /// Resets the sim and runs one episode; `call` is the reset request to answer (none when
+    /// self-driving).
+    fn run_episode(
+        &mut self,
+        seed: u64,
+        scenario: shared_types::scenario::Scenario,
+        horizon_steps: u64,
+        call: Option<ControlCall>,
+        log: &mut impl FnMut(&str),
+    ) -> Result<EpisodeExit, ServeError> {
+        if let Err(reason) = check_scenario(&scenario) {
+            log(&format!("refused reset: {reason}"));
+            if let Some(call) = call {
+                let r = ControlResponse::refused(
+                    call.request().kind,
+                    ControlErrorCode::InvalidScenario,
+                    self.episode,
+                    self.stats_now(),
+                );
+                self.side.respond(call, &r)?;
+            }
+            return Ok(EpisodeExit::Ended);
+        }
+        let first = *self.sim.reset(&scenario, seed);
+        self.episode += 1;
+        self.summary.episodes += 1;
+        self.started = Instant::now();
+        self.counters_at_start = self.side.counters();
+        self.start_x = first.truth.base_pos_f_world[0];
+        self.stats = EpisodeStatsWire {
+            episode: self.episode,
+            base_pos_f_world: first.truth.base_pos_f_world,
+            ..EpisodeStatsWire::default()
+        };
+        if let Some(call) = call {
+            let r = ControlResponse::ok(ControlKind::Reset, self.episode, self.stats_now());
+            self.side.respond(call, &r)?;
+        }
+        // The step-0 observation reaches only subscribers that exist when it is sent: wait for
+        // the policy side to be there.
+        match self.side.wait_policy(self.opts.peer_timeout) {
+            Ok(()) => {}
+            Err(WaitError::Stopped { signal, .. }) => {
+                self.stats.done = Done::Aborted.code();
+                return Ok(EpisodeExit::Stopped(signal));
+            }
+            Err(e) => {
+                log(&format!("episode {}: no policy side: {e}", self.episode));
+                self.stats.done = Done::PeerLost.code();
+                self.summary.peer_lost += 1;
+                return Ok(EpisodeExit::Ended);
+            }
+        }
+        let episode = self.episode;
+        self.side.publish_observation(|o| {
+            o.episode = episode;
+            o.step = 0;
+            o.sensor = first;
+        })?;
+        let exit = match self.opts.pacing {
+            Pacing::Lockstep => self.lockstep(horizon_steps, log)?,
+            Pacing::Realtime => self.realtime(horizon_steps, log)?,
+        };
+        if let EpisodeExit::Stopped(signal) = exit {
+            log(&format!(
+                "episode {}: abandoned at step {} ({})",
+                self.episode,
+                self.stats.steps,
+                stop::signal_name(signal)
+            ));
+            self.end_for_peer(Done::Aborted)?;
+        }
+        Ok(exit)
+    }
+
+    /// Marks the episode ended with `done` and tells the policy side with a final observation.
+    fn end_for_peer(&mut self, done: Done) -> Result<(), ServeError> {
+        self.stats.done = done.code();
+        let (episode, sensor) = (self.episode, *self.sim.sample());
+        self.side.publish_observation(|o| {
+            o.episode = episode;
+            o.step = sensor.step;
+            o.done = done.code();
+            o.sensor = sensor;
+        })?;
+        Ok(())
+    }
+
     fn stats_now(&self) -> EpisodeStatsWire {
         let c = self.side.counters();
         let mut st = self.stats;
@@ -288,7 +455,7 @@ impl Service<'_> {
         &mut self,
         horizon: u64,
         log: &mut impl FnMut(&str),
-    ) -> Result<Option<ControlCall>, ServeError> {
+    ) -> Result<EpisodeExit, ServeError> {
         let mut step = 0u64;
         loop {
             match self
@@ -297,10 +464,11 @@ impl Service<'_> {
             {
                 Ok(action) => {
                     if self.advance(&action.q_target, horizon)?.is_some() {
-                        return Ok(None);
+                        return Ok(EpisodeExit::Ended);
                     }
                     step += 1;
                 }
+                Err(WaitError::Stopped { signal, .. }) => return Ok(EpisodeExit::Stopped(signal)),
                 Err(WaitError::Refused { source, .. }) => {
                     log(&format!(
                         "episode {} step {step}: refused action: {source}",
@@ -309,7 +477,7 @@ impl Service<'_> {
                 }
                 Err(WaitError::ControlPending { .. }) => {
                     if let Some(call) = self.interrupt()? {
-                        return Ok(Some(call));
+                        return Ok(EpisodeExit::Call(call));
                     }
                 }
                 Err(e @ (WaitError::Timeout { .. } | WaitError::PeerGone { .. })) => {
@@ -317,16 +485,9 @@ impl Service<'_> {
                         "episode {} step {step}: peer lost: {e}",
                         self.episode
                     ));
-                    self.stats.done = Done::PeerLost.code();
                     self.summary.peer_lost += 1;
-                    let (episode, sensor) = (self.episode, *self.sim.sample());
-                    self.side.publish_observation(|o| {
-                        o.episode = episode;
-                        o.step = sensor.step;
-                        o.done = Done::PeerLost.code();
-                        o.sensor = sensor;
-                    })?;
-                    return Ok(None);
+                    self.end_for_peer(Done::PeerLost)?;
+                    return Ok(EpisodeExit::Ended);
                 }
                 Err(e) => return Err(e.into()),
             }
@@ -337,7 +498,7 @@ impl Service<'_> {
         &mut self,
         horizon: u64,
         log: &mut impl FnMut(&str),
-    ) -> Result<Option<ControlCall>, ServeError> {
+    ) -> Result<EpisodeExit, ServeError> {
         let period = Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
         let stand = self.sim.stand_targets();
         let mut held = stand;
@@ -355,9 +516,10 @@ impl Service<'_> {
                     misses_in_a_row = 0;
                 }
                 Err(WaitError::Refused { .. }) => continue,
+                Err(WaitError::Stopped { signal, .. }) => return Ok(EpisodeExit::Stopped(signal)),
                 Err(WaitError::ControlPending { .. }) => {
                     if let Some(call) = self.interrupt()? {
-                        return Ok(Some(call));
+                        return Ok(EpisodeExit::Call(call));
                     }
                     continue;
                 }
@@ -381,7 +543,7 @@ impl Service<'_> {
             }
             next += period;
             if self.advance(&held, horizon)?.is_some() {
-                return Ok(None);
+                return Ok(EpisodeExit::Ended);
             }
             step += 1;
         }

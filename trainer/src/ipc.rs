@@ -16,12 +16,14 @@ use policy_runtime::Controller;
 use shared_types::ipc::{PolicySide, PublishError, RequestError, WaitError, WaitMode};
 use shared_types::sample::SensorSample;
 use shared_types::wire::{ControlRequest, Done, ObservationSample};
+use std::collections::VecDeque;
 use std::ffi::OsString;
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, ChildStderr, Command, Stdio};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// How long a control request may take (a reset rebuilds a 100 m heightfield).
@@ -64,7 +66,10 @@ impl IpcRolloutError {
     pub fn retryable(&self) -> bool {
         !matches!(
             self,
-            IpcRolloutError::Rollout(_) | IpcRolloutError::Refused { .. }
+            IpcRolloutError::Rollout(_)
+                | IpcRolloutError::Refused { .. }
+                | IpcRolloutError::Wait(WaitError::Stopped { .. })
+                | IpcRolloutError::Request(RequestError::Wait(WaitError::Stopped { .. }))
         )
     }
 }
@@ -170,34 +175,32 @@ fn instance_pid(instance: &str) -> Option<u32> {
 
 /// Removes what the instances of dead processes left in shared memory: a trainer killed with
 /// `kill -9` takes its sim-servers with it (`PR_SET_PDEATHSIG`), and their instance names,
-/// which carry its process id, are never reused. Scans `/dev/shm` for quadsim instances whose
-/// process is gone; returns how many were cleaned.
+/// which carry its process id, are never reused. Lists the quadsim instances
+/// ([`shared_types::ipc::instances`]) and cleans those whose name carries the pid of a dead
+/// process and that no live process uses; returns how many were cleaned. Instances named by
+/// hand are left to `sim-server instances --clean`.
 pub fn remove_orphaned_instances() -> usize {
-    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+    use shared_types::ipc::instances;
+    let Ok(list) = instances::list() else {
         return 0;
     };
-    let mut instances: Vec<String> = entries
-        .filter_map(|e| e.ok()?.file_name().into_string().ok())
-        .filter_map(|n| n.strip_prefix("qs_")?.split('_').next().map(str::to_string))
-        .collect();
-    instances.sort();
-    instances.dedup();
     let mut cleaned = 0;
     // A best-effort janitor: what it cannot remove (a segment left half-written by a process
     // killed mid-creation) it leaves, silently, rather than warn on every start.
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
-    for instance in instances {
-        let Some(pid) = instance_pid(&instance) else {
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Fatal);
+    for info in list {
+        let Some(pid) = instance_pid(&info.name) else {
             continue;
         };
-        if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+        if info.alive() || pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists()
+        {
             continue;
         }
-        if shared_types::ipc::remove_stale_resources(&instance).is_ok() {
+        if instances::clean(&info).left.is_empty() {
             cleaned += 1;
         }
     }
-    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     cleaned
 }
 
@@ -219,32 +222,96 @@ pub fn sibling_binary(name: &str) -> PathBuf {
         .unwrap_or_else(|| candidates[0].clone())
 }
 
-/// A child process, killed (and reaped) on drop.
-pub struct ChildGuard(pub Child);
+/// The last lines a child wrote to its stderr, kept for error messages.
+#[derive(Clone, Default)]
+pub struct StderrTail(Arc<Mutex<VecDeque<String>>>);
+
+/// Lines of a child's stderr kept for messages.
+const STDERR_LINES: usize = 40;
+
+impl StderrTail {
+    /// Reads `stderr` on a thread until it closes, keeping the last [`STDERR_LINES`] lines.
+    fn capture(stderr: ChildStderr) -> Self {
+        let tail = Self::default();
+        let keep = tail.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines() {
+                let Ok(line) = line else { break };
+                let Ok(mut q) = keep.0.lock() else { break };
+                if q.len() == STDERR_LINES {
+                    q.pop_front();
+                }
+                q.push_back(line);
+            }
+        });
+        tail
+    }
+
+    /// The kept lines, each indented, after a newline; empty when there are none.
+    pub fn text(&self) -> String {
+        let q = match self.0.lock() {
+            Ok(q) => q,
+            Err(p) => p.into_inner(),
+        };
+        q.iter().map(|l| format!("\n    {l}")).collect()
+    }
+}
+
+/// A child process (started by [`spawn_guarded`]), stopped and reaped on drop: SIGTERM, so
+/// that it removes its shared memory, then SIGKILL if it has not exited within
+/// [`TERMINATE_GRACE`].
+pub struct ChildGuard {
+    /// The process.
+    pub child: Child,
+    /// What it wrote to stderr.
+    pub stderr: StderrTail,
+}
+
+/// How long a child may take to exit after SIGTERM before it is killed.
+pub const TERMINATE_GRACE: Duration = Duration::from_secs(3);
 
 impl ChildGuard {
     /// Waits up to `timeout` for the process to exit by itself; returns whether it did.
     pub fn wait_timeout(&mut self, timeout: Duration) -> bool {
         let start = std::time::Instant::now();
-        while start.elapsed() < timeout {
-            if let Ok(Some(_)) = self.0.try_wait() {
+        loop {
+            if let Ok(Some(_)) = self.child.try_wait() {
                 return true;
+            }
+            if start.elapsed() >= timeout {
+                return false;
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        false
+    }
+
+    /// The exit status, if the process has exited.
+    pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        self.child.try_wait().ok().flatten()
     }
 
     /// Kills the process now (SIGKILL) and reaps it.
     pub fn kill(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    /// Asks the process to stop (SIGTERM), waits up to `grace`, then kills it.
+    pub fn terminate(&mut self, grace: Duration) {
+        if self.exited().is_some() {
+            return;
+        }
+        // SAFETY: kill with a pid we started and have not reaped (so it is not reused).
+        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+        if !self.wait_timeout(grace) {
+            self.kill();
+        }
     }
 }
 
 impl Drop for ChildGuard {
     fn drop(&mut self) {
-        self.kill();
+        self.terminate(TERMINATE_GRACE);
     }
 }
 
@@ -271,24 +338,83 @@ pub fn spawn_sim_server(instance: &str, sim_args: &[OsString]) -> std::io::Resul
     spawn_guarded(cmd)
 }
 
-/// Starts a child that dies with this process (`PR_SET_PDEATHSIG`), with no standard I/O.
+/// Starts a child that dies with this process (`PR_SET_PDEATHSIG`), in its own process group,
+/// with no stdin or stdout and its stderr captured ([`ChildGuard::stderr`]).
+///
+/// Its own process group: a Ctrl-C in the terminal signals the foreground group, and this
+/// process, not each of its children, decides how the work stops (children get SIGTERM when
+/// their guard drops).
 pub fn spawn_guarded(mut cmd: Command) -> std::io::Result<ChildGuard> {
-    // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+    // SAFETY: prctl and setpgid are async-signal-safe and touch no memory of the parent.
     unsafe {
         use std::os::unix::process::CommandExt;
         cmd.pre_exec(|| {
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
+            if libc::setpgid(0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
             Ok(())
         });
     }
-    let child = cmd
+    let mut child = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()?;
-    Ok(ChildGuard(child))
+    let stderr = child
+        .stderr
+        .take()
+        .map(StderrTail::capture)
+        .unwrap_or_default();
+    Ok(ChildGuard { child, stderr })
+}
+
+/// Waits until `instance`'s server is present, the child exits (an error naming its status and
+/// stderr), a stop is requested, or `timeout` passes.
+pub fn wait_for_child_server(
+    side: &PolicySide,
+    process: &mut ChildGuard,
+    what: &str,
+    timeout: Duration,
+) -> Result<(), String> {
+    let start = std::time::Instant::now();
+    loop {
+        match side.wait_for_server(Duration::from_millis(50)) {
+            Ok(()) => return Ok(()),
+            Err(WaitError::Timeout { .. }) => {}
+            Err(e) => return Err(e.to_string()),
+        }
+        if let Some(status) = process.exited() {
+            // Let the reader thread take the last lines.
+            std::thread::sleep(Duration::from_millis(20));
+            return Err(format!(
+                "{what} exited with {} before serving instance `{}`{}",
+                describe_status(status),
+                side.instance(),
+                process.stderr.text()
+            ));
+        }
+        if start.elapsed() >= timeout {
+            return Err(format!(
+                "{what} did not serve instance `{}` within {timeout:?}{}",
+                side.instance(),
+                process.stderr.text()
+            ));
+        }
+    }
+}
+
+/// `status 1` or `signal 9 (SIGKILL)`.
+pub fn describe_status(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("status {c}"),
+        (None, Some(libc::SIGKILL)) => "signal 9 (SIGKILL)".into(),
+        (None, Some(s)) => format!("signal {s}"),
+        _ => status.to_string(),
+    }
 }
 
 /// A sim-server process and our policy side of its instance.
@@ -311,11 +437,10 @@ impl SimWorker {
                 bin.display()
             ));
         }
-        let process = spawn_sim_server(instance, sim_args)
+        let mut process = spawn_sim_server(instance, sim_args)
             .map_err(|e| format!("cannot start {}: {e}", bin.display()))?;
         let side = PolicySide::create(instance).map_err(|e| e.to_string())?;
-        side.wait_for_server(REQUEST_TIMEOUT)
-            .map_err(|e| e.to_string())?;
+        wait_for_child_server(&side, &mut process, "sim-server", REQUEST_TIMEOUT)?;
         Ok(Self { process, side })
     }
 
@@ -325,9 +450,14 @@ impl SimWorker {
             mut process,
             mut side,
         } = self;
-        let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(2));
+        // After a stop request every wait ends at once: skip the request, SIGTERM does it.
+        if !shared_types::ipc::stop::stop_requested() {
+            let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(2));
+        }
         drop(side);
-        process.wait_timeout(Duration::from_secs(5));
+        if !process.wait_timeout(Duration::from_secs(5)) {
+            process.terminate(TERMINATE_GRACE);
+        }
     }
 }
 
@@ -454,6 +584,13 @@ fn worker(
             let mut last_error = String::new();
             let mut outcome = None;
             for _attempt in 0..MAX_ATTEMPTS {
+                if let Some(signal) = shared_types::ipc::stop::stop_signal() {
+                    last_error = format!(
+                        "stopped by {}",
+                        shared_types::ipc::stop::signal_name(signal)
+                    );
+                    break;
+                }
                 if sim.is_none() {
                     restarts.fetch_add(1, Ordering::Relaxed);
                     match SimWorker::start(instance, sim_args) {
@@ -499,7 +636,14 @@ fn worker(
                         if let Some(w) = sim.take() {
                             let SimWorker { mut process, side } = w;
                             drop(side);
+                            if let Some(status) = process.exited() {
+                                last_error += &format!(
+                                    " (sim-server exited with {})",
+                                    describe_status(status)
+                                );
+                            }
                             process.kill();
+                            last_error += &process.stderr.text();
                         }
                     }
                     Err(e) => {
@@ -571,6 +715,40 @@ impl RolloutBackend for IpcPool {
 
     fn restarts(&self) -> u64 {
         self.restarts.load(Ordering::Relaxed)
+    }
+}
+
+/// A backend that starts no batch once a stop was requested (SIGINT / SIGTERM, see
+/// [`shared_types::ipc::stop`]). With IPC workers a batch in hand is abandoned (their waits
+/// end); an in-process batch runs to its end. Either way training stops between iterations,
+/// after the last checkpoint, so the run folder stays consistent and `--resume` continues it.
+pub struct StopAware(pub Box<dyn RolloutBackend>);
+
+impl RolloutBackend for StopAware {
+    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError> {
+        let stopped = |signal| PoolError::Worker {
+            worker: 0,
+            message: format!(
+                "stopped by {}",
+                shared_types::ipc::stop::signal_name(signal)
+            ),
+        };
+        if let Some(signal) = shared_types::ipc::stop::stop_signal() {
+            return Err(stopped(signal));
+        }
+        let r = self.0.run_batch(tasks);
+        match shared_types::ipc::stop::stop_signal() {
+            Some(signal) if r.is_err() => Err(stopped(signal)),
+            _ => r,
+        }
+    }
+
+    fn workers(&self) -> usize {
+        self.0.workers()
+    }
+
+    fn restarts(&self) -> u64 {
+        self.0.restarts()
     }
 }
 

@@ -157,10 +157,12 @@ fn make_backend(
     sim_args: Vec<std::ffi::OsString>,
     crash: Option<ipc::CrashInjection>,
 ) -> Result<Box<dyn trainer::pool::RolloutBackend>> {
-    Ok(match via {
+    anyhow::ensure!(workers > 0, "--workers 0: at least 1 worker is needed");
+    let inner: Box<dyn trainer::pool::RolloutBackend> = match via {
         PoolVia::Inproc => Box::new(trainer::pool::InProcessPool::new(setup, workers)?),
         PoolVia::Ipc => Box::new(ipc::IpcPool::new(setup, workers, sim_args, crash)?),
-    })
+    };
+    Ok(Box::new(ipc::StopAware(inner)))
 }
 
 #[derive(clap::Args)]
@@ -295,7 +297,7 @@ fn rollout_runtime(
 ) -> Result<(trainer::rollout::EpisodeResult, f64)> {
     let instance = format!("runtime-{}", std::process::id());
     let args = sim_args(urdf, config);
-    let _sim = ipc::spawn_sim_server(&instance, &args).context("starting sim-server")?;
+    let mut sim = ipc::spawn_sim_server(&instance, &args).context("starting sim-server")?;
     let mut runtime = std::process::Command::new(ipc::sibling_binary("policy-runtime"));
     runtime
         .args(&args)
@@ -303,11 +305,44 @@ fn rollout_runtime(
     if policy == "zero" {
         runtime.args(["--obs", &file.observation_space.to_string()]);
     }
-    let _rt = ipc::spawn_guarded(runtime).context("starting policy-runtime")?;
+    let mut rt = ipc::spawn_guarded(runtime).context("starting policy-runtime")?;
     let mut client = shared_types::ipc::ControlClient::create(&instance)?;
-    client.wait_for_server(ipc::REQUEST_TIMEOUT)?;
+    // Either child failing is reported with its exit status and its stderr, not as a timeout.
+    let children = |sim: &mut ipc::ChildGuard, rt: &mut ipc::ChildGuard| {
+        let mut s = String::new();
+        for (name, c) in [("sim-server", sim), ("policy-runtime", rt)] {
+            if let Some(st) = c.exited() {
+                s += &format!("\n  {name} exited with {}", ipc::describe_status(st));
+            }
+            let tail = c.stderr.text();
+            if !tail.is_empty() {
+                s += &format!("\n  {name} stderr:{tail}");
+            }
+        }
+        s
+    };
+    let started_wait = std::time::Instant::now();
+    while !client.server_present() {
+        if sim.exited().is_some() || started_wait.elapsed() > ipc::REQUEST_TIMEOUT {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            bail!(
+                "sim-server did not serve instance `{instance}`{}",
+                children(&mut sim, &mut rt)
+            );
+        }
+        if let Some(sig) = shared_types::ipc::stop::stop_signal() {
+            bail!("stopped by {}", shared_types::ipc::stop::signal_name(sig));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
     let started = std::time::Instant::now();
-    let r = ipc::run_episode_runtime(&mut client, spec)?;
+    let r = match ipc::run_episode_runtime(&mut client, spec) {
+        Ok(r) => r,
+        Err(e) => {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            return Err(anyhow::anyhow!("{e}{}", children(&mut sim, &mut rt)));
+        }
+    };
     let episode_s = started.elapsed().as_secs_f64();
     let _ = client.request(
         &shared_types::wire::ControlRequest::shutdown(),
@@ -316,8 +351,6 @@ fn rollout_runtime(
     drop(client);
     // Both children exit by themselves once the sim has shut down; reap them before anything
     // is killed, so they clean up their shared memory.
-    let mut sim = _sim;
-    let mut rt = _rt;
     let _ = sim.wait_timeout(std::time::Duration::from_secs(5));
     let _ = rt.wait_timeout(std::time::Duration::from_secs(5));
     Ok((r, episode_s))
@@ -326,7 +359,8 @@ fn rollout_runtime(
 /// The robot's URDF text, as stored in traces: the file's, or the bundled robot's.
 fn robot_urdf_text(urdf: Option<&std::path::Path>) -> Result<String> {
     match urdf {
-        Some(p) => std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())),
+        Some(p) => shared_types::config::read_limited(p, 16 << 20)
+            .with_context(|| format!("reading {}", p.display())),
         None => Ok(shared_types::robot::BUNDLED_URDF.to_string()),
     }
 }
@@ -352,7 +386,27 @@ fn load_policy(spec: &str, obs: Option<ObservationSpace>) -> Result<PolicyFile> 
     Ok(file)
 }
 
-fn main() -> Result<()> {
+/// Exit codes: 0 done; 1 an error; 130 / 143 stopped by SIGINT / SIGTERM (work in hand
+/// abandoned; a training run is saved after its last completed iteration and `--resume`
+/// continues it). A second signal exits at once with the same code.
+fn main() -> std::process::ExitCode {
+    if let Err(e) = shared_types::ipc::stop::install_handlers() {
+        eprintln!("Error: installing signal handlers: {e}");
+        return std::process::ExitCode::FAILURE;
+    }
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            match shared_types::ipc::stop::stop_signal() {
+                Some(sig) => std::process::ExitCode::from((128 + sig).clamp(0, 255) as u8),
+                None => std::process::ExitCode::FAILURE,
+            }
+        }
+    }
+}
+
+fn run() -> Result<()> {
     let cli = Cli::parse();
     shared_types::ipc::quiet_logging();
     ipc::remove_orphaned_instances();
@@ -370,6 +424,7 @@ fn main() -> Result<()> {
             policy_wait,
             json,
         } => {
+            anyhow::ensure!(steps > 0, "--steps 0: an episode needs at least 1 step");
             let file = load_policy(&policy, obs)?;
             let spec = EpisodeSpec {
                 scenario: Scenario::on(terrain),
@@ -436,6 +491,16 @@ fn main() -> Result<()> {
         Command::Train(args) => train(args, desc, cfg, cli.urdf.as_deref(), &cli.config)?,
         Command::Eval(args) => eval(args, desc, cfg, cli.urdf.as_deref(), &cli.config)?,
         Command::Replay { file, verify, csv } => {
+            // The trace stores the robot and config it ran with; other ones would be ignored.
+            if let Some(flag) = [("--urdf", &cli.urdf), ("--config", &cli.config)]
+                .iter()
+                .find_map(|(f, v)| v.as_ref().map(|_| *f))
+            {
+                bail!(
+                    "replay: {flag} is not used: a trace is re-run with the robot and config \
+                     stored in it (see `trainer replay --help`); drop {flag}"
+                );
+            }
             let name = file.display().to_string();
             let t = trainer::trace::load(&file)?;
             if let Some(out) = csv {
@@ -612,6 +677,15 @@ fn eval(
 ) -> Result<()> {
     use trainer::eval::{self, EvalInputs, EvalPlan};
     use trainer::pool::ControllerSetup;
+    anyhow::ensure!(
+        args.episodes != Some(0),
+        "--episodes 0: at least 1 episode is needed"
+    );
+    anyhow::ensure!(
+        args.max_steps != Some(0),
+        "--max-steps 0: an episode needs at least 1 step"
+    );
+    anyhow::ensure!(args.workers > 0, "--workers 0: at least 1 worker is needed");
     let file = load_policy(&args.policy, args.obs)?;
     let policy_json = file.to_json_string()?;
     let exp = args.experiment;
@@ -699,6 +773,11 @@ fn train(
             |p| p.display().to_string(),
         ),
     };
+    anyhow::ensure!(args.workers > 0, "--workers 0: at least 1 worker is needed");
+    anyhow::ensure!(
+        args.iterations > 0,
+        "--iterations 0: at least 1 iteration is needed"
+    );
     let out = args
         .out
         .clone()
@@ -748,7 +827,10 @@ fn train(
         ));
     }
     let started = std::time::Instant::now();
-    train::run(
+    // Without a terminal (CI, nohup, a pod or Slurm log) the bar is hidden: print one line per
+    // iteration instead, so a long run never looks hung.
+    let lines = !args.json && !std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let ran = train::run(
         backend.as_mut(),
         &folder,
         &mut state,
@@ -759,8 +841,30 @@ fn train(
                 "eval return/step {:+.4}, {:.0} sim steps/s",
                 p.row.eval_return_per_step, p.steps_per_s
             ));
+            if lines {
+                eprintln!(
+                    "iteration {}/{}: eval return/step {:+.4}, {:.0} sim steps/s, {:.0} s elapsed",
+                    p.done,
+                    p.total,
+                    p.row.eval_return_per_step,
+                    p.steps_per_s,
+                    started.elapsed().as_secs_f64()
+                );
+            }
         },
-    )?;
+    );
+    if let Err(e) = ran {
+        bar.abandon();
+        if let Some(sig) = shared_types::ipc::stop::stop_signal() {
+            return Err(anyhow::Error::new(e).context(format!(
+                "stopped by {}; {} holds a consistent checkpoint after iteration {}: add --resume to continue",
+                shared_types::ipc::stop::signal_name(sig),
+                out.display(),
+                state.iterations_done
+            )));
+        }
+        return Err(e.into());
+    }
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     let label = plan.ars.obs.to_string();

@@ -55,6 +55,7 @@ impl ControlClient {
             .client_builder()
             .create()
             .map_err(services.port_error(ServiceKind::Control, "client"))?;
+        super::tighten_permissions(&instance);
         Ok(Self {
             notifier,
             listener,
@@ -81,6 +82,13 @@ impl ControlClient {
     pub fn wait_for_server(&self, timeout: Duration) -> Result<(), WaitError> {
         let start = Instant::now();
         while !self.server_present() {
+            if let Some(signal) = super::stop::stop_signal() {
+                return Err(WaitError::Stopped {
+                    instance: self.instance().clone(),
+                    what: Waited::Server,
+                    signal,
+                });
+            }
             if start.elapsed() >= timeout {
                 return Err(WaitError::Timeout {
                     instance: self.instance().clone(),
@@ -166,6 +174,14 @@ impl ControlClient {
             }
             match deadline.pause(&self.listener) {
                 Ok(Pause::Again) => {}
+                Ok(Pause::Stopped(signal)) => {
+                    return Err(WaitError::Stopped {
+                        instance: self.instance().clone(),
+                        what: Waited::ControlResponse,
+                        signal,
+                    }
+                    .into())
+                }
                 Ok(Pause::Expired) => {
                     return Err(RequestError::Timeout {
                         instance: self.instance().clone(),

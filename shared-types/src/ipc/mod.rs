@@ -70,8 +70,10 @@ use crate::wire::{ActionSample, ControlRequest, ControlResponse, ObservationSamp
 
 pub mod bench;
 pub mod control;
+pub mod instances;
 pub mod policy;
 pub mod sim;
+pub mod stop;
 pub mod uds;
 
 pub use control::ControlClient;
@@ -256,9 +258,92 @@ impl fmt::Display for ServiceRef {
     }
 }
 
-/// The iceoryx2 configuration of one instance: default settings, the file prefix
-/// `qs_<instance>_`, and dead-node cleanup on node creation, service open and node destruction.
-pub fn config_for(instance: &InstanceName) -> Result<Config, InstanceNameError> {
+/// Environment variable naming the private iceoryx2 root folder (see [`ipc_root`]).
+pub const IPC_ROOT_ENV: &str = "QUADSIM_IPC_ROOT";
+
+/// Why the private iceoryx2 root folder cannot be used.
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+#[error("iceoryx2 root folder {path}: {problem}")]
+pub struct RootError {
+    /// The folder.
+    pub path: String,
+    /// What is wrong with it.
+    pub problem: String,
+}
+
+/// The private per-user folder that holds the iceoryx2 node records, service records and event
+/// sockets of every quadsim instance of this user: `$QUADSIM_IPC_ROOT` if set, else
+/// `$XDG_RUNTIME_DIR/quadsim` if `XDG_RUNTIME_DIR` is set, else `/tmp/quadsim-<uid>`.
+///
+/// iceoryx2's default root, `/tmp/iceoryx2`, is one fixed folder shared by every user, which
+/// another local user can create first. This one is created with mode 0700 and, if it already
+/// exists, used only when it is a real folder (not a symlink) owned by this user; a group or
+/// other permission bit on it is removed. Processes that must meet (a trainer and its
+/// sim-servers, a server and its policy-runtime) inherit the same environment and so the same
+/// root. Computed once per process; the path ends with `/`.
+pub fn ipc_root() -> Result<&'static str, RootError> {
+    static ROOT: std::sync::OnceLock<Result<String, RootError>> = std::sync::OnceLock::new();
+    ROOT.get_or_init(|| {
+        let path = if let Some(p) = std::env::var_os(IPC_ROOT_ENV).filter(|p| !p.is_empty()) {
+            std::path::PathBuf::from(p)
+        } else if let Some(x) = std::env::var_os("XDG_RUNTIME_DIR").filter(|p| !p.is_empty()) {
+            std::path::PathBuf::from(x).join("quadsim")
+        } else {
+            // SAFETY: getuid cannot fail.
+            std::path::PathBuf::from(format!("/tmp/quadsim-{}", unsafe { libc::getuid() }))
+        };
+        private_dir(&path)?;
+        let mut s = path.to_string_lossy().into_owned();
+        if !s.ends_with('/') {
+            s.push('/');
+        }
+        Ok(s)
+    })
+    .as_ref()
+    .map(String::as_str)
+    .map_err(Clone::clone)
+}
+
+/// Creates `path` with mode 0700 (or accepts it when it is a folder owned by this user) and
+/// removes any group/other permission bit.
+fn private_dir(path: &std::path::Path) -> Result<(), RootError> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    let err = |problem: String| RootError {
+        path: path.display().to_string(),
+        problem,
+    };
+    match std::fs::DirBuilder::new().mode(0o700).create(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(err(format!("cannot create: {e}"))),
+    }
+    let meta = std::fs::symlink_metadata(path).map_err(|e| err(format!("cannot stat: {e}")))?;
+    if !meta.file_type().is_dir() {
+        return Err(err(
+            "is not a folder (a symlink or file is in the way); remove it or set QUADSIM_IPC_ROOT"
+                .into(),
+        ));
+    }
+    // SAFETY: getuid cannot fail.
+    let uid = unsafe { libc::getuid() };
+    if meta.uid() != uid {
+        return Err(err(format!(
+            "is owned by uid {}, not by this user (uid {uid}); another user may have created it \
+             to read this user's shared memory: remove it or set QUADSIM_IPC_ROOT",
+            meta.uid()
+        )));
+    }
+    if meta.mode() & 0o077 != 0 {
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o700))
+            .map_err(|e| err(format!("cannot make it private (chmod 0700): {e}")))?;
+    }
+    Ok(())
+}
+
+/// The iceoryx2 configuration of one instance: default settings, the private root folder
+/// ([`ipc_root`]), the file prefix `qs_<instance>_`, and dead-node cleanup on node creation,
+/// service open and node destruction.
+pub fn config_for(instance: &InstanceName) -> Result<Config, CreateError> {
     let mut config = Config::default();
     config.global.prefix = FileName::new(instance.file_prefix().as_bytes()).map_err(|_| {
         InstanceNameError::Iceoryx {
@@ -266,17 +351,91 @@ pub fn config_for(instance: &InstanceName) -> Result<Config, InstanceNameError> 
             what: "file prefix",
         }
     })?;
+    let root = ipc_root()?;
+    let root_path = iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|_| RootError {
+        path: root.to_owned(),
+        problem: "iceoryx2 refuses it as a path".into(),
+    })?;
+    config.global.set_root_path(&root_path);
     config.global.node.cleanup_dead_nodes_on_creation = true;
     config.global.node.cleanup_dead_nodes_on_destruction = true;
     config.global.service.cleanup_dead_nodes_on_open = true;
     Ok(config)
 }
 
-/// Sets iceoryx2's log level to `Warn`, or to `IOX2_LOG_LEVEL` when that is set. Runs once per
-/// process; both endpoint constructors call it.
+/// Removes group and other permission bits from every shared-memory file of `instance` in
+/// `/dev/shm`; returns how many it changed.
+///
+/// iceoryx2 0.10 creates its files owner-only except one: the per-prefix global management
+/// segment (`qs_<instance>_…global_mgmt`, a node counter), which
+/// `iceoryx2-0.10.0/src/node/global_management_segment.rs:54` opens with
+/// `.enable_global_access(true)` and so mode 0666
+/// (`iceoryx2-cal-0.10.0/src/dynamic_storage/posix_shared_memory.rs:85`,
+/// `FINAL_PERMISSIONS_GLOBAL_ACCESS`); no configuration setting changes that. The folders
+/// under the root are 0750/0755 (`static_storage/file.rs:73`, `monitoring/file_lock.rs:51`),
+/// harmless inside the 0700 root. Every endpoint calls this after creating its ports.
+pub fn tighten_permissions(instance: &InstanceName) -> usize {
+    use std::os::unix::fs::PermissionsExt;
+    let prefix = instance.file_prefix();
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return 0;
+    };
+    let mut changed = 0;
+    for entry in entries.flatten() {
+        if !entry.file_name().to_string_lossy().starts_with(&prefix) {
+            continue;
+        }
+        let path = entry.path();
+        // symlink_metadata: never follow a link planted in /dev/shm.
+        let Ok(meta) = std::fs::symlink_metadata(&path) else {
+            continue;
+        };
+        let mode = meta.permissions().mode();
+        if meta.file_type().is_file()
+            && mode & 0o077 != 0
+            && std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & 0o700))
+                .is_ok()
+        {
+            changed += 1;
+        }
+    }
+    changed
+}
+
+/// The live sim-server of `instance`, if there is one: the pid of a live node named
+/// `quadsim-sim` other than this process's.
+pub fn serving_pid(instance: &InstanceName) -> Option<u32> {
+    use iceoryx2::node::NodeView;
+    let config = config_for(instance).ok()?;
+    let me = std::process::id();
+    let mut found = None;
+    let _ = Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Alive(view) = &state {
+            if let Some(d) = view.details() {
+                let pid = d.process_id().value() as u32;
+                if d.name().as_str() == SIM_NODE_NAME && pid != me {
+                    found = Some(pid);
+                    return CallbackProgression::Stop;
+                }
+            }
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
+/// Node name of a sim-server's endpoint.
+pub(crate) const SIM_NODE_NAME: &str = "quadsim-sim";
+
+/// Sets iceoryx2's log level to `Error`, or to `IOX2_LOG_LEVEL` when that is set. Runs once
+/// per process; both endpoint constructors call it.
+///
+/// `Warn` is not quiet enough: when a peer dies, iceoryx2 logs several KB of `[W]` struct dumps
+/// (stale connections, dead-node cleanup) for an event this crate already reports in one line
+/// (`WaitError::PeerGone`, a sim-server's `peer lost`).
 pub fn quiet_logging() {
     static ONCE: Once = Once::new();
-    ONCE.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Warn));
+    ONCE.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error));
 }
 
 /// Removes the resources that dead processes of `instance` left behind (shared memory, sockets,
@@ -324,7 +483,7 @@ pub(crate) struct DomainGuard {
 
 impl DomainGuard {
     /// Create it before the node, so that on every path the node drops first.
-    pub(crate) fn new(instance: &InstanceName) -> Result<Self, InstanceNameError> {
+    pub(crate) fn new(instance: &InstanceName) -> Result<Self, CreateError> {
         Ok(Self {
             config: config_for(instance)?,
         })
@@ -573,6 +732,8 @@ pub enum Waited {
     Server,
     /// A policy side to attach.
     Policy,
+    /// The response to a control request.
+    ControlResponse,
 }
 
 impl fmt::Display for Waited {
@@ -585,6 +746,7 @@ impl fmt::Display for Waited {
             Waited::ControlRequest => f.write_str("a control request"),
             Waited::Server => f.write_str("the control server (sim-server)"),
             Waited::Policy => f.write_str("a policy side"),
+            Waited::ControlResponse => f.write_str("a control response"),
         }
     }
 }
@@ -604,6 +766,17 @@ pub enum CreateError {
     /// The instance name is invalid.
     #[error(transparent)]
     InstanceName(#[from] InstanceNameError),
+    /// The private iceoryx2 root folder cannot be used.
+    #[error(transparent)]
+    Root(#[from] RootError),
+    /// A live sim-server already serves the instance.
+    #[error("quadsim instance `{instance}` is already served by sim-server pid {pid}; stop it first or choose another --instance")]
+    AlreadyServed {
+        /// The instance.
+        instance: InstanceName,
+        /// The serving process.
+        pid: u32,
+    },
     /// iceoryx2 could not create the node.
     #[error("quadsim instance `{instance}`: cannot create the iceoryx2 node: {source:?}")]
     Node {
@@ -707,6 +880,16 @@ pub enum WaitError {
         /// iceoryx2's reason.
         source: ReceiveError,
     },
+    /// A stop was requested (SIGINT / SIGTERM, see [`stop`]) while waiting.
+    #[error("quadsim instance `{instance}`: stopped by {} while waiting for {what}", stop::signal_name(*signal))]
+    Stopped {
+        /// The instance.
+        instance: InstanceName,
+        /// What was awaited.
+        what: Waited,
+        /// The signal.
+        signal: i32,
+    },
     /// iceoryx2 failed to wait on the event listener.
     #[error("`{service}`: cannot wait on the listener: {source:?}")]
     Listener {
@@ -809,6 +992,8 @@ pub(crate) enum Pause {
     Liveness,
     /// Poll again (after spinning or blocking on the listener).
     Again,
+    /// A stop was requested ([`stop`]): end the wait with [`WaitError::Stopped`].
+    Stopped(i32),
 }
 
 impl Deadline {
@@ -828,6 +1013,9 @@ impl Deadline {
 
     /// Spins or blocks on `listener` until the next event, liveness check or the deadline.
     pub(crate) fn pause(&mut self, listener: &Listener<Ipc>) -> Result<Pause, ListenerWaitError> {
+        if let Some(signal) = stop::stop_signal() {
+            return Ok(Pause::Stopped(signal));
+        }
         let now = Instant::now();
         if self.end.is_some_and(|end| now >= end) {
             return Ok(Pause::Expired);
@@ -844,8 +1032,12 @@ impl Deadline {
         if let Some(end) = self.end {
             wake = wake.min(end);
         }
-        listener.timed_wait(|_| {}, wake.saturating_duration_since(now))?;
-        Ok(Pause::Again)
+        match listener.timed_wait(|_| {}, wake.saturating_duration_since(now)) {
+            // A signal interrupted the wait (a stop request, or SIGSTOP/SIGCONT): never fatal;
+            // the caller polls its inputs again and the next pause sees a stop flag.
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(Pause::Again),
+            Err(e) => Err(e),
+        }
     }
 }
 

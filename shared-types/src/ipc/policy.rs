@@ -147,6 +147,13 @@ impl PolicySide {
             }
             match deadline.pause(&self.control.listener) {
                 Ok(Pause::Again) => {}
+                Ok(Pause::Stopped(signal)) => {
+                    return Err(WaitError::Stopped {
+                        instance: self.instance().clone(),
+                        what: Waited::Observation,
+                        signal,
+                    })
+                }
                 Ok(Pause::Expired) => {
                     return Err(WaitError::Timeout {
                         instance: self.instance().clone(),

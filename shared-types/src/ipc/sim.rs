@@ -69,9 +69,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{EventId, Node, PortFactory};
 
 use super::{
-    create_node, event_id, peer_present, receive_admitted, Counters, CreateError, Deadline,
-    DomainGuard, InstanceName, Ipc, Pause, PublishError, RespondError, ServiceKind, Services,
-    WaitError, WaitMode, Waited,
+    create_node, event_id, peer_present, receive_admitted, serving_pid, tighten_permissions,
+    Counters, CreateError, Deadline, DomainGuard, InstanceName, Ipc, Pause, PublishError,
+    RespondError, ServiceKind, Services, WaitError, WaitMode, Waited, SIM_NODE_NAME,
 };
 use crate::wire::{
     ActionSample, Control, ControlRequest, ControlResponse, ObservationSample, SampleError,
@@ -124,14 +124,29 @@ impl SimSide {
     pub fn create(instance: &str) -> Result<Self, CreateError> {
         let instance = InstanceName::new(instance)?;
         let domain = DomainGuard::new(&instance)?;
-        let node = create_node(&instance, "quadsim-sim")?;
+        let node = create_node(&instance, SIM_NODE_NAME)?;
+        // Say who serves the instance rather than which port limit a second server hits.
+        if let Some(pid) = serving_pid(&instance) {
+            return Err(CreateError::AlreadyServed { instance, pid });
+        }
         let services = Services::open(&node, &instance)?;
-        let publisher = services
+        let publisher = match services
             .observation
             .publisher_builder()
             .max_loaned_samples(1)
             .create()
-            .map_err(services.port_error(ServiceKind::Observation, "publisher"))?;
+        {
+            Ok(p) => p,
+            // A server that started between the check above and here.
+            Err(e) => match serving_pid(&instance) {
+                Some(pid) => return Err(CreateError::AlreadyServed { instance, pid }),
+                None => {
+                    return Err(services.port_error(ServiceKind::Observation, "publisher")(
+                        e,
+                    ))
+                }
+            },
+        };
         let subscriber = services
             .action
             .subscriber_builder()
@@ -153,6 +168,7 @@ impl SimSide {
             .server_builder()
             .create()
             .map_err(services.port_error(ServiceKind::Control, "server"))?;
+        tighten_permissions(&instance);
         Ok(Self {
             publisher,
             subscriber,
@@ -191,6 +207,13 @@ impl SimSide {
     pub fn wait_policy(&self, timeout: Duration) -> Result<(), WaitError> {
         let start = Instant::now();
         while !self.policy_connected() {
+            if let Some(signal) = super::stop::stop_signal() {
+                return Err(WaitError::Stopped {
+                    instance: self.instance().clone(),
+                    what: Waited::Policy,
+                    signal,
+                });
+            }
             if start.elapsed() >= timeout {
                 return Err(WaitError::Timeout {
                     instance: self.instance().clone(),
@@ -275,6 +298,16 @@ impl SimSide {
             }
             match deadline.pause(&self.listener) {
                 Ok(Pause::Again) => {}
+                Ok(Pause::Stopped(signal)) => {
+                    return Err(WaitError::Stopped {
+                        instance: self.instance().clone(),
+                        what: Waited::Action {
+                            episode: want_episode,
+                            step: want_step,
+                        },
+                        signal,
+                    })
+                }
                 Ok(Pause::Expired) => {
                     return Err(WaitError::Timeout {
                         instance: self.instance().clone(),
@@ -334,6 +367,13 @@ impl SimSide {
             }
             match deadline.pause(&self.listener) {
                 Ok(Pause::Again | Pause::Liveness) => {}
+                Ok(Pause::Stopped(signal)) => {
+                    return Err(WaitError::Stopped {
+                        instance: self.instance().clone(),
+                        what: Waited::ControlRequest,
+                        signal,
+                    })
+                }
                 Ok(Pause::Expired) => {
                     return Err(WaitError::Timeout {
                         instance: self.instance().clone(),
