@@ -40,6 +40,14 @@ pub enum ContainerError {
     /// Shorter than its header says.
     #[error("{file}: truncated: {got} bytes, the header promises {want}")]
     Truncated { file: PathBuf, got: u64, want: u64 },
+    /// Bytes after the payload the header describes.
+    #[error("{file}: {extra} trailing bytes after the {want}-byte {kind} the header describes: the file was appended to or corrupted")]
+    Trailing {
+        file: PathBuf,
+        kind: &'static str,
+        extra: u64,
+        want: u64,
+    },
     /// The payload's checksum does not match.
     #[error("{file}: checksum mismatch (stored {stored:016x}, computed {computed:016x}): the file was altered or corrupted")]
     Checksum {
@@ -64,6 +72,8 @@ pub struct Kind {
     pub version: u32,
     /// Name in messages ("checkpoint", "trace").
     pub name: &'static str,
+    /// Largest file read (a device or a runaway file fails fast instead of filling memory).
+    pub max_bytes: u64,
 }
 
 /// Training checkpoints.
@@ -71,6 +81,7 @@ pub const CHECKPOINT: Kind = Kind {
     magic: *b"QSIMCKPT",
     version: 1,
     name: "checkpoint",
+    max_bytes: 256 << 20,
 };
 
 fn payload_hash(bytes: &[u8]) -> u64 {
@@ -130,6 +141,15 @@ pub fn decode<T: DeserializeOwned>(
     file: &Path,
 ) -> Result<T, ContainerError> {
     let file_buf = || file.to_path_buf();
+    // Shorter than the magic but agreeing with it as far as it goes (an empty file included):
+    // a write cut short, not a file of another kind.
+    if bytes.len() < 8 && kind.magic.starts_with(bytes) {
+        return Err(ContainerError::Truncated {
+            file: file_buf(),
+            got: bytes.len() as u64,
+            want: HEADER_LEN as u64,
+        });
+    }
     if bytes.len() < 8 || bytes[..8] != kind.magic {
         return Err(ContainerError::Foreign {
             file: file_buf(),
@@ -166,7 +186,15 @@ pub fn decode<T: DeserializeOwned>(
     }
     let payload = &bytes[HEADER_LEN..want as usize];
     let computed = payload_hash(payload);
-    if computed != stored || bytes.len() as u64 != want {
+    if computed == stored && bytes.len() as u64 > want {
+        return Err(ContainerError::Trailing {
+            file: file_buf(),
+            kind: kind.name,
+            extra: bytes.len() as u64 - want,
+            want,
+        });
+    }
+    if computed != stored {
         return Err(ContainerError::Checksum {
             file: file_buf(),
             stored,
@@ -181,6 +209,62 @@ pub fn decode<T: DeserializeOwned>(
     Ok(value)
 }
 
+/// The leaves where two JSON values differ, as `path: checkpoint A, now B` (at most 8, then a
+/// count), for messages that must name the setting and both values.
+pub fn differences(old: &serde_json::Value, new: &serde_json::Value) -> Vec<String> {
+    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+        use serde_json::Value;
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    walk(
+                        &p,
+                        x.get(k).unwrap_or(&Value::Null),
+                        y.get(k).unwrap_or(&Value::Null),
+                        out,
+                    );
+                }
+            }
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+                for (i, (u, v)) in x.iter().zip(y).enumerate() {
+                    walk(&format!("{path}[{i}]"), u, v, out);
+                }
+            }
+            _ if a != b => {
+                let name = if path.is_empty() { "value" } else { path };
+                out.push(format!("{name}: checkpoint {a}, now {b}"));
+            }
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    walk("", old, new, &mut out);
+    if out.len() > 8 {
+        let more = out.len() - 8;
+        out.truncate(8);
+        out.push(format!("and {more} more"));
+    }
+    out
+}
+
+/// Pushes `name: <differences>` onto `what` when `old` and `new` differ (see
+/// [`differences`]).
+pub fn name_differences<T: Serialize>(what: &mut Vec<String>, name: &str, old: &T, new: &T) {
+    let json = |v: &T| serde_json::to_value(v).unwrap_or(serde_json::Value::Null);
+    let d = differences(&json(old), &json(new));
+    if !d.is_empty() {
+        what.push(format!("{name}: {}", d.join("; ")));
+    }
+}
+
 /// Writes a container file atomically.
 pub fn save<T: Serialize>(kind: Kind, value: &T, path: &Path) -> Result<(), ContainerError> {
     write_atomic(path, &encode(kind, value, path)?)
@@ -188,11 +272,14 @@ pub fn save<T: Serialize>(kind: Kind, value: &T, path: &Path) -> Result<(), Cont
 
 /// Reads a container file.
 pub fn load<T: DeserializeOwned>(kind: Kind, path: &Path) -> Result<T, ContainerError> {
-    let bytes = std::fs::read(path).map_err(|source| ContainerError::Io {
-        file: path.to_path_buf(),
-        action: "read",
-        source,
-    })?;
+    let bytes =
+        shared_types::config::read_limited_bytes(path, kind.max_bytes).map_err(|source| {
+            ContainerError::Io {
+                file: path.to_path_buf(),
+                action: "read",
+                source,
+            }
+        })?;
     decode(kind, &bytes, path)
 }
 
@@ -223,6 +310,17 @@ mod tests {
         flipped[last] ^= 0x01;
         let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, &flipped, &p).unwrap_err();
         assert!(matches!(e, ContainerError::Checksum { .. }), "{e}");
+        let mut longer = bytes.clone();
+        longer.push(0xaa);
+        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, &longer, &p).unwrap_err();
+        assert!(
+            matches!(e, ContainerError::Trailing { extra: 1, .. }),
+            "{e}"
+        );
+        for short in [&b""[..], &bytes[..4]] {
+            let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, short, &p).unwrap_err();
+            assert!(matches!(e, ContainerError::Truncated { .. }), "{e}");
+        }
         let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, b"{\"json\": true}", &p).unwrap_err();
         assert!(matches!(e, ContainerError::Foreign { .. }), "{e}");
         assert!(e.to_string().contains("x.bin"));

@@ -16,6 +16,7 @@ pub mod ars;
 pub mod checkpoint;
 pub mod eval;
 pub mod ipc;
+pub mod lock;
 pub mod plot;
 pub mod pool;
 pub mod report;

@@ -23,6 +23,8 @@ pub const TRACE: Kind = Kind {
     magic: *b"QSIMTRCE",
     version: 1,
     name: "trace",
+    // 50 000 steps of samples and targets are ~60 MB; 4 GiB leaves room for far longer ones.
+    max_bytes: 4 << 30,
 };
 
 /// One control step: the sample after the step and the targets that led to it.
@@ -106,6 +108,8 @@ pub struct ReplayReport {
     pub recorded_steps: usize,
     /// First step whose sample or targets differ, if any.
     pub first_divergence: Option<usize>,
+    /// The quadsim version that wrote the trace, when it is not this build's.
+    pub other_version: Option<String>,
 }
 
 impl ReplayReport {
@@ -167,6 +171,8 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
         replayed_hash: result.state_hash,
         recorded_steps: trace.steps.len(),
         first_divergence,
+        other_version: (trace.header.quadsim_version != env!("CARGO_PKG_VERSION"))
+            .then(|| trace.header.quadsim_version.clone()),
     })
 }
 
@@ -241,10 +247,17 @@ pub fn to_csv(trace: &Trace) -> String {
     s
 }
 
-/// One-line description of a replay, with both hashes.
+/// One-line description of a replay, with both hashes (and a note when another quadsim version
+/// wrote the trace: a difference may then be the version's, not the episode's).
 pub fn describe(r: &ReplayReport) -> String {
+    let note = r.other_version.as_ref().map_or(String::new(), |v| {
+        format!(
+            " (note: recorded by quadsim {v:?}, replayed by {})",
+            env!("CARGO_PKG_VERSION")
+        )
+    });
     format!(
-        "recorded {} steps, state hash {}; replayed state hash {}: {}",
+        "recorded {} steps, state hash {}; replayed state hash {}: {}{note}",
         r.recorded_steps,
         hash::hex(r.recorded_hash),
         hash::hex(r.replayed_hash),

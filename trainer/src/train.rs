@@ -111,6 +111,9 @@ pub enum TrainError {
     /// A policy file could not be written.
     #[error(transparent)]
     Policy(#[from] policy_runtime::PolicyFileError),
+    /// Another process holds the run folder.
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
 }
 
 /// The files of a run folder.
@@ -118,6 +121,8 @@ pub enum TrainError {
 pub struct RunFolder {
     /// The folder.
     pub dir: PathBuf,
+    /// Held for the run's life: one writer per folder (see [`crate::lock`]).
+    pub lock: Option<Arc<crate::lock::RunLock>>,
 }
 
 impl RunFolder {
@@ -209,26 +214,28 @@ pub fn open(
     resume: bool,
 ) -> Result<(RunFolder, TrainState), TrainError> {
     plan.ars.validate()?;
+    let lock = if resume && !dir.exists() {
+        None // nothing to resume: the checkpoint read below names the missing file
+    } else {
+        std::fs::create_dir_all(dir).map_err(|e| TrainError::Folder {
+            path: dir.to_path_buf(),
+            message: format!("cannot create: {e}"),
+        })?;
+        Some(Arc::new(crate::lock::RunLock::acquire(dir)?))
+    };
     let folder = RunFolder {
         dir: dir.to_path_buf(),
+        lock,
     };
     let ckpt = folder.checkpoint();
     if resume {
         let state: TrainState = checkpoint::load(CHECKPOINT, &ckpt)?;
         let old = &state.plan;
         let mut what = Vec::new();
-        if old.ars != plan.ars {
-            what.push("ARS settings");
-        }
-        if old.gait != plan.gait {
-            what.push("gait");
-        }
-        if old.sim != plan.sim {
-            what.push("sim config");
-        }
-        if old.robot != plan.robot {
-            what.push("robot");
-        }
+        checkpoint::name_differences(&mut what, "ARS settings", &old.ars, &plan.ars);
+        checkpoint::name_differences(&mut what, "gait", &old.gait, &plan.gait);
+        checkpoint::name_differences(&mut what, "sim config", &old.sim, &plan.sim);
+        checkpoint::name_differences(&mut what, "robot", &old.robot, &plan.robot);
         if !what.is_empty() {
             return Err(TrainError::Mismatch {
                 path: ckpt,
