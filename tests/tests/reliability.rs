@@ -1,0 +1,432 @@
+//! Issue 11 over real processes: signals stop every binary cleanly, instances are private and
+//! listed, a run folder has one writer, and bad inputs are refused with what is wrong.
+//!
+//! Timing bounds are generous (the machine is shared and loaded): each states what was measured
+//! and allows an order of magnitude more. The assertions that matter are on exit codes, files
+//! and counters.
+
+use quadsim_tests::{bin, run, run_failing, TempDir};
+use std::io::Read;
+use std::os::unix::fs::PermissionsExt;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A child killed on drop (a failing test must not leave servers behind).
+struct Proc(Child);
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+impl Proc {
+    fn signal(&self, sig: i32) {
+        // SAFETY: a pid we started and have not reaped.
+        unsafe { libc::kill(self.0.id() as i32, sig) };
+    }
+    /// Waits up to `t` for the exit; returns (code, elapsed) or None on timeout.
+    fn exit_within(&mut self, t: Duration) -> Option<(Option<i32>, Duration)> {
+        let start = Instant::now();
+        while start.elapsed() < t {
+            if let Ok(Some(s)) = self.0.try_wait() {
+                return Some((s.code(), start.elapsed()));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        None
+    }
+    fn stderr(&mut self) -> String {
+        let mut s = String::new();
+        if let Some(mut e) = self.0.stderr.take() {
+            let _ = e.read_to_string(&mut s);
+        }
+        s
+    }
+    fn stdout(&mut self) -> String {
+        let mut s = String::new();
+        if let Some(mut e) = self.0.stdout.take() {
+            let _ = e.read_to_string(&mut s);
+        }
+        s
+    }
+}
+
+fn spawn(name: &str, args: &[&str]) -> Proc {
+    Proc(
+        Command::new(bin(name))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("start {name}: {e}")),
+    )
+}
+
+fn name(tag: &str) -> String {
+    format!("rel-{tag}-{}", std::process::id())
+}
+
+/// Every file of `instance` in /dev/shm and under the private root.
+fn files_of(instance: &str) -> Vec<PathBuf> {
+    shared_types::ipc::instances::list()
+        .expect("list instances")
+        .into_iter()
+        .filter(|i| i.name == instance)
+        .flat_map(|i| i.files.into_iter().map(|(p, _)| p))
+        .collect()
+}
+
+/// Waits until `instance` is served (its sim-server's node is alive).
+fn wait_served(instance: &str) -> u32 {
+    let i = shared_types::ipc::InstanceName::new(instance).unwrap();
+    let start = Instant::now();
+    loop {
+        if let Some(pid) = shared_types::ipc::serving_pid(&i) {
+            return pid;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{instance} not served"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Removes what a failed test may leave.
+struct Cleanup(String);
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        let _ = shared_types::ipc::remove_stale_resources(&self.0);
+        for i in shared_types::ipc::instances::list().unwrap_or_default() {
+            if i.name == self.0 && !i.alive() {
+                shared_types::ipc::instances::clean(&i);
+            }
+        }
+    }
+}
+
+#[test]
+fn sigterm_stops_a_lone_server_with_exit_0_and_no_files_left() {
+    let inst = name("lone");
+    let _c = Cleanup(inst.clone());
+    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    wait_served(&inst);
+    assert!(!files_of(&inst).is_empty());
+    s.signal(libc::SIGTERM);
+    // Measured: ~20 ms; the issue asks for 1 s; 10 s allows for a loaded machine.
+    let (code, took) = s.exit_within(Duration::from_secs(10)).expect("exits");
+    let err = s.stderr();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("stopped by SIGTERM"), "{err}");
+    assert!(took < Duration::from_secs(10));
+    assert_eq!(files_of(&inst), Vec::<PathBuf>::new(), "files left");
+}
+
+#[test]
+fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
+    let inst = name("pair");
+    let _c = Cleanup(inst.clone());
+    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    wait_served(&inst);
+    let mut r = spawn("policy-runtime", &["run", "--instance", &inst]);
+    // The runtime is attached once its observation subscriber exists.
+    let start = Instant::now();
+    while files_of(&inst).len() < 12 && start.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    s.signal(libc::SIGTERM);
+    let (code, _) = s
+        .exit_within(Duration::from_secs(10))
+        .expect("server exits");
+    assert_eq!(code, Some(0));
+    // Measured ~25 ms after the server; the issue's bound is 10 s.
+    let (code, _) = r
+        .exit_within(Duration::from_secs(10))
+        .expect("runtime exits");
+    let err = r.stderr();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("latency"), "{err}");
+    assert_eq!(files_of(&inst), Vec::<PathBuf>::new(), "files left");
+}
+
+#[test]
+fn a_runtime_waiting_for_its_server_stops_on_sigint() {
+    let inst = name("nobody");
+    let _c = Cleanup(inst.clone());
+    let mut r = spawn("policy-runtime", &["run", "--instance", &inst]);
+    // Wait for its node (it creates the services while waiting).
+    let start = Instant::now();
+    while files_of(&inst).is_empty() && start.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    r.signal(libc::SIGINT);
+    // The connect timeout is 30 s: exiting well before it shows SIGINT was honoured.
+    let (code, took) = r.exit_within(Duration::from_secs(20)).expect("exits");
+    let err = r.stderr();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("stopped by SIGINT"), "{err}");
+    assert!(took < Duration::from_secs(20));
+}
+
+#[test]
+fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
+    let inst = name("stop");
+    let _c = Cleanup(inst.clone());
+    let mut s = spawn(
+        "sim-server",
+        &[
+            "serve",
+            "--instance",
+            &inst,
+            "--mode",
+            "realtime",
+            "--episodes",
+            "1",
+            "--steps",
+            "400",
+        ],
+    );
+    wait_served(&inst);
+    let mut r = spawn("policy-runtime", &["run", "--instance", &inst, "--json"]);
+    // Let the episode run a while (stats through a control client of our own).
+    let mut client = shared_types::ipc::ControlClient::create(&inst).unwrap();
+    let start = Instant::now();
+    loop {
+        let st = client
+            .request(
+                &shared_types::wire::ControlRequest::stats(),
+                Duration::from_secs(10),
+            )
+            .unwrap();
+        if st.stats.steps >= 50 {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(client);
+    r.signal(libc::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(1));
+    r.signal(libc::SIGCONT);
+    let (code, _) = s
+        .exit_within(Duration::from_secs(60))
+        .expect("episode ends");
+    let err = s.stderr();
+    assert_eq!(code, Some(0), "{err}");
+    // 1 s stopped at 100 Hz: ~100 misses; at least half must be counted.
+    let misses: u64 = err
+        .lines()
+        .find(|l| l.contains("episode 1 (flat"))
+        .and_then(|l| l.split(", ").find(|p| p.ends_with("deadline misses")))
+        .and_then(|p| p.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no episode line: {err}"));
+    assert!(misses >= 50, "{misses} misses: {err}");
+    assert!(err.contains("400 steps, horizon"), "{err}");
+    let (code, _) = r
+        .exit_within(Duration::from_secs(10))
+        .expect("runtime exits");
+    let out = r.stdout();
+    let rerr = r.stderr();
+    assert_eq!(code, Some(0), "{rerr}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect(&out);
+    // It answered steps after the stop: more than the 50 before it.
+    assert!(v["steps"].as_u64().unwrap() > 60, "{out}");
+    assert_eq!(v["exit"], "the sim-server went away", "{out}");
+    assert!(!rerr.contains("InterruptSignal"), "{rerr}");
+}
+
+#[test]
+fn a_second_server_is_told_who_serves_and_files_are_private() {
+    let inst = name("twice");
+    let _c = Cleanup(inst.clone());
+    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    let pid = wait_served(&inst);
+    assert_eq!(pid, s.0.id());
+    let err = run_failing("sim-server", &["serve", "--instance", &inst]);
+    assert!(
+        err.contains(&format!("already served by sim-server pid {pid}")),
+        "{err}"
+    );
+    let files = files_of(&inst);
+    assert!(files.len() >= 9, "{files:?}");
+    for f in &files {
+        let mode = std::fs::symlink_metadata(f).unwrap().permissions().mode();
+        assert_eq!(mode & 0o077, 0, "{} has mode {:o}", f.display(), mode);
+    }
+    let root = shared_types::ipc::ipc_root().unwrap();
+    let mode = std::fs::metadata(root).unwrap().permissions().mode();
+    assert_eq!(mode & 0o777, 0o700, "{root}");
+    s.signal(libc::SIGTERM);
+    assert_eq!(s.exit_within(Duration::from_secs(10)).unwrap().0, Some(0));
+}
+
+#[test]
+fn instances_lists_a_killed_server_as_dead_and_cleans_it() {
+    let inst = name("dead");
+    let _c = Cleanup(inst.clone());
+    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    let pid = wait_served(&inst);
+    let list = run("sim-server", &["instances", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
+    let me = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|i| i["name"] == inst.as_str())
+        .expect("listed")
+        .clone();
+    assert_eq!(me["server_pid"], pid);
+    assert_eq!(me["alive"], true);
+    assert!(me["bytes"].as_u64().unwrap() > 0);
+    // A live instance is never cleaned.
+    run("sim-server", &["instances", "--clean"]);
+    assert!(!files_of(&inst).is_empty());
+    s.0.kill().unwrap();
+    s.0.wait().unwrap();
+    let list = run("sim-server", &["instances", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
+    let me = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|i| i["name"] == inst.as_str())
+        .expect("still listed")
+        .clone();
+    assert_eq!(me["alive"], false, "{me}");
+    assert!(me["files"].as_u64().unwrap() > 0);
+    let out = run("sim-server", &["instances", "--clean"]);
+    assert!(out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains(&format!("removed {inst}")),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert_eq!(files_of(&inst), Vec::<PathBuf>::new());
+}
+
+#[test]
+fn a_run_folder_has_one_writer_and_sigterm_leaves_it_resumable() {
+    let d = TempDir::new("rel-lock");
+    let out = d.join("run");
+    let out_s = out.to_str().unwrap();
+    let args = [
+        "train",
+        "--via",
+        "inproc",
+        "--workers",
+        "1",
+        "--iterations",
+        "200",
+        "--episode-steps",
+        "100",
+        "--directions",
+        "1",
+        "--top-b",
+        "1",
+        "--out",
+        out_s,
+    ];
+    let mut first = spawn("trainer", &args);
+    let start = Instant::now();
+    while !out.join("checkpoint.bin").exists() {
+        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let err = run_failing("trainer", &[&args[..], &["--seed", "5"]].concat());
+    assert!(
+        err.contains(&format!("in use by another trainer (pid {})", first.0.id())),
+        "{err}"
+    );
+    let err = run_failing("trainer", &[&args[..], &["--resume"]].concat());
+    assert!(err.contains("in use by another trainer"), "{err}");
+    first.signal(libc::SIGTERM);
+    let (code, _) = first.exit_within(Duration::from_secs(60)).expect("exits");
+    let err = first.stderr();
+    assert_eq!(code, Some(143), "{err}");
+    assert!(err.contains("consistent checkpoint"), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    // No terminal: progress lines replace the bar.
+    assert!(err.contains("iteration 1/200"), "{err}");
+    // The folder is free again and its checkpoint loads: a resume with a smaller target that
+    // is already reached only evaluates.
+    let done: u64 = err
+        .lines()
+        .filter_map(|l| {
+            l.strip_prefix("iteration ")?
+                .split('/')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .max()
+        .unwrap();
+    let it = (done + 1).to_string();
+    let mut resume = args.to_vec();
+    resume[6] = &it;
+    let r = run("trainer", &[&resume[..], &["--resume", "--json"]].concat());
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+}
+
+#[test]
+fn a_sim_server_that_exits_is_reported_with_its_status() {
+    let out = Command::new(bin("trainer"))
+        .args(["rollout", "--via", "ipc", "--steps", "10"])
+        .env("QUADSIM_SIM_SERVER", "/bin/false")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("sim-server exited with status 1"), "{err}");
+}
+
+#[test]
+fn bad_inputs_are_refused_with_what_is_wrong() {
+    let d = TempDir::new("rel-inputs");
+    let cfg = d.join("c.json");
+    std::fs::write(&cfg, r#"{"servo": {"kd_nm_s_per_rad": 1e400}}"#).unwrap();
+    let c = cfg.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["rollout", "--steps", "0"], "--steps 0"),
+        (vec!["eval", "flat", "--episodes", "0"], "--episodes 0"),
+        (vec!["eval", "flat", "--workers", "0"], "--workers 0"),
+        (vec!["train", "--workers", "0"], "--workers 0"),
+        (
+            vec!["--config", "/dev/zero", "rollout"],
+            "not a regular file",
+        ),
+        (vec!["--urdf", "/dev/zero", "rollout"], "not a regular file"),
+        (
+            vec!["rollout", "--policy", "/dev/zero"],
+            "not a regular file",
+        ),
+        (vec!["--config", c, "rollout"], "servo.kd_nm_s_per_rad"),
+    ];
+    for (args, want) in cases {
+        let start = Instant::now();
+        let err = run_failing("trainer", &args);
+        assert!(err.contains(want), "{args:?}: {err}");
+        // Refusals come before any work (measured < 0.1 s).
+        assert!(start.elapsed() < Duration::from_secs(20), "{args:?} slow");
+    }
+    let good = d.join("good.json");
+    std::fs::write(&good, "{}").unwrap();
+    let err = run_failing(
+        "trainer",
+        &["--config", good.to_str().unwrap(), "replay", "x.trace"],
+    );
+    assert!(err.contains("--config is not used"), "{err}");
+    let bad = d.join("bad.json");
+    std::fs::write(&bad, r#"{"fall": {"max_tilt_rad": -1}}"#).unwrap();
+    let err = run_failing(
+        "sim-server",
+        &["--config", bad.to_str().unwrap(), "run", "--steps", "1"],
+    );
+    assert!(
+        err.contains("fall.max_tilt_rad") && err.contains("-1") && err.contains("(0, π]"),
+        "{err}"
+    );
+    let err = run_failing("sim-server", &["run", "--steps", "0"]);
+    assert!(err.contains("--steps 0"), "{err}");
+}
