@@ -25,55 +25,82 @@ pub enum GrfMode {
 #[serde(rename_all = "kebab-case")]
 pub enum JointLayout {
     /// One multibody rooted at the base, 18 dofs (6 free + 12 revolute). Exact chains; the
-    /// dense 18×18 mass matrix is most of the step's cost.
-    #[default]
+    /// dense 18×18 mass matrix is most of the step's cost. The default until issue 10; with
+    /// [`SolverConfig::v1`] it is the old default physics (`configs/v1-single-multibody.json`).
     SingleMultibody,
     /// The base is a plain rigid body; each leg is its own multibody rooted at the hip link
     /// (6 free + upper + lower = 8 dofs) hung on the base by an impulse revolute joint (the hip
     /// abduction servo, a ForceBased position motor with limits). About 5× less mass-matrix work.
+    #[default]
     PerLegMultibody,
 }
 
-/// Rapier solver settings (see `DESIGN.md`, "Facts about the dependencies").
+/// Rapier solver settings (see `DESIGN.md`, "Facts about the dependencies", and the measured
+/// table in `sim_server::robot`).
+///
+/// The defaults are the issue-10 physics: 2 solver substeps of 5 ms per 10 ms control step,
+/// 8 PGS + 3 stabilization iterations each, 1000 Hz contacts, with the per-leg joint layout
+/// (1.40 M instructions per control step against 3.09 M for [`SolverConfig::v1`] with the
+/// single multibody, same fidelity figures).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverConfig {
-    /// Solver iterations per physics step (default 4; 2 or fewer explodes with 5 g feet; 3 is
-    /// 22 % cheaper but the standing robot creeps 1 mm/s on flat ground and 12 mm/s on a 5°
-    /// incline).
+    /// Solver iterations per physics step: rapier's substeps, each one rebuilding the
+    /// multibody mass matrices and the joint constraints (default 2; 1 falls over whatever the
+    /// inner iterations; v1: 4).
     pub num_solver_iterations: usize,
-    /// Internal PGS iterations per solver iteration (default `null`: the joint layout's own,
-    /// [`SolverConfig::pgs_iterations`]). With the single multibody, 1 instead of 2 saves only
-    /// 2 % of the step.
+    /// Internal PGS iterations per solver iteration (default 8; `null`: the joint layout's v1
+    /// value, [`SolverConfig::pgs_iterations`]). At 2 substeps, 4 lets the incline stand creep
+    /// 4 mm/s; each iteration costs ≈ 40 k instructions per control step.
     pub num_internal_pgs_iterations: Option<usize>,
-    /// Internal stabilization iterations (default 1; never 0).
+    /// Internal stabilization (unbiased) iterations per solver iteration (default 3; never 0;
+    /// v1: 1). At 2 substeps, 1 lets the standing robot creep 2–6 mm/s.
     pub num_internal_stabilization_iterations: usize,
-    /// Natural frequency of the contact softness, dynamic and static (Hz, default 300; rapier's
-    /// 60 Hz lets 5 g feet sink 5–17 mm).
+    /// Natural frequency of the contact softness, dynamic and static (Hz, default 1000; v1: 300;
+    /// rapier's 60 Hz lets 5 g feet sink 5–17 mm). At 5 ms substeps 300 Hz shortens the
+    /// open-loop gait's 10 s walk by 7 %.
     pub contact_natural_frequency_hz: f64,
-    /// Damping ratio of the contact softness (default 5, rapier's).
+    /// Damping ratio of the contact softness (default 5, rapier's; 1–10 measured the same).
     pub contact_damping_ratio: f64,
+    /// Factor on the servo stiffness of the impulse hip joints of
+    /// [`JointLayout::PerLegMultibody`] (default 3.5; v1: 2). Calibrated so the standing hips
+    /// sit as far off target as the single multibody's (see `sim_server::robot`).
+    pub impulse_motor_stiffness_factor: f64,
 }
 
 impl Default for SolverConfig {
     fn default() -> Self {
+        Self {
+            num_solver_iterations: 2,
+            num_internal_pgs_iterations: Some(8),
+            num_internal_stabilization_iterations: 3,
+            contact_natural_frequency_hz: 1000.0,
+            contact_damping_ratio: 5.0,
+            impulse_motor_stiffness_factor: 3.5,
+        }
+    }
+}
+
+impl SolverConfig {
+    /// The solver settings before issue 10: 4 substeps, layout-dependent PGS iterations, 1
+    /// stabilization iteration, 300 Hz contacts, hip stiffness factor 2.
+    pub fn v1() -> Self {
         Self {
             num_solver_iterations: 4,
             num_internal_pgs_iterations: None,
             num_internal_stabilization_iterations: 1,
             contact_natural_frequency_hz: 300.0,
             contact_damping_ratio: 5.0,
+            impulse_motor_stiffness_factor: 2.0,
         }
     }
-}
 
-impl SolverConfig {
-    /// Internal PGS iterations for `layout`: the configured number, or the layout's measured
-    /// default — 2 for [`JointLayout::SingleMultibody`] (its joints are exact, the PGS only
-    /// solves contacts and the foot joints), 4 for [`JointLayout::PerLegMultibody`] (its
-    /// impulse hip joints converge from zero every substep, since rapier warm-starts no joint
-    /// that touches a multibody: with 2 the standing robot creeps 2 mm/s on flat ground and
-    /// 13 mm/s on a 5° incline, with 3 still 2.9 mm/s, with 4 0.6 mm/s).
+    /// Internal PGS iterations for `layout`: the configured number, or the layout's v1 value —
+    /// 2 for [`JointLayout::SingleMultibody`] (its joints are exact, the PGS only solves
+    /// contacts and the foot joints), 4 for [`JointLayout::PerLegMultibody`] (at 4 substeps
+    /// its impulse hip joints converge from zero every substep, since rapier warm-starts no
+    /// joint that touches a multibody: with 2 the standing robot creeps 2 mm/s on flat ground
+    /// and 13 mm/s on a 5° incline, with 3 still 2.9 mm/s, with 4 0.6 mm/s).
     pub fn pgs_iterations(&self, layout: JointLayout) -> usize {
         self.num_internal_pgs_iterations.unwrap_or(match layout {
             JointLayout::SingleMultibody => 2,
@@ -152,8 +179,8 @@ pub struct SimConfig {
     pub physics_substeps: u32,
     /// Solver settings.
     pub solver: SolverConfig,
-    /// Joint layout of the robot in rapier (default `single-multibody`; `per-leg-multibody` is
-    /// ≈ 1.5× faster and slightly less stiff, see `sim_server::robot`).
+    /// Joint layout of the robot in rapier (default `per-leg-multibody`; `single-multibody`
+    /// with [`SolverConfig::v1`] is the physics before issue 10, see `sim_server::robot`).
     pub joint_layout: JointLayout,
     /// Servo settings.
     pub servo: ServoConfig,
@@ -178,7 +205,7 @@ impl Default for SimConfig {
             control_dt_s: 0.01,
             physics_substeps: 1,
             solver: SolverConfig::default(),
-            joint_layout: JointLayout::SingleMultibody,
+            joint_layout: JointLayout::PerLegMultibody,
             servo: ServoConfig::default(),
             ground_friction: 0.8,
             contact_threshold_n: 1.0,
@@ -214,6 +241,16 @@ pub enum ConfigError {
 }
 
 impl SimConfig {
+    /// The default physics before issue 10: one multibody, [`SolverConfig::v1`]
+    /// (`sim-server/configs/v1-single-multibody.json` is the same as a file).
+    pub fn v1() -> Self {
+        Self {
+            joint_layout: JointLayout::SingleMultibody,
+            solver: SolverConfig::v1(),
+            ..Self::default()
+        }
+    }
+
     /// Reads a JSON config file; fields not given keep their defaults.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
@@ -276,6 +313,10 @@ impl SimConfig {
                 "must be ≥ 1 (0 lets contacts drift)",
             );
         }
+        if !pos(self.solver.impulse_motor_stiffness_factor) {
+            let v = self.solver.impulse_motor_stiffness_factor.to_string();
+            return bad("solver.impulse_motor_stiffness_factor", v, "must be > 0");
+        }
         if !pos(self.solver.contact_natural_frequency_hz) {
             let v = self.solver.contact_natural_frequency_hz.to_string();
             return bad("solver.contact_natural_frequency_hz", v, "must be > 0");
@@ -331,21 +372,27 @@ mod tests {
     }
 
     #[test]
-    fn joint_layout_is_kebab_case_and_sets_pgs_default() {
-        let c =
-            SimConfig::from_json_str(r#"{"joint_layout": "per-leg-multibody"}"#, "c.json").unwrap();
-        assert_eq!(c.joint_layout, JointLayout::PerLegMultibody);
-        assert_eq!(c.solver.pgs_iterations(c.joint_layout), 4);
+    fn joint_layout_is_kebab_case_and_null_pgs_is_the_layouts_v1_value() {
         let d = SimConfig::default();
-        assert_eq!(d.joint_layout, JointLayout::SingleMultibody);
-        assert_eq!(d.solver.pgs_iterations(d.joint_layout), 2);
-        let e = SimConfig::from_json_str(
-            r#"{"joint_layout": "per-leg-multibody", "solver": {"num_internal_pgs_iterations": 3}}"#,
+        assert_eq!(d.joint_layout, JointLayout::PerLegMultibody);
+        assert_eq!(d.solver.pgs_iterations(d.joint_layout), 8);
+        let c = SimConfig::from_json_str(
+            r#"{"joint_layout": "single-multibody", "solver": {"num_internal_pgs_iterations": null}}"#,
             "c.json",
         )
         .unwrap();
-        assert_eq!(e.solver.pgs_iterations(e.joint_layout), 3);
+        assert_eq!(c.joint_layout, JointLayout::SingleMultibody);
+        assert_eq!(c.solver.pgs_iterations(c.joint_layout), 2);
+        let v1 = SimConfig::v1();
+        assert_eq!(v1.solver.pgs_iterations(JointLayout::PerLegMultibody), 4);
         assert!(SimConfig::from_json_str(r#"{"joint_layout": "perleg"}"#, "c.json").is_err());
+    }
+
+    #[test]
+    fn shipped_v1_file_is_the_v1_config() {
+        let text = include_str!("../../sim-server/configs/v1-single-multibody.json");
+        let c = SimConfig::from_json_str(text, "v1-single-multibody.json").unwrap();
+        assert_eq!(c, SimConfig::v1());
     }
 
     #[test]

@@ -24,7 +24,7 @@
 //!   Only one iterative joint sits in each chain, between the 1.375 kg base and the 0.38 kg
 //!   leg (all-impulse chains reach 0.05 kg links and fail). The hip angle is read from the
 //!   relative pose of base and hip ([`revolute_state`]); its motor needs a stiffness factor
-//!   ([`IMPULSE_MOTOR_STIFFNESS_FACTOR`]) and 4 PGS iterations (`SolverConfig::pgs_iterations`):
+//!   ([`ServoGains::impulse_kp_factor`]) and 4 PGS iterations (`SolverConfig::pgs_iterations`):
 //!   rapier warm-starts no joint touching a multibody, so the hip constraint restarts from zero
 //!   every substep.
 //!
@@ -70,35 +70,47 @@ pub enum RevoluteHandle {
     Impulse(ImpulseJointHandle),
 }
 
-/// Factor on the servo stiffness handed to rapier for an impulse revolute joint, so that it
-/// acts as the same `kp` as a multibody joint's motor.
-///
-/// rapier's multibody motor drives the coordinate error `q − q*`; its impulse-joint angular
-/// motor on a joint touching a multibody (`motor_angular_generic`) drives
-/// `sin(q/2) − sin(q*/2) ≈ (q − q*)/2`, half the error, hence half the stiffness (within 5 %
-/// over the hip range ±0.6 rad). The damping term acts on the full relative angular velocity
-/// and needs no factor. Measured on the robot standing 3 s, per-leg layout: with factor 1 the
-/// front hips sit 0.028 rad off target and the base stands 0.1857 m high, with 2 0.019 rad and
-/// 0.1860 m (the single multibody: 0.011 rad, 0.1859 m).
-pub const IMPULSE_MOTOR_STIFFNESS_FACTOR: f32 = 2.0;
+/// Servo gains handed to rapier each control step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoGains {
+    /// Stiffness (N·m/rad).
+    pub kp: f32,
+    /// Damping (N·m·s/rad).
+    pub kd: f32,
+    /// Factor on `kp` for an impulse revolute joint (`SolverConfig::impulse_motor_stiffness_factor`),
+    /// so that it holds like a multibody joint's motor of stiffness `kp`.
+    ///
+    /// rapier's multibody motor drives the coordinate error `q − q*`; its impulse-joint angular
+    /// motor on a joint touching a multibody (`motor_angular_generic`) drives
+    /// `sin(q/2) − sin(q*/2) ≈ (q − q*)/2`, half the error, hence at least a factor 2. The
+    /// rest depends on the substep: the two motors are discretized differently. Measured on
+    /// the robot standing 3 s, hip errors FL/FR/BL/BR (rad): single multibody (v1 solver)
+    /// +0.0115/−0.0107/+0.0065/−0.0061; per-leg at 4 substeps with factor 2
+    /// +0.019/−0.017/+0.002/−0.003; per-leg at 2 substeps (the default solver) with factor 2
+    /// +0.0184/−0.0177/+0.0111/−0.0113, 3 +0.0130/−0.0123/+0.0080/−0.0082,
+    /// 3.5 +0.0114/−0.0108/+0.0070/−0.0072, 4 +0.0102/−0.0096/+0.0062/−0.0064. The damping
+    /// term acts on the full relative angular velocity and needs no factor.
+    pub impulse_kp_factor: f32,
+}
 
-/// Sets the position servo of a revolute joint: target `q_rad` about the joint axis, gains `kp`
-/// (N·m/rad) and `kd` (N·m·s/rad); the motor model and torque limit were set at spawn.
-pub fn set_servo_target(world: &mut PhysicsWorld, h: RevoluteHandle, q_rad: f32, kp: f32, kd: f32) {
+/// Sets the position servo of a revolute joint: target `q_rad` about the joint axis, with
+/// `gains`; the motor model and torque limit were set at spawn.
+pub fn set_servo_target(world: &mut PhysicsWorld, h: RevoluteHandle, q_rad: f32, gains: ServoGains) {
     match h {
         RevoluteHandle::Multibody(h) => {
             if let Some((mb, link_id)) = world.multibody_joints.get_mut(h) {
                 if let Some(link) = mb.link_mut(link_id) {
                     link.joint
                         .data
-                        .set_motor_position(JointAxis::AngX, q_rad, kp, kd);
+                        .set_motor_position(JointAxis::AngX, q_rad, gains.kp, gains.kd);
                 }
             }
         }
         RevoluteHandle::Impulse(h) => {
             if let Some(j) = world.impulse_joints.get_mut(h, false) {
-                let kp = kp * IMPULSE_MOTOR_STIFFNESS_FACTOR;
-                j.data.set_motor_position(JointAxis::AngX, q_rad, kp, kd);
+                let kp = gains.kp * gains.impulse_kp_factor;
+                j.data
+                    .set_motor_position(JointAxis::AngX, q_rad, kp, gains.kd);
             }
         }
     }

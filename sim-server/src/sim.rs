@@ -186,13 +186,12 @@ impl Sim {
             });
         }
         let mut clipped = 0u32;
-        let kp = self.cfg.servo.kp_nm_per_rad as f32;
-        let kd = self.cfg.servo.kd_nm_s_per_rad as f32;
+        let gains = servo_gains(&self.cfg);
         for (i, h) in self.robot.joints.iter().enumerate() {
             let [lo, hi] = self.robot.limits_rad[i];
             let q = q_target[i].clamp(lo, hi);
             clipped += u32::from(q != q_target[i]);
-            robot::set_servo_target(&mut self.world, *h, q as f32, kp, kd);
+            robot::set_servo_target(&mut self.world, *h, q as f32, gains);
         }
 
         let prev_x = self.sample.truth.base_pos_f_world[0];
@@ -400,6 +399,14 @@ impl Sim {
     }
 }
 
+fn servo_gains(cfg: &SimConfig) -> robot::ServoGains {
+    robot::ServoGains {
+        kp: cfg.servo.kp_nm_per_rad as f32,
+        kd: cfg.servo.kd_nm_s_per_rad as f32,
+        impulse_kp_factor: cfg.solver.impulse_motor_stiffness_factor as f32,
+    }
+}
+
 fn integration_parameters(cfg: &SimConfig) -> IntegrationParameters {
     let mut p = IntegrationParameters {
         dt: (cfg.control_dt_s / f64::from(cfg.physics_substeps)) as f32,
@@ -489,14 +496,9 @@ fn build_world(
         cfg.servo.max_torque_nm,
     );
     // Servos start holding the standing pose.
+    let gains = servo_gains(cfg);
     for (i, h) in model.joints.iter().enumerate() {
-        robot::set_servo_target(
-            &mut world,
-            *h,
-            stand[i] as f32,
-            cfg.servo.kp_nm_per_rad as f32,
-            cfg.servo.kd_nm_s_per_rad as f32,
-        );
+        robot::set_servo_target(&mut world, *h, stand[i] as f32, gains);
     }
     (world, model, ground, scales)
 }

@@ -1,5 +1,6 @@
-//! The simulation core against the paper's Tables I–II and the determinism contract, for both
-//! joint layouts (the `_per_leg` tests run the same checks with `PerLegMultibody`).
+//! The simulation core against the paper's Tables I–II and the determinism contract, for the
+//! default physics and for the v1 physics (`SimConfig::v1()`: single multibody, 4 substeps;
+//! the `_v1` tests run the same checks with it).
 
 use shared_types::config::{GrfMode, JointLayout, SimConfig};
 use shared_types::robot::RobotDescription;
@@ -9,8 +10,6 @@ use sim_server::stand::{stand, StandReport};
 use sim_server::terrain::TerrainLayout;
 use sim_server::{Sim, StepError};
 
-const PER_LEG: JointLayout = JointLayout::PerLegMultibody;
-
 fn sim_with(cfg: SimConfig) -> Sim {
     let layout = TerrainLayout {
         x_max_m: 8.0,
@@ -19,38 +18,31 @@ fn sim_with(cfg: SimConfig) -> Sim {
     Sim::with_layout(RobotDescription::bundled(), cfg, layout).unwrap()
 }
 
-fn layout_sim(joint_layout: JointLayout) -> Sim {
-    sim_with(SimConfig {
-        joint_layout,
-        ..SimConfig::default()
-    })
-}
-
 fn sim() -> Sim {
-    layout_sim(JointLayout::default())
+    sim_with(SimConfig::default())
 }
 
-fn stand_on(layout: JointLayout, incline_deg: f64) -> StandReport {
-    stand(&mut layout_sim(layout), incline_deg.to_radians(), 3.0)
+fn stand_on(cfg: SimConfig, incline_deg: f64) -> StandReport {
+    stand(&mut sim_with(cfg), incline_deg.to_radians(), 3.0)
 }
 
-fn check_weight(layout: JointLayout) {
-    let r = stand_on(layout, 0.0);
+fn check_weight(cfg: SimConfig) {
+    let r = stand_on(cfg, 0.0);
     assert!((r.weight_n - 28.6).abs() <= 0.3, "weight {}", r.weight_n);
 }
 
 #[test]
 fn weight_is_the_papers() {
-    check_weight(JointLayout::SingleMultibody);
+    check_weight(SimConfig::default());
 }
 
 #[test]
-fn weight_is_the_papers_per_leg() {
-    check_weight(PER_LEG);
+fn weight_is_the_papers_v1() {
+    check_weight(SimConfig::v1());
 }
 
-fn check_flat(layout: JointLayout) {
-    let r = stand_on(layout, 0.0);
+fn check_flat(cfg: SimConfig) {
+    let r = stand_on(cfg, 0.0);
     let w = r.weight_n;
     let [fx, fy, fz] = r.total_n;
     assert!((fz - w).abs() <= 0.02 * w, "Fz {fz} vs W {w}");
@@ -71,16 +63,16 @@ fn check_flat(layout: JointLayout) {
 
 #[test]
 fn flat_ground_grf_sums_to_weight() {
-    check_flat(JointLayout::SingleMultibody);
+    check_flat(SimConfig::default());
 }
 
 #[test]
-fn flat_ground_grf_sums_to_weight_per_leg() {
-    check_flat(PER_LEG);
+fn flat_ground_grf_sums_to_weight_v1() {
+    check_flat(SimConfig::v1());
 }
 
-fn check_incline(layout: JointLayout) {
-    let r = stand_on(layout, 5.0);
+fn check_incline(cfg: SimConfig) {
+    let r = stand_on(cfg, 5.0);
     let w = r.weight_n;
     assert!(
         (r.resultant_n - w).abs() <= 0.02 * w,
@@ -92,17 +84,17 @@ fn check_incline(layout: JointLayout) {
 
 #[test]
 fn five_degree_incline_leans_five_degrees() {
-    check_incline(JointLayout::SingleMultibody);
+    check_incline(SimConfig::default());
 }
 
 #[test]
-fn five_degree_incline_leans_five_degrees_per_leg() {
-    check_incline(PER_LEG);
+fn five_degree_incline_leans_five_degrees_v1() {
+    check_incline(SimConfig::v1());
 }
 
-fn check_grf_truth(layout: JointLayout) {
+fn check_grf_truth(cfg: &SimConfig) {
     for deg in [0.0, 5.0] {
-        let r = stand_on(layout, deg);
+        let r = stand_on(cfg.clone(), deg);
         let w = r.weight_n;
         for a in 0..3 {
             let d = r.total_n[a] - r.contact_total_n[a];
@@ -113,30 +105,29 @@ fn check_grf_truth(layout: JointLayout) {
 
 #[test]
 fn foot_joint_grf_matches_contact_truth() {
-    check_grf_truth(JointLayout::SingleMultibody);
+    check_grf_truth(&SimConfig::default());
 }
 
 #[test]
-fn foot_joint_grf_matches_contact_truth_per_leg() {
-    check_grf_truth(PER_LEG);
+fn foot_joint_grf_matches_contact_truth_v1() {
+    check_grf_truth(&SimConfig::v1());
 }
 
-/// The per-leg layout reads its impulse hip joints from body poses: at rest it must read what
-/// the single multibody reads from its coordinates, with the same sign (hips posed at ±0.2 rad,
+/// The per-leg layout (default) reads its impulse hip joints from body poses: at rest it must
+/// read what the single multibody (v1) reads from its coordinates, with the same sign (hips posed at ±0.2 rad,
 /// the other joints at the stand pose), and after standing 1 s the two still agree closely.
 #[test]
 fn per_leg_joint_angles_match_the_multibody_at_rest() {
     for hip in [0.2, -0.2] {
         let mut q_stand = SimConfig::default().stand_q_joint;
         q_stand[0] = hip;
-        let mk = |joint_layout| {
+        let mk = |base: SimConfig| {
             sim_with(SimConfig {
-                joint_layout,
                 stand_q_joint: q_stand,
-                ..SimConfig::default()
+                ..base
             })
         };
-        let (mut single, mut per_leg) = (mk(JointLayout::SingleMultibody), mk(PER_LEG));
+        let (mut single, mut per_leg) = (mk(SimConfig::v1()), mk(SimConfig::default()));
         single.reset(&Scenario::flat(), 0);
         per_leg.reset(&Scenario::flat(), 0);
         let targets = single.stand_targets();
@@ -185,14 +176,14 @@ fn run(sim: &mut Sim, scenario: &Scenario, seed: u64, steps: u64) -> u64 {
     sim.state_hash()
 }
 
-fn check_determinism(layout: JointLayout) {
+fn check_determinism(cfg: SimConfig) {
     let rough = Scenario::on(Terrain::Rough {
         max_height_m: 0.104,
     });
-    let mut a = layout_sim(layout);
+    let mut a = sim_with(cfg.clone());
     let h1 = run(&mut a, &rough, 42, 2000);
     let h2 = run(&mut a, &rough, 42, 2000);
-    let h3 = run(&mut layout_sim(layout), &rough, 42, 2000);
+    let h3 = run(&mut sim_with(cfg), &rough, 42, 2000);
     assert_eq!(h1, h2, "same sim, reset");
     assert_eq!(h1, h3, "fresh sim");
     let other = run(&mut a, &rough, 43, 2000);
@@ -201,25 +192,29 @@ fn check_determinism(layout: JointLayout) {
 
 #[test]
 fn same_inputs_same_state_hash() {
-    check_determinism(JointLayout::SingleMultibody);
+    check_determinism(SimConfig::default());
 }
 
 #[test]
-fn same_inputs_same_state_hash_per_leg() {
-    check_determinism(PER_LEG);
+fn same_inputs_same_state_hash_v1() {
+    check_determinism(SimConfig::v1());
 }
 
 #[test]
 fn layouts_are_different_physics() {
     let flat = Scenario::flat();
-    let a = run(&mut layout_sim(JointLayout::SingleMultibody), &flat, 1, 50);
-    let b = run(&mut layout_sim(PER_LEG), &flat, 1, 50);
+    let single = SimConfig {
+        joint_layout: JointLayout::SingleMultibody,
+        ..SimConfig::default()
+    };
+    let a = run(&mut sim_with(single), &flat, 1, 50);
+    let b = run(&mut sim(), &flat, 1, 50);
     assert_ne!(a, b, "the config's joint layout reaches the world");
 }
 
 #[test]
-fn per_leg_layout_trots_upright() {
-    let mut s = layout_sim(PER_LEG);
+fn default_physics_trots_upright() {
+    let mut s = sim();
     s.reset(&Scenario::flat(), 0);
     let stand = s.stand_targets();
     for k in 0..500 {
