@@ -10,9 +10,12 @@
 //! - [`sim`]: the step API.
 //! - [`stand`]: the GRF verification of Tables I–II.
 //! - [`serve`]: the shared-memory service (lockstep and realtime).
-//! - [`bench`](mod@bench): control steps per second.
+//! - [`bench`](mod@bench): control steps per second, interleaved comparisons.
+//! - [`callgrind`]: instructions per control step under valgrind.
+//! - [`walk`]: the walking GRF check (foot-joint sensor against contact truth while walking).
 
 pub mod bench;
+pub mod callgrind;
 pub mod convert;
 pub mod reward;
 pub mod robot;
@@ -21,5 +24,6 @@ pub mod serve;
 pub mod sim;
 pub mod stand;
 pub mod terrain;
+pub mod walk;
 
 pub use sim::{Sim, StepError};

@@ -1,7 +1,8 @@
 //! `sim-server`: the quadruped's world as a command.
 //!
-//! - `stand`: the GRF verification of paper Tables I–II.
-//! - `bench`: single-thread control steps per second (physics + sensors).
+//! - `stand`: the GRF verification of paper Tables I–II; `stand --walk`: the walking GRF check.
+//! - `bench`: single-thread control steps per second (physics + sensors), interleaved
+//!   comparisons, and instructions per step under callgrind.
 //! - `serve`: the long-running shared-memory service (see `serve` module docs).
 
 use anyhow::{Context, Result};
@@ -9,8 +10,8 @@ use clap::{Args, Parser, Subcommand};
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
-use sim_server::{bench, stand, Sim};
-use std::path::PathBuf;
+use sim_server::{bench, callgrind, stand, walk, Sim};
+use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
 #[command(
@@ -38,23 +39,46 @@ struct Common {
 #[derive(Subcommand)]
 enum Command {
     /// Drop the robot, let it settle, and print the per-foot GRFs like the paper's Table I/II.
+    /// With --walk: the walking GRF check instead (open-loop gait on flat ground; RMS of the
+    /// foot-joint reading minus the contact truth, base frame, as % of the weight).
     Stand {
         /// Tilt the ground by DEG about the y axis (the robot faces uphill).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, conflicts_with = "walk")]
         incline: f64,
-        /// How long to stand (s); forces are averaged over the last 0.5 s.
-        #[arg(long, default_value_t = 3.0)]
-        seconds: f64,
+        /// How long to stand (s, default 3; forces are averaged over the last 0.5 s), or to
+        /// walk with --walk (default 10 s = 1000 control steps).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Walk the open-loop gait (θ = 0) instead of standing.
+        #[arg(long)]
+        walk: bool,
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
     },
-    /// Measure control steps per second (physics + sensors) on flat ground and on the
+    /// Measure control steps per second (physics + sensors) on flat ground, then on the
     /// 0.104 m heightfield, with gait-like joint targets.
     Bench {
         /// Control steps per terrain.
         #[arg(long, default_value_t = 5000)]
         steps: u64,
+        /// Run only this terrain, untimed (what the --callgrind children run).
+        #[arg(long)]
+        only: Option<Terrain>,
+        /// Also count instructions per control step: re-run this binary under valgrind's
+        /// callgrind for two step counts per terrain and subtract (needs valgrind).
+        #[arg(long)]
+        callgrind: bool,
+        /// The two step counts --callgrind subtracts.
+        #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [100u64, 300])]
+        callgrind_steps: Vec<u64>,
+        /// Compare against this config (B; A is --config or the default): timings interleaved
+        /// A B A B …, each ratio B/A reported as median and spread.
+        #[arg(long)]
+        compare: Option<PathBuf>,
+        /// Timed runs per terrain (pairs with --compare).
+        #[arg(long, default_value_t = 1)]
+        repeats: usize,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -106,23 +130,138 @@ fn load(common: &Common) -> Result<Sim> {
     Ok(Sim::new(desc, cfg)?)
 }
 
+struct BenchArgs<'a> {
+    steps: u64,
+    callgrind: bool,
+    callgrind_steps: [u64; 2],
+    compare: Option<&'a Path>,
+    repeats: usize,
+    json: bool,
+}
+
+/// `sim-server bench`: flat then rough, timed (interleaved with `--compare` when given), then
+/// the callgrind counts when asked.
+fn run_bench(common: &Common, sim: &mut Sim, args: BenchArgs) -> Result<()> {
+    let real_time = 1.0 / sim.config().control_dt_s;
+    let names = ["flat", "rough"];
+    let mut other = match args.compare {
+        Some(path) => {
+            let desc =
+                RobotDescription::load(common.urdf.as_deref()).context("loading the robot")?;
+            let cfg = SimConfig::from_file(path).context("loading the --compare config")?;
+            Some(Sim::new(desc, cfg)?)
+        }
+        None => None,
+    };
+    let mut timed = serde_json::Map::new();
+    let mut text = format!(
+        "control steps per second (physics + sensors, one thread, {} steps each, {} repeats)\n",
+        args.steps, args.repeats
+    );
+    for (name, terrain) in names.iter().zip(bench::TERRAINS) {
+        match other.as_mut() {
+            None => {
+                let s = bench::repeated(sim, terrain, args.steps, args.repeats);
+                text += &format!(
+                    "  {name:<6} {:>8.0} steps/s = {:>6.1} x real time  (median; {:.0}–{:.0})\n",
+                    s.median,
+                    s.median / real_time,
+                    s.min,
+                    s.max
+                );
+                timed.insert(format!("{name}_steps_per_s"), serde_json::json!(s.median));
+                timed.insert(format!("{name}_steps_per_s_spread"), serde_json::json!(s));
+            }
+            Some(b) => {
+                let c = bench::interleaved(sim, b, terrain, args.steps, args.repeats);
+                let r = &c.speedup_b_over_a;
+                text += &format!(
+                    "  {name:<6} A {:>8.0}  B {:>8.0} steps/s (medians); B/A {:.3} (median of {} interleaved pairs, {:.3}–{:.3})\n",
+                    c.a_steps_per_s.median,
+                    c.b_steps_per_s.median,
+                    r.median,
+                    r.values.len(),
+                    r.min,
+                    r.max
+                );
+                timed.insert(
+                    format!("{name}_steps_per_s"),
+                    serde_json::json!(c.a_steps_per_s.median),
+                );
+                timed.insert(format!("{name}_comparison"), serde_json::json!(c));
+            }
+        }
+    }
+    timed.insert("real_time_steps_per_s".into(), serde_json::json!(real_time));
+    if args.callgrind {
+        let exe = std::env::current_exe().context("locating this binary")?;
+        let a = callgrind::per_step(&exe, common.config.as_deref(), args.callgrind_steps)?;
+        text += &format!(
+            "instructions per control step (callgrind, {} minus {} steps): flat {:.3} M, rough {:.3} M, mean {:.3} M\n",
+            a.steps[1],
+            a.steps[0],
+            a.flat / 1e6,
+            a.rough / 1e6,
+            a.mean / 1e6
+        );
+        timed.insert("instructions_per_step".into(), serde_json::json!(a));
+        if let Some(path) = args.compare {
+            let b = callgrind::per_step(&exe, Some(path), args.callgrind_steps)?;
+            text += &format!(
+                "  B ({}): flat {:.3} M, rough {:.3} M, mean {:.3} M; A/B {:.3}\n",
+                path.display(),
+                b.flat / 1e6,
+                b.rough / 1e6,
+                b.mean / 1e6,
+                a.mean / b.mean
+            );
+            timed.insert("compare_instructions_per_step".into(), serde_json::json!(b));
+        }
+    } else if !args.json {
+        let hint = if callgrind::available() {
+            "add --callgrind for instructions per step (valgrind is installed)"
+        } else {
+            "instructions per step need valgrind (then: --callgrind)"
+        };
+        text += &format!("  ({hint})\n");
+    }
+    if args.json {
+        println!("{}", serde_json::Value::Object(timed));
+    } else {
+        print!("{text}");
+    }
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Stand {
             incline,
             seconds,
+            walk,
             json,
         } => {
             anyhow::ensure!(
                 incline.is_finite() && incline.abs() < 45.0,
                 "--incline {incline}: must be a finite angle below 45 degrees"
             );
+            let seconds = seconds.unwrap_or(if walk { 10.0 } else { 3.0 });
             anyhow::ensure!(
                 seconds.is_finite() && seconds > 0.0,
                 "--seconds {seconds}: must be > 0"
             );
             let mut sim = load(&cli.common)?;
+            if walk {
+                let steps = (seconds / sim.config().control_dt_s).round() as u64;
+                let r = walk::walk(&mut sim, steps)?;
+                if json {
+                    println!("{}", serde_json::to_string(&r)?);
+                } else {
+                    print!("{}", r.text());
+                }
+                return Ok(());
+            }
             let r = stand::stand(&mut sim, incline.to_radians(), seconds);
             if json {
                 let feet: serde_json::Map<String, serde_json::Value> = shared_types::LEGS
@@ -137,6 +276,7 @@ fn main() -> Result<()> {
                     "angle_deg": r.angle_deg,
                     "contact_total_n": r.contact_total_n,
                     "base_height_m": r.base_height_m,
+                    "creep_last_s_m": r.creep_last_s_m,
                 });
                 println!("{v}");
             } else {
@@ -150,40 +290,32 @@ fn main() -> Result<()> {
                 print!("{}", r.table(&title));
             }
         }
-        Command::Bench { steps, json } => {
+        Command::Bench {
+            steps,
+            only,
+            callgrind,
+            callgrind_steps,
+            compare,
+            repeats,
+            json,
+        } => {
             let mut sim = load(&cli.common)?;
-            let flat = bench::steps_per_second(&mut sim, Terrain::Flat, 1, steps);
-            let rough = bench::steps_per_second(
-                &mut sim,
-                Terrain::Rough {
-                    max_height_m: 0.104,
-                },
-                1,
-                steps,
-            );
-            let real_time = 1.0 / sim.config().control_dt_s;
-            if json {
-                println!(
-                    "{}",
-                    serde_json::json!({
-                        "flat_steps_per_s": flat,
-                        "rough_steps_per_s": rough,
-                        "real_time_steps_per_s": real_time,
-                    })
-                );
-            } else {
-                println!(
-                    "control steps per second (physics + sensors, one thread, {steps} steps each)"
-                );
-                println!(
-                    "  flat ground        {flat:>10.0}  = {:>6.1} x real time",
-                    flat / real_time
-                );
-                println!(
-                    "  rough 0.104 m      {rough:>10.0}  = {:>6.1} x real time",
-                    rough / real_time
-                );
+            if let Some(terrain) = only {
+                bench::run_steps(&mut sim, terrain, bench::SEED, steps);
+                return Ok(());
             }
+            run_bench(
+                &cli.common,
+                &mut sim,
+                BenchArgs {
+                    steps,
+                    callgrind,
+                    callgrind_steps: [callgrind_steps[0], callgrind_steps[1]],
+                    compare: compare.as_deref(),
+                    repeats,
+                    json,
+                },
+            )?;
         }
         Command::Serve {
             instance,

@@ -95,7 +95,12 @@ pub struct ServoGains {
 
 /// Sets the position servo of a revolute joint: target `q_rad` about the joint axis, with
 /// `gains`; the motor model and torque limit were set at spawn.
-pub fn set_servo_target(world: &mut PhysicsWorld, h: RevoluteHandle, q_rad: f32, gains: ServoGains) {
+pub fn set_servo_target(
+    world: &mut PhysicsWorld,
+    h: RevoluteHandle,
+    q_rad: f32,
+    gains: ServoGains,
+) {
     match h {
         RevoluteHandle::Multibody(h) => {
             if let Some((mb, link_id)) = world.multibody_joints.get_mut(h) {

@@ -298,3 +298,36 @@ fn randomized_dynamics_change_mass_deterministically() {
     assert_ne!(m5, m6);
     assert!((m5 - 2.915).abs() < 0.2 * 2.915 + 1e-9, "mass {m5} {m6}");
 }
+
+/// The walking GRF check (issue 10): while the open-loop gait walks 1000 steps on flat ground,
+/// the foot-joint GRF sensor stays close to the contact truth. Measured RMS |F_joint −
+/// F_contact| (base frame): 4.84 % of the weight with the default physics, 9.26 % with the v1
+/// physics (its joint reading is the last of 4 substeps, the contact truth the whole step).
+/// Bound: 6 % for the default, 11 % for v1.
+#[test]
+fn walking_grf_matches_contact_truth() {
+    for (cfg, bound) in [(SimConfig::default(), 6.0), (SimConfig::v1(), 11.0)] {
+        let r = sim_server::walk::walk(&mut sim_with(cfg.clone()), 1000).unwrap();
+        assert_eq!(r.steps, 1000);
+        assert!(!r.fallen);
+        assert!(
+            r.grf_rms_pct_of_weight <= bound,
+            "{:?}: walking GRF RMS {} % of the weight",
+            cfg.joint_layout,
+            r.grf_rms_pct_of_weight
+        );
+    }
+}
+
+/// The open-loop gait walks as far with the default physics as with the v1 physics
+/// (3.261 m in 1000 steps): within 5 % (measured 3.241 m).
+#[test]
+fn open_loop_gait_walks_as_far_as_with_v1_physics() {
+    let r = sim_server::walk::walk(&mut sim(), 1000).unwrap();
+    assert!(
+        (r.distance_m - 3.261).abs() <= 0.05 * 3.261,
+        "walked {} m",
+        r.distance_m
+    );
+    assert!(r.lateral_m.abs() < 0.2, "drifted {} m", r.lateral_m);
+}
