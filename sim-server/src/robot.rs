@@ -15,34 +15,53 @@
 //!   to the contact-impulse truth within 2 % of the weight.
 //!
 //! # Joint layouts ([`JointLayout`])
-//! - `SingleMultibody` (default): one multibody rooted at the base, 18 dofs. Every substep
-//!   rapier rebuilds its dense 18×18 articulated mass matrix (two 18×18 quadratic forms per
-//!   link, 13 links) and LU-solves it: 55 % of a control step under callgrind.
-//! - `PerLegMultibody`: the base is a plain rigid body; each leg's hip link roots its own
+//! - `SingleMultibody` (the v1 default, `SimConfig::v1`): one multibody rooted at the base, 18
+//!   dofs. Every substep rapier rebuilds its dense 18×18 articulated mass matrix (two 18×18
+//!   quadratic forms per link, 13 links) and LU-solves it: 55 % of a v1 control step.
+//! - `PerLegMultibody` (default): the base is a plain rigid body; each leg's hip link roots its own
 //!   multibody (6 free + upper + lower = 8 dofs, 3 links), and the hip abduction joint
 //!   (base → hip) is an impulse revolute joint with the same ForceBased servo motor and limits.
 //!   Only one iterative joint sits in each chain, between the 1.375 kg base and the 0.38 kg
 //!   leg (all-impulse chains reach 0.05 kg links and fail). The hip angle is read from the
 //!   relative pose of base and hip ([`revolute_state`]); its motor needs a stiffness factor
-//!   ([`ServoGains::impulse_kp_factor`]) and 4 PGS iterations (`SolverConfig::pgs_iterations`):
-//!   rapier warm-starts no joint touching a multibody, so the hip constraint restarts from zero
-//!   every substep.
+//!   ([`ServoGains::impulse_kp_factor`]) and more PGS iterations than the single multibody
+//!   (`SolverConfig`): rapier warm-starts no joint touching a multibody, so the hip
+//!   constraint restarts from zero every substep.
 //!
-//! Measured (`sim-server bench`, `stand`, `stand --incline 5`, `trainer rollout`; callgrind
-//! instructions per control step are the stable figure, wall clock on the shared 2-core
-//! machine varies ±20 %):
+//! Measured (`sim-server bench --callgrind`, `stand`, `stand --incline 5`, `stand --walk`,
+//! `trainer rollout`; callgrind instructions per control step, flat/rough mean, are the stable
+//! figure; "creep" is the base's movement in the last second of a 3 s stand, flat / 5°; "walk"
+//! the open-loop gait's 1000 steps on flat ground, forward and sideways; "GRF RMS" the walking
+//! GRF check, % of the weight):
 //!
-//! | layout, settings | instr/step | flat steps/s | height | Fz − W | creep | 5° θ | trot 10 s |
-//! | --- | --- | --- | --- | --- | --- | --- | --- |
-//! | single, 4 it, 2 PGS (default) | 3.10 M | 3.6–4.7k | 0.1859 m | −0.20 N | 0.25 mm/s | 5.008° | 3.26 m, −0.05 |
-//! | per-leg, 4 it, 4 PGS, factor 2 | 2.06 M | 7.0–8.0k | 0.1860 m | −0.20 N | 0.62 mm/s | 4.991° | 3.05 m, −0.10 |
-//! | per-leg, 4 it, 2 PGS, factor 1 | 1.91 M | 5.8k | 0.1750 m | −0.20 N | 4.5 mm/s | 5.411° | 2.94 m, −0.94 |
-//! | per-leg, 4 it, 3 PGS, factor 2 | 1.98 M | 7.9k | 0.1846 m | −0.20 N | 2.9 mm/s | 4.929° | 3.01 m, −0.09 |
-//! | per-leg, 3 it, 4 PGS, factor 2 | 1.61 M | 6.4k | 0.1856 m | −0.20 N | 1.3 mm/s | 5.008° | 3.04 m, −0.09 |
+//! | layout, substeps, PGS + stab. iterations, contact Hz, hip factor | instr/step | Fz − W | creep mm/s | 5° θ | walk m | GRF RMS |
+//! | --- | --- | --- | --- | --- | --- | --- |
+//! | single, 4, 2 + 1, 300 (v1 default) | 3.10 M | −0.20 N | 0.25 / 0.06 | 5.008° | 3.261, −0.05 | 9.3 % |
+//! | per-leg, 4, 4 + 1, 300, 2 (v1 option) | 2.06 M | −0.20 N | 0.62 / 0.43 | 4.991° | 3.053, −0.10 | 9.1 % |
+//! | **per-leg, 2, 8 + 3, 1000, 3.5 (default)** | **1.39 M** | −0.20 N | 0.24 / 0.09 | 4.969° | 3.241, −0.04 | 4.8 % |
+//! | per-leg, 2, 8 + 4, 1000, 3.5 | 1.44 M | −0.20 N | 0.24 / 0.24 | 5.009° | 3.254, +0.01 | |
+//! | per-leg, 2, 8 + 4, 1000, 2 | 1.44 M | −0.20 N | 0.21 / 0.21 | 4.964° | 3.119, −0.06 | |
+//! | per-leg, 2, 8 + 4, 300, 2 | | −0.20 N | 0.20 / 0.16 | 5.020° | 2.987, −0.34 | |
+//! | per-leg, 2, 8 + 2, 1000, 3.5 | | −0.20 N | 0.33 / 1.76 | 4.865° | 3.211, −0.16 | |
+//! | per-leg, 2, 6 + 3, 1000, 3.5 | | −0.20 N | 0.88 / 0.18 | 4.900° | 3.291, −0.13 | |
+//! | per-leg, 2, 4 + 2, 300, 2 | | −0.20 N | 2.86 / 2.90 | 4.940° | 2.810, +0.06 | |
+//! | single, 2, 8 + 4, 300 | 1.98 M | −0.20 N | 0.08 / 0.20 | 5.004° | 3.028, +0.01 | |
+//! | single, 2, 4 + 4, 300 | 1.86 M | −0.20 N | 0.36 / 0.60 | 5.012° | 2.956, −0.01 | |
+//! | single, 2, 8 + 1, 300 | | −0.19 N | 2.34 / 6.43 | 5.805° | 3.633, +0.28 | |
+//! | single, 3, 4 + 1, 300 | | −0.19 N | 1.24 / 0.29 | 5.019° | 3.257, +0.74 | |
+//! | single or per-leg, 1 substep, any of 4–16 + 2–8 | | | ≥ 0.2 / ≥ 0.6 | 0.6–7.6° | falls or < 3.1 | |
+//! | single, 8, 4 + 2, 300 (converged reference) | | −0.20 N | 0.14 / 0.13 | 5.021° | 3.206, −0.07 | |
 //!
-//! The per-leg layout passes the Table I/II, GRF-truth and determinism tests but is slightly
-//! softer than the single multibody on every figure (creep, Fx −0.22 vs −0.16 N, lateral
-//! drift), so the single multibody stays the default.
+//! The cost of a substep is rapier's: per substep it rebuilds every multibody's dense mass
+//! matrix (single: 18×18, 55 % of a v1 step; per-leg: four 8×8) and every joint constraint
+//! touching a multibody (the foot joints, the motors and limits; 24 % of a v1 step, each row an
+//! LU solve against the mass matrix). So the default halves the substeps (5 ms each) and buys
+//! back the convergence with inner iterations, which cost ≈ 40 k instructions per control step
+//! each; with 5 ms substeps the contacts need 1000 Hz (300 Hz: the gait walks 7 % shorter)
+//! and the impulse hip motors a stiffness factor of 3.5 (see [`ServoGains::impulse_kp_factor`]).
+//! Our own per-step work (servo targets, sensor readout, contact truth) is 9 k instructions,
+//! 0.7 % of a step. `warmstart_joints` changes nothing (rapier does not warm-start joints that
+//! touch a multibody); the contact damping ratio (1–10) changes nothing measurable.
 //!
 //! Collision groups: robot colliders belong to [`ROBOT_GROUP`] and collide only with the
 //! environment, never with each other (the legs overlap the base at the hips by design).

@@ -13,6 +13,7 @@ use std::path::PathBuf;
 use trainer::ipc;
 
 mod cli {
+    pub mod bench;
     pub mod reproduce;
 }
 use trainer::rollout::{run_episode, EpisodeSpec};
@@ -88,11 +89,18 @@ enum Command {
         csv: Option<PathBuf>,
     },
     /// Time one ARS iteration at the paper's size (16 directions × 2 rollouts × 5000 steps,
-    /// plus the evaluation rollout) with 1 and with 2 sim-server workers.
+    /// plus the evaluation rollout) with 1 and with 2 workers, through sim-server processes
+    /// (IPC) and in process, interleaved; reports the 1 → 2 worker scaling and the IPC cost.
     Bench {
         /// How the sim-servers wait for actions: event, spin or hybrid:US.
         #[arg(long, default_value = "hybrid:100")]
         sim_wait: shared_types::ipc::WaitMode,
+        /// Which pools to time.
+        #[arg(long, value_enum, default_value = "both")]
+        via: BenchVia,
+        /// Repeats of the four configurations (IPC 1, in-process 1, IPC 2, in-process 2).
+        #[arg(long, default_value_t = 1)]
+        repeats: usize,
         /// Directions (paper: 16).
         #[arg(long, default_value_t = 16)]
         directions: usize,
@@ -138,6 +146,17 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// Which pools `trainer bench` times.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum BenchVia {
+    /// sim-server processes over iceoryx2.
+    Ipc,
+    /// Threads of this process.
+    Inproc,
+    /// Both, interleaved.
+    Both,
 }
 
 /// Where a batch of rollouts runs.
@@ -450,6 +469,8 @@ fn main() -> Result<()> {
         }
         Command::Bench {
             sim_wait,
+            via,
+            repeats,
             directions,
             episode_steps,
             json,
@@ -458,10 +479,14 @@ fn main() -> Result<()> {
             cfg,
             &cli.urdf,
             &cli.config,
-            sim_wait,
-            directions,
-            episode_steps,
-            json,
+            BenchOptions {
+                sim_wait,
+                via,
+                repeats,
+                directions,
+                episode_steps,
+                json,
+            },
         )?,
         Command::Reproduce {
             quick: _,
@@ -514,26 +539,32 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// `trainer bench`: one iteration's batch, timed, with 1 and 2 workers.
-#[allow(clippy::too_many_arguments)]
+struct BenchOptions {
+    sim_wait: shared_types::ipc::WaitMode,
+    via: BenchVia,
+    repeats: usize,
+    directions: usize,
+    episode_steps: u64,
+    json: bool,
+}
+
+/// `trainer bench`: one iteration's batch, timed, with 1 and 2 workers (see `cli::bench`).
 fn bench(
     desc: RobotDescription,
     cfg: SimConfig,
     urdf: &Option<PathBuf>,
     config: &Option<PathBuf>,
-    sim_wait: shared_types::ipc::WaitMode,
-    directions: usize,
-    episode_steps: u64,
-    json: bool,
+    o: BenchOptions,
 ) -> Result<()> {
+    use cli::bench::Backend;
     use trainer::ars::ArsConfig;
     use trainer::pool::ControllerSetup;
     use trainer::train::{self, TrainPlan, TrainState};
     let plan = TrainPlan {
         ars: ArsConfig {
-            directions,
-            top_b: directions,
-            episode_steps,
+            directions: o.directions,
+            top_b: o.directions,
+            episode_steps: o.episode_steps,
             ..ArsConfig::default()
         },
         iterations: 1,
@@ -550,46 +581,35 @@ fn bench(
         obs: plan.ars.obs,
         gait: plan.gait.clone(),
     };
-    let mut measured = Vec::new();
-    for workers in [1usize, 2] {
+    let backends: &[Backend] = match o.via {
+        BenchVia::Ipc => &[Backend::Ipc],
+        BenchVia::Inproc => &[Backend::Inproc],
+        BenchVia::Both => &[Backend::Ipc, Backend::Inproc],
+    };
+    let mut make = |backend: Backend, workers: usize| {
         let mut args = sim_args(urdf, config);
-        args.extend(["--wait".into(), sim_wait.to_string().into()]);
-        let mut backend = make_backend(PoolVia::Ipc, &setup, workers, args, None)?;
-        let started = std::time::Instant::now();
-        let outcomes = backend.run_batch(&tasks)?;
-        let wall = started.elapsed().as_secs_f64();
-        let steps: u64 = outcomes.iter().map(|o| o.result.steps).sum();
-        measured.push((workers, wall, steps));
-    }
-    let (_, w1, steps) = measured[0];
-    let (_, w2, _) = measured[1];
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "rollouts": tasks.len(),
-                "simulated_steps": steps,
-                "iteration_s_1_worker": w1,
-                "iteration_s_2_workers": w2,
-                "steps_per_s_1_worker": steps as f64 / w1,
-                "steps_per_s_2_workers": steps as f64 / w2,
-                "scaling_2_over_1": w1 / w2,
-            })
-        );
+        args.extend(["--wait".into(), o.sim_wait.to_string().into()]);
+        let via = match backend {
+            Backend::Ipc => PoolVia::Ipc,
+            Backend::Inproc => PoolVia::Inproc,
+        };
+        make_backend(via, &setup, workers, args, None)
+    };
+    let r = cli::bench::run(&tasks, o.repeats, backends, &mut make)?;
+    if o.json {
+        let mut v = serde_json::to_value(&r)?;
+        // The keys of the IPC-only bench before issue 10, kept for scripts.
+        if let (Some(a), Some(b)) = (r.get(Backend::Ipc, 1), r.get(Backend::Ipc, 2)) {
+            v["iteration_s_1_worker"] = a.iteration_s.median.into();
+            v["iteration_s_2_workers"] = b.iteration_s.median.into();
+            v["steps_per_s_1_worker"] = a.steps_per_s.into();
+            v["steps_per_s_2_workers"] = b.steps_per_s.into();
+            v["scaling_2_over_1"] = r.scaling_ipc.median.into();
+            v["simulated_steps"] = a.simulated_steps.into();
+        }
+        println!("{v}");
     } else {
-        println!(
-            "one ARS iteration: {} rollouts ({directions} directions x 2 + evaluation) of up to {episode_steps} steps, {steps} simulated steps",
-            tasks.len()
-        );
-        println!(
-            "  1 worker : {w1:>7.2} s  {:>8.0} steps/s",
-            steps as f64 / w1
-        );
-        println!(
-            "  2 workers: {w2:>7.2} s  {:>8.0} steps/s  (scaling {:.2}x)",
-            steps as f64 / w2,
-            w1 / w2
-        );
+        print!("{}", r.text(o.directions, o.episode_steps));
     }
     Ok(())
 }
