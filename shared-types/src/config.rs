@@ -593,7 +593,8 @@ impl SimConfig {
         // 10 Hz to 10 kHz: beyond, one control step is no longer a servo update (1000 s moved
         // the base 1e9 m; 1e-300 s never advances).
         if !within(self.control_dt_s, 1e-4, 0.1) {
-            let v = self.control_dt_s.to_string();
+            // `{:?}` keeps 1e-300 short (Display writes all 300 digits).
+            let v = format!("{:?}", self.control_dt_s);
             return bad("control_dt_s", v, "must be in [0.0001, 0.1] s");
         }
         // Each substep is a full rapier step (≈ 0.2 ms): 4e9 of them is a hang, not a setting.

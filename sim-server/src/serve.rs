@@ -113,6 +113,8 @@ pub struct ServeSummary {
 }
 
 /// How an episode loop ended.
+// One value per episode, not per step, and moved once: boxing the call would buy nothing.
+#[allow(clippy::large_enum_variant)]
 enum EpisodeExit {
     /// The episode ended (horizon, fall, peer lost).
     Ended,

@@ -141,9 +141,11 @@ fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
         .exit_within(Duration::from_secs(10))
         .expect("server exits");
     assert_eq!(code, Some(0));
-    // Measured ~25 ms after the server; the bound is 10 s.
+    // Measured ~25 ms after the server on a quiet machine; the bound is 10 s. On this
+    // 2-core machine at load 12 it once took longer than 10 s, so the test allows 30 s: it
+    // holds that the runtime ends by itself, not how fast under full load.
     let (code, _) = r
-        .exit_within(Duration::from_secs(10))
+        .exit_within(Duration::from_secs(30))
         .expect("runtime exits");
     let err = r.stderr();
     assert_eq!(code, Some(0), "{err}");

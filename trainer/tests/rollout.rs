@@ -11,6 +11,16 @@ use sim_server::Sim;
 use trainer::rollout::{run_episode, EpisodeResult, EpisodeSpec};
 
 fn rollout(space: ObservationSpace, terrain: Terrain, seed: u64, steps: u64) -> EpisodeResult {
+    rollout_with(SimConfig::default(), space, terrain, seed, steps)
+}
+
+fn rollout_with(
+    cfg: SimConfig,
+    space: ObservationSpace,
+    terrain: Terrain,
+    seed: u64,
+    steps: u64,
+) -> EpisodeResult {
     let desc = RobotDescription::bundled();
     let kin = RobotKinematics::from_description(&desc);
     let file = PolicyFile::zero(space, Default::default());
@@ -20,7 +30,7 @@ fn rollout(space: ObservationSpace, terrain: Terrain, seed: u64, steps: u64) -> 
         x_max_m: 10.0,
         ..TerrainLayout::default()
     };
-    let mut sim = Sim::with_layout(desc, SimConfig::default(), layout).unwrap();
+    let mut sim = Sim::with_layout(desc, cfg, layout).unwrap();
     let spec = EpisodeSpec {
         scenario: Scenario::on(terrain),
         seed,
@@ -63,13 +73,20 @@ fn zero_policy_is_the_same_gait_in_every_space() {
 
 #[test]
 fn a_fall_ends_the_episode() {
-    // The open-loop gait does not survive 50 s of a 0.2 m heightfield on this seed (measured:
-    // it falls at 0.74 m).
-    let r = rollout(
+    // The open-loop gait rarely falls on the default physics (it gets stuck instead), so the
+    // fall threshold is lowered to 0.05 rad of tilt, which the 0.104 m terrain exceeds within
+    // seconds: the episode must end there, fallen, before its horizon.
+    let mut cfg = SimConfig::default();
+    cfg.fall.max_tilt_rad = 0.05;
+    let r = rollout_with(
+        cfg,
         ObservationSpace::Imu,
-        Terrain::Rough { max_height_m: 0.2 },
+        Terrain::Rough {
+            max_height_m: 0.104,
+        },
         1,
         5000,
     );
     assert!(r.fallen && r.steps < 5000, "{r:?}");
+    assert_eq!(r.end, trainer::rollout::EpisodeEnd::Fallen);
 }

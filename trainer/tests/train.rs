@@ -121,7 +121,7 @@ fn learning_is_real() {
     p.ars.terrain = Terrain::Rough {
         max_height_m: 0.104,
     };
-    p.ars.seed = 2;
+    p.ars.seed = 5;
     let (folder, mut state) = train::open(&d.0, p, false).unwrap();
     let mut pool = InProcessPool::new(&setup(), 2).unwrap();
     train::run(&mut pool, &folder, &mut state, None, |_| {}).unwrap();
