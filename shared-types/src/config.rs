@@ -341,6 +341,23 @@ pub enum ConfigError {
     },
 }
 
+impl ConfigError {
+    /// `Err(Invalid)` for `field` of `file` holding `value`, with what it must be.
+    fn invalid<T>(
+        file: &str,
+        field: &'static str,
+        value: String,
+        reason: &'static str,
+    ) -> Result<T, ConfigError> {
+        Err(ConfigError::Invalid {
+            file: file.to_string(),
+            field,
+            value,
+            reason,
+        })
+    }
+}
+
 impl SimConfig {
     /// The default physics before issue 10: one multibody, [`SolverConfig::v1`]
     /// (`sim-server/configs/v1-single-multibody.json` is the same as a file).
@@ -382,14 +399,7 @@ impl SimConfig {
 
     /// Checks ranges that serde cannot.
     pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
-        let bad = |field: &'static str, value: String, reason: &'static str| {
-            Err(ConfigError::Invalid {
-                file: file.to_string(),
-                field,
-                value,
-                reason,
-            })
-        };
+        let bad = |field, value, reason| ConfigError::invalid(file, field, value, reason);
         let pos = |x: f64| x.is_finite() && x > 0.0;
         if !pos(self.control_dt_s) {
             return bad("control_dt_s", self.control_dt_s.to_string(), "must be > 0");
@@ -581,14 +591,7 @@ pub fn json_path_at(text: &str, line: usize, column: usize) -> Option<String> {
 /// Each error names the field, its value and the allowed range.
 impl SimConfig {
     fn validate_ranges(&self, file: &str) -> Result<(), ConfigError> {
-        let bad = |field: &'static str, value: String, reason: &'static str| {
-            Err(ConfigError::Invalid {
-                file: file.to_string(),
-                field,
-                value,
-                reason,
-            })
-        };
+        let bad = |field, value, reason| ConfigError::invalid(file, field, value, reason);
         let within = |x: f64, lo: f64, hi: f64| x.is_finite() && x >= lo && x <= hi;
         // 10 Hz to 10 kHz: beyond, one control step is no longer a servo update (1000 s moved
         // the base 1e9 m; 1e-300 s never advances).
@@ -689,6 +692,82 @@ impl SimConfig {
             let v = self.reward.angular_velocity_weight.to_string();
             return bad("reward.angular_velocity_weight", v, "must be finite");
         }
+        if !self.reward.forward_weight.is_finite() {
+            let v = self.reward.forward_weight.to_string();
+            return bad("reward.forward_weight", v, "must be finite");
+        }
+        // Terrain shape: each spacing sets a grid size, so 0 or a tiny value is a hang or an
+        // exhausted memory, not a terrain.
+        let t = &self.terrain;
+        for (field, v, lo, hi, reason) in [
+            (
+                "terrain.resolution_m",
+                t.resolution_m,
+                0.01,
+                1.0,
+                "must be in [0.01, 1] m",
+            ),
+            (
+                "terrain.rough_cell_m",
+                t.rough_cell_m,
+                0.01,
+                10.0,
+                "must be in [0.01, 10] m",
+            ),
+            (
+                "terrain.blocks_spacing_m",
+                t.blocks_spacing_m,
+                0.01,
+                1.0,
+                "must be in [0.01, 1] m",
+            ),
+            (
+                "terrain.half_width_m",
+                t.half_width_m,
+                0.5,
+                50.0,
+                "must be in [0.5, 50] m",
+            ),
+            (
+                "terrain.x_min_m",
+                t.x_min_m,
+                -50.0,
+                -0.5,
+                "must be in [-50, -0.5] m",
+            ),
+            (
+                "terrain.x_max_m",
+                t.x_max_m,
+                1.0,
+                500.0,
+                "must be in [1, 500] m",
+            ),
+            (
+                "terrain.flat_start_x_m",
+                t.flat_start_x_m,
+                0.0,
+                10.0,
+                "must be in [0, 10] m",
+            ),
+            (
+                "terrain.flat_start_y_m",
+                t.flat_start_y_m,
+                0.0,
+                10.0,
+                "must be in [0, 10] m",
+            ),
+            (
+                "terrain.ramp_m",
+                t.ramp_m,
+                1e-3,
+                10.0,
+                "must be in [0.001, 10] m",
+            ),
+        ] {
+            if !within(v, lo, hi) {
+                return bad(field, format!("{v:?}"), reason);
+            }
+        }
         Ok(())
     }
 }
@@ -733,6 +812,16 @@ mod validation_tests {
                 r#"{"physics_substeps": 4000000000}"#,
                 "physics_substeps",
                 "4000000000",
+            ),
+            (
+                r#"{"terrain": {"resolution_m": 0}}"#,
+                "terrain.resolution_m",
+                "0",
+            ),
+            (
+                r#"{"terrain": {"half_width_m": 1e9}}"#,
+                "terrain.half_width_m",
+                "1000000000",
             ),
         ] {
             let m = err(json);

@@ -69,42 +69,52 @@ pub fn summary_text_of(runs: &[(&str, &EvalReport)]) -> String {
             );
         }
     } else {
-        let mut headers = vec![
-            "policy",
-            "roll RMS °",
-            "pitch RMS °",
-            "roll peak °",
-            "pitch peak °",
-        ];
-        if exp == Experiment::Push {
-            headers.extend(["recovered", "recovery s", "ended before impact", "fallen"]);
-        }
-        let rows: Vec<Vec<String>> = runs
-            .iter()
-            .map(|(label, r)| {
-                let v = summary_json(r);
-                let f = |k: &str| v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
-                let mut row = vec![
-                    label.to_string(),
-                    f("roll_rms_deg"),
-                    f("pitch_rms_deg"),
-                    f("roll_peak_deg"),
-                    f("pitch_peak_deg"),
-                ];
-                if exp == Experiment::Push {
-                    row.extend([
-                        format!("{}/{}", v["recovered"], r.records.len()),
-                        f("mean_recovery_s"),
-                        v["ended_before_impact"].to_string(),
-                        v["dead"].to_string(),
-                    ]);
-                }
-                row
-            })
-            .collect();
+        let (headers, rows) = attitude_rows(runs, exp);
         out += &table::text_table(&headers, &rows);
     }
     out
+}
+
+/// The flat and push table: headings and a row per policy (attitude figures in degrees; push
+/// adds recoveries, episodes that ended before the impact, and falls).
+pub fn attitude_rows(
+    runs: &[(&str, &EvalReport)],
+    exp: Experiment,
+) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let mut headers = vec![
+        "policy",
+        "roll RMS °",
+        "pitch RMS °",
+        "roll peak °",
+        "pitch peak °",
+    ];
+    if exp == Experiment::Push {
+        headers.extend(["recovered", "recovery s", "ended before impact", "fallen"]);
+    }
+    let rows = runs
+        .iter()
+        .map(|(label, r)| {
+            let v = summary_json(r);
+            let f = |k: &str| v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
+            let mut row = vec![
+                label.to_string(),
+                f("roll_rms_deg"),
+                f("pitch_rms_deg"),
+                f("roll_peak_deg"),
+                f("pitch_peak_deg"),
+            ];
+            if exp == Experiment::Push {
+                row.extend([
+                    format!("{}/{}", v["recovered"], r.records.len()),
+                    f("mean_recovery_s"),
+                    v["ended_before_impact"].to_string(),
+                    v["dead"].to_string(),
+                ]);
+            }
+            row
+        })
+        .collect();
+    (headers, rows)
 }
 
 /// Per terrain height of a sweep: episodes, falls, mean distance (m), for each policy.
@@ -283,26 +293,14 @@ pub fn training_figures(
     stem: &str,
 ) -> Result<(), plot::PlotError> {
     training_curve(runs, dir, stem)?;
-    let series: Vec<Series> = runs
-        .iter()
-        .map(|(l, rows)| {
-            Series::new(
-                *l,
-                rows.iter()
-                    .map(|r| (r.iteration as f64, r.eval_distance_m))
-                    .collect(),
-            )
-        })
-        .collect();
-    plot::line_chart(
+    curve_chart(
+        runs,
         dir,
         &format!("{stem}-distance"),
         "evaluation distance (mean over the evaluation seeds)",
-        "iteration",
         "distance per episode (m)",
-        &series,
+        |r| r.eval_distance_m,
     )
-    .map(|_| ())
 }
 
 /// The training curve (paper Fig. 4): evaluation return per step against iteration, one series
@@ -312,24 +310,33 @@ pub fn training_curve(
     dir: &Path,
     stem: &str,
 ) -> Result<(), plot::PlotError> {
+    curve_chart(
+        runs,
+        dir,
+        stem,
+        "learning performance (cf. paper Fig. 4)",
+        "evaluation reward per time step",
+        |r| r.eval_return_per_step,
+    )
+}
+
+/// One figure of a curve column against iteration, a series per run.
+fn curve_chart(
+    runs: &[(&str, &[CurveRow])],
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    y_label: &str,
+    y: fn(&CurveRow) -> f64,
+) -> Result<(), plot::PlotError> {
     let series: Vec<Series> = runs
         .iter()
         .map(|(l, rows)| {
             Series::new(
                 *l,
-                rows.iter()
-                    .map(|r| (r.iteration as f64, r.eval_return_per_step))
-                    .collect(),
+                rows.iter().map(|r| (r.iteration as f64, y(r))).collect(),
             )
         })
         .collect();
-    plot::line_chart(
-        dir,
-        stem,
-        "learning performance (cf. paper Fig. 4)",
-        "iteration",
-        "evaluation reward per time step",
-        &series,
-    )
-    .map(|_| ())
+    plot::line_chart(dir, stem, title, "iteration", y_label, &series).map(|_| ())
 }

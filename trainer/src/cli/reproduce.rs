@@ -521,38 +521,9 @@ fn experiment_section(exp: Experiment, per_policy: &[(String, EvalReport)]) -> S
                 "## Push recovery: 0.5 kg ball at 3.5 m/s along y at the base's top edge (Figs. 8–9)"
             };
             md += &format!("{title}\n\n");
-            let mut rows = Vec::new();
-            for (name, r) in per_policy {
-                let v = eval::summary_json(r);
-                let f = |k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{x:.2}"));
-                let mut row = vec![
-                    name.clone(),
-                    f("roll_rms_deg"),
-                    f("pitch_rms_deg"),
-                    f("roll_peak_deg"),
-                    f("pitch_peak_deg"),
-                ];
-                if exp == Experiment::Push {
-                    row.push(f("mean_recovery_s"));
-                    row.push(v["ended_before_impact"].to_string());
-                    row.push(if v["dead"].as_u64() == Some(0) {
-                        "no".into()
-                    } else {
-                        "yes".into()
-                    });
-                }
-                rows.push(row);
-            }
-            let mut heads = vec![
-                "policy",
-                "roll RMS °",
-                "pitch RMS °",
-                "roll peak °",
-                "pitch peak °",
-            ];
-            if exp == Experiment::Push {
-                heads.extend(["recovery s", "ended before impact", "fell"]);
-            }
+            let refs: Vec<(&str, &EvalReport)> =
+                per_policy.iter().map(|(s, r)| (s.as_str(), r)).collect();
+            let (heads, rows) = report::attitude_rows(&refs, exp);
             md += &table::markdown_table(&heads, &rows);
             let stem = exp.name();
             md += &format!("\n![roll]({stem}-roll.png)\n![pitch]({stem}-pitch.png)\n\n");
