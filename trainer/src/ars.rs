@@ -32,7 +32,8 @@ pub enum FallScoring {
     /// step that fell — the robot lying where it fell — and the sum is divided by the horizon.
     /// A fall then costs what lying there for the rest of the episode would (tilt ≥ the fall
     /// threshold: ≈ −10 per step), while "further before the fall" still beats "less far"
-    /// under the displacement reward. The default (measured: see `docs/training.md`).
+    /// under the displacement reward. The default (reasoned in `docs/training.md`; not
+    /// measured against `PerStepRun` by a training run).
     #[default]
     HoldLast,
 }
