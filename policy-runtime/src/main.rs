@@ -284,7 +284,9 @@ fn run(
         exit: String::new(),
     };
     match side.wait_for_server(Duration::from_secs_f64(connect_timeout_s)) {
-        Ok(()) => {}
+        // Said once the ports exist and a server serves them, so a supervisor (or a test) knows
+        // from this line on that the runtime follows the server's lifetime.
+        Ok(()) => eprintln!("policy-runtime: attached to sim-server instance '{instance}'"),
         Err(WaitError::Stopped { signal, .. }) => {
             r.exit = format!(
                 "stopped by {} before a sim-server appeared",

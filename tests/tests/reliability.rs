@@ -6,7 +6,7 @@
 //! and counters.
 
 use quadsim_tests::{bin, run, run_failing, TempDir};
-use std::io::Read;
+use std::io::{BufRead, BufReader, Read};
 use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -125,31 +125,38 @@ fn sigterm_stops_a_lone_server_with_exit_0_and_no_files_left() {
 }
 
 #[test]
-#[ignore = "known bug (issue 11 open): in a fresh clone the attached runtime did not exit within 30 s of the server's SIGTERM"]
 fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
     let inst = name("pair");
     let _c = Cleanup(inst.clone());
     let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
     wait_served(&inst);
     let mut r = spawn("policy-runtime", &["run", "--instance", &inst]);
-    // The runtime is attached once its observation subscriber exists.
-    let start = Instant::now();
-    while files_of(&inst).len() < 12 && start.elapsed() < Duration::from_secs(30) {
-        std::thread::sleep(Duration::from_millis(20));
+    // The runtime says when it is attached; before that line it may still be opening the
+    // services, and a server that goes away then leaves it waiting for another (its connect
+    // timeout), which is not what this test is about.
+    let mut early = String::new();
+    let mut lines = BufReader::new(r.0.stderr.take().expect("stderr piped"));
+    while !early.contains("attached to sim-server") {
+        let mut line = String::new();
+        if lines.read_line(&mut line).expect("read stderr") == 0 {
+            panic!("the runtime ended before attaching:\n{early}");
+        }
+        early.push_str(&line);
     }
     s.signal(libc::SIGTERM);
     let (code, _) = s
         .exit_within(Duration::from_secs(10))
         .expect("server exits");
     assert_eq!(code, Some(0));
-    // Measured ~25 ms after the server on a quiet machine; the issue's bound is 10 s. On this
-    // 2-core machine at load 12 it once took longer than 10 s, so the test allows 30 s: it
-    // holds that the runtime ends by itself, not how fast under full load.
+    // Measured ~25 ms after the server on a quiet machine (the liveness check runs every
+    // 100 ms); the issue's bound is 10 s.
     let (code, _) = r
-        .exit_within(Duration::from_secs(30))
+        .exit_within(Duration::from_secs(10))
         .expect("runtime exits");
-    let err = r.stderr();
+    let mut err = early;
+    lines.read_to_string(&mut err).expect("read stderr");
     assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("the sim-server went away"), "{err}");
     assert!(err.contains("latency"), "{err}");
     assert_eq!(files_of(&inst), Vec::<PathBuf>::new(), "files left");
 }

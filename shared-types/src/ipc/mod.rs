@@ -25,7 +25,7 @@
 //!
 //! - Every instance has its own iceoryx2 [`Config`] ([`config_for`]): the file prefix
 //!   `qs_<instance>_` puts its shared memory (`/dev/shm`), sockets and node records
-//!   (`/tmp/iceoryx2`) apart from every other instance and every other iceoryx2 user, so
+//!   (the private root, [`ipc_root`]) apart from every other instance and every other iceoryx2 user, so
 //!   parallel instances never meet, not even in node listings. The global iceoryx2 config (and
 //!   any `iceoryx2.toml`) is never read.
 //! - A process killed with `kill -9` leaves its node's resources behind. The config has
@@ -64,6 +64,13 @@ use iceoryx2::prelude::{
 };
 use thiserror::Error;
 
+use iceoryx2::service::builder::event::{EventCreateError, EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::builder::request_response::{
+    RequestResponseCreateError, RequestResponseOpenError, RequestResponseOpenOrCreateError,
+};
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
 
 use crate::wire::{ActionSample, ControlRequest, ControlResponse, ObservationSample, SampleError};
@@ -87,7 +94,8 @@ pub type Ipc = ipc::Service;
 pub const SERVICE_ROOT: &str = "quadsim";
 
 /// Longest accepted instance name. iceoryx2 names a listener's Unix socket
-/// `/tmp/iceoryx2/<prefix><id>.event` and `sun_path` holds 108 bytes; this bound keeps the
+/// `<root><prefix><id>.event` and `sun_path` holds 108 bytes; with a root of up to 24 bytes
+/// (`/dev/shm/quadsim-<uid>/`, `/run/user/<uid>/quadsim/`) this bound keeps the
 /// prefix `qs_<instance>_` short enough.
 pub const MAX_INSTANCE_LEN: usize = 40;
 
@@ -273,7 +281,14 @@ pub struct RootError {
 
 /// The private per-user folder that holds the iceoryx2 node records, service records and event
 /// sockets of every quadsim instance of this user: `$QUADSIM_IPC_ROOT` if set, else
-/// `$XDG_RUNTIME_DIR/quadsim` if `XDG_RUNTIME_DIR` is set, else `/tmp/quadsim-<uid>`.
+/// `$XDG_RUNTIME_DIR/quadsim` if `XDG_RUNTIME_DIR` is set, else `/dev/shm/quadsim-<uid>` (or
+/// `/tmp/quadsim-<uid>` on a machine without `/dev/shm`).
+///
+/// The fallback is on tmpfs, beside the instance's shared memory, because iceoryx2 writes
+/// (with `fsync`) and deletes these records at every node start and stop: on a disk mounted
+/// with online `discard` (ext4 `discard`, as on this project's CI machines) deleting them
+/// blocks the exiting process in the kernel's discard for seconds under I/O load (measured:
+/// a SIGTERMed sim-server 3–11 s in `blkdev_issue_discard`, against ~25 ms on tmpfs).
 ///
 /// iceoryx2's default root, `/tmp/iceoryx2`, is one fixed folder shared by every user, which
 /// another local user can create first. This one is created with mode 0700 and, if it already
@@ -290,7 +305,13 @@ pub fn ipc_root() -> Result<&'static str, RootError> {
             std::path::PathBuf::from(x).join("quadsim")
         } else {
             // SAFETY: getuid cannot fail.
-            std::path::PathBuf::from(format!("/tmp/quadsim-{}", unsafe { libc::getuid() }))
+            let uid = unsafe { libc::getuid() };
+            let shm = std::path::Path::new("/dev/shm");
+            if shm.is_dir() {
+                shm.join(format!("quadsim-{uid}"))
+            } else {
+                std::path::PathBuf::from(format!("/tmp/quadsim-{uid}"))
+            }
         };
         private_dir(&path)?;
         let mut s = path.to_string_lossy().into_owned();
@@ -574,50 +595,59 @@ impl Services {
                 source: e,
             }
         };
-        let observation = node
-            .service_builder(&service_name(instance, ServiceKind::Observation)?)
-            .publish_subscribe::<ObservationSample>()
-            .max_publishers(1)
-            .max_subscribers(4)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .subscriber_max_borrowed_samples(2)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .max_nodes(8)
-            .open_or_create()
-            .map_err(|e| err(ServiceKind::Observation)(Box::new(e)))?;
-        let action = node
-            .service_builder(&service_name(instance, ServiceKind::Action)?)
-            .publish_subscribe::<ActionSample>()
-            .max_publishers(1)
-            .max_subscribers(4)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .subscriber_max_borrowed_samples(2)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .max_nodes(8)
-            .open_or_create()
-            .map_err(|e| err(ServiceKind::Action)(Box::new(e)))?;
-        let control = node
-            .service_builder(&service_name(instance, ServiceKind::Control)?)
-            .request_response::<ControlRequest, ControlResponse>()
-            .max_servers(1)
-            .max_clients(4)
-            .enable_fire_and_forget_requests(false)
-            .max_active_requests_per_client(2)
-            .max_response_buffer_size(2)
-            .max_nodes(8)
-            .open_or_create()
-            .map_err(|e| err(ServiceKind::Control)(Box::new(e)))?;
-        let event = |kind: ServiceKind| -> Result<EventService, CreateError> {
-            node.service_builder(&service_name(instance, kind)?)
-                .event()
-                .max_notifiers(4)
-                .max_listeners(4)
-                .event_id_max_value(event_id::MAX)
+        let observation_name = service_name(instance, ServiceKind::Observation)?;
+        let observation = retry_creation_race(|| {
+            node.service_builder(&observation_name)
+                .publish_subscribe::<ObservationSample>()
+                .max_publishers(1)
+                .max_subscribers(4)
+                .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+                .subscriber_max_borrowed_samples(2)
+                .history_size(0)
+                .enable_safe_overflow(true)
                 .max_nodes(8)
                 .open_or_create()
-                .map_err(|e| err(kind)(Box::new(e)))
+        })
+        .map_err(|e| err(ServiceKind::Observation)(Box::new(e)))?;
+        let action_name = service_name(instance, ServiceKind::Action)?;
+        let action = retry_creation_race(|| {
+            node.service_builder(&action_name)
+                .publish_subscribe::<ActionSample>()
+                .max_publishers(1)
+                .max_subscribers(4)
+                .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+                .subscriber_max_borrowed_samples(2)
+                .history_size(0)
+                .enable_safe_overflow(true)
+                .max_nodes(8)
+                .open_or_create()
+        })
+        .map_err(|e| err(ServiceKind::Action)(Box::new(e)))?;
+        let control_name = service_name(instance, ServiceKind::Control)?;
+        let control = retry_creation_race(|| {
+            node.service_builder(&control_name)
+                .request_response::<ControlRequest, ControlResponse>()
+                .max_servers(1)
+                .max_clients(4)
+                .enable_fire_and_forget_requests(false)
+                .max_active_requests_per_client(2)
+                .max_response_buffer_size(2)
+                .max_nodes(8)
+                .open_or_create()
+        })
+        .map_err(|e| err(ServiceKind::Control)(Box::new(e)))?;
+        let event = |kind: ServiceKind| -> Result<EventService, CreateError> {
+            let name = service_name(instance, kind)?;
+            retry_creation_race(|| {
+                node.service_builder(&name)
+                    .event()
+                    .max_notifiers(4)
+                    .max_listeners(4)
+                    .event_id_max_value(event_id::MAX)
+                    .max_nodes(8)
+                    .open_or_create()
+            })
+            .map_err(|e| err(kind)(Box::new(e)))
         };
         let observation_event = event(ServiceKind::ObservationEvent)?;
         let action_event = event(ServiceKind::ActionEvent)?;
@@ -647,6 +677,80 @@ impl Services {
             service: self.service_ref(service),
             port,
             source: Box::new(e),
+        }
+    }
+}
+
+/// An open-or-create failure that comes from a peer creating or removing the same service at
+/// that moment, not from the service itself.
+trait CreationRace {
+    fn is_creation_race(&self) -> bool;
+}
+
+impl CreationRace for PublishSubscribeOpenOrCreateError {
+    fn is_creation_race(&self) -> bool {
+        matches!(
+            self,
+            Self::SystemInFlux
+                | Self::PublishSubscribeOpenError(PublishSubscribeOpenError::HangsInCreation)
+                | Self::PublishSubscribeCreateError(
+                    PublishSubscribeCreateError::IsBeingCreatedByAnotherInstance
+                        | PublishSubscribeCreateError::AlreadyExists
+                )
+        )
+    }
+}
+
+impl CreationRace for RequestResponseOpenOrCreateError {
+    fn is_creation_race(&self) -> bool {
+        matches!(
+            self,
+            Self::SystemInFlux
+                | Self::RequestResponseOpenError(RequestResponseOpenError::HangsInCreation)
+                | Self::RequestResponseCreateError(
+                    RequestResponseCreateError::IsBeingCreatedByAnotherInstance
+                        | RequestResponseCreateError::AlreadyExists
+                )
+        )
+    }
+}
+
+impl CreationRace for EventOpenOrCreateError {
+    fn is_creation_race(&self) -> bool {
+        matches!(
+            self,
+            Self::SystemInFlux
+                | Self::EventOpenError(EventOpenError::HangsInCreation)
+                | Self::EventCreateError(
+                    EventCreateError::IsBeingCreatedByAnotherInstance
+                        | EventCreateError::AlreadyExists
+                )
+        )
+    }
+}
+
+/// Attempts of [`retry_creation_race`].
+const CREATION_RACE_ATTEMPTS: u32 = 5;
+
+/// Runs `open_or_create` again while it fails with a [`CreationRace`], up to
+/// [`CREATION_RACE_ATTEMPTS`] times.
+///
+/// A policy side opening the services while its sim-server removes them on exit can open a
+/// service's static record that is being unlinked: iceoryx2 0.10 waits `creation_timeout` (1 s)
+/// for it to be finalized and reports `HangsInCreation`. By the next attempt the record is gone
+/// and the service is created afresh, so the caller goes on to wait for a server instead of
+/// failing.
+fn retry_creation_race<T, E: CreationRace>(
+    mut open_or_create: impl FnMut() -> Result<T, E>,
+) -> Result<T, E> {
+    let mut attempt = 1;
+    loop {
+        match open_or_create() {
+            Err(e) if e.is_creation_race() && attempt < CREATION_RACE_ATTEMPTS => {
+                attempt += 1;
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            result => return result,
         }
     }
 }
