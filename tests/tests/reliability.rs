@@ -440,3 +440,29 @@ fn bad_inputs_are_refused_with_what_is_wrong() {
     let err = run_failing("sim-server", &["run", "--steps", "0"]);
     assert!(err.contains("--steps 0"), "{err}");
 }
+
+#[test]
+fn an_evaluation_without_a_terminal_prints_progress_lines() {
+    // stderr is a pipe here, as in CI, nohup or a Slurm log: the bar is replaced by lines.
+    let out = run(
+        "trainer",
+        &[
+            "eval",
+            "survival",
+            "--via",
+            "inproc",
+            "--episodes",
+            "3",
+            "--max-steps",
+            "40",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    for n in 1..=3 {
+        assert!(
+            err.contains(&format!("survival policy: {n}/3 episodes")),
+            "no line for episode {n}:\n{err}"
+        );
+    }
+}

@@ -312,10 +312,19 @@ pub struct EvalInputs<'a> {
     pub trace_dir: Option<&'a Path>,
 }
 
-/// Runs the plan's episodes (those of the shard) on the backend.
+/// Indices of the episodes [`run`] runs: the plan's, or those of the shard.
+pub fn episode_indices(inputs: &EvalInputs<'_>) -> Vec<u64> {
+    (0..inputs.plan.episodes)
+        .filter(|i| inputs.shard.is_none_or(|s| i % s.count == s.index))
+        .collect()
+}
+
+/// Runs the plan's episodes (those of the shard) on the backend; `finished` hears how many
+/// have ended so far (see [`RolloutBackend::run_batch_observed`]).
 pub fn run(
     backend: &mut dyn RolloutBackend,
     inputs: &EvalInputs<'_>,
+    finished: &(dyn Fn(usize) + Sync),
 ) -> Result<EvalReport, EvalError> {
     let plan = &inputs.plan;
     let policy = inputs
@@ -335,9 +344,7 @@ pub fn run(
     } else {
         Record::Nothing
     };
-    let indices: Vec<u64> = (0..plan.episodes)
-        .filter(|i| inputs.shard.is_none_or(|s| i % s.count == s.index))
-        .collect();
+    let indices = episode_indices(inputs);
     let tasks: Vec<RolloutTask> = indices
         .iter()
         .map(|&i| RolloutTask {
@@ -348,7 +355,7 @@ pub fn run(
             record,
         })
         .collect();
-    let outcomes = backend.run_batch(&tasks)?;
+    let outcomes = backend.run_batch_observed(&tasks, finished)?;
     let mut records = Vec::with_capacity(tasks.len());
     for ((&i, task), o) in indices.iter().zip(&tasks).zip(outcomes) {
         let series: Vec<[f64; 2]> = o
@@ -557,10 +564,15 @@ pub fn write(report: &EvalReport, dir: &Path) -> Result<(), EvalError> {
     Ok(())
 }
 
+/// Largest `episodes.jsonl` read. A push or flat episode, the biggest records (each carries its
+/// attitude series), takes 33–41 kB, so 1000 of them take ~41 MB; the limit leaves 25× room.
+const MAX_EPISODES_BYTES: u64 = 1 << 30;
+
 /// Reads a folder's `episodes.jsonl`.
 pub fn read(dir: &Path) -> Result<EvalReport, EvalError> {
     let p = dir.join("episodes.jsonl");
-    let text = std::fs::read_to_string(&p).map_err(|e| file_err(&p, e))?;
+    let text =
+        shared_types::config::read_limited(&p, MAX_EPISODES_BYTES).map_err(|e| file_err(&p, e))?;
     let mut lines = text.lines().enumerate();
     let plan: EvalPlan = match lines.next() {
         Some((_, l)) => {

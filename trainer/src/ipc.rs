@@ -668,7 +668,11 @@ fn worker(
 }
 
 impl RolloutBackend for IpcPool {
-    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError> {
+    fn run_batch_observed(
+        &mut self,
+        tasks: &[RolloutTask],
+        finished: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RolloutOutcome>, PoolError> {
         let tasks = Arc::new(tasks.to_vec());
         let next = Arc::new(AtomicUsize::new(0));
         let (tx, rx) = mpsc::channel();
@@ -686,7 +690,8 @@ impl RolloutBackend for IpcPool {
         drop(tx);
         let mut slots: Vec<Option<RolloutOutcome>> = (0..tasks.len()).map(|_| None).collect();
         let mut first_error = None;
-        for (i, r) in rx.iter() {
+        for (ended, (i, r)) in rx.iter().enumerate() {
+            finished(ended + 1);
             match r {
                 Ok(o) => slots[i] = Some(o),
                 Err(e) => {
@@ -725,7 +730,11 @@ impl RolloutBackend for IpcPool {
 pub struct StopAware(pub Box<dyn RolloutBackend>);
 
 impl RolloutBackend for StopAware {
-    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError> {
+    fn run_batch_observed(
+        &mut self,
+        tasks: &[RolloutTask],
+        finished: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RolloutOutcome>, PoolError> {
         let stopped = |signal| PoolError::Worker {
             worker: 0,
             message: format!(
@@ -736,7 +745,7 @@ impl RolloutBackend for StopAware {
         if let Some(signal) = shared_types::ipc::stop::stop_signal() {
             return Err(stopped(signal));
         }
-        let r = self.0.run_batch(tasks);
+        let r = self.0.run_batch_observed(tasks, finished);
         match shared_types::ipc::stop::stop_signal() {
             Some(signal) if r.is_err() => Err(stopped(signal)),
             _ => r,

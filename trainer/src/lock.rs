@@ -78,7 +78,8 @@ impl RunLock {
         let holder = |file: &mut File| -> u32 {
             let mut text = String::new();
             let _ = file.seek(SeekFrom::Start(0));
-            let _ = file.read_to_string(&mut text);
+            // A pid is at most 10 digits; a larger file is not ours to trust.
+            let _ = file.take(64).read_to_string(&mut text);
             text.trim().parse().unwrap_or(0)
         };
         // SAFETY: flock on a file descriptor we own.

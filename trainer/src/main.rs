@@ -14,6 +14,7 @@ use trainer::ipc;
 
 mod cli {
     pub mod bench;
+    pub mod progress;
     pub mod reproduce;
 }
 use trainer::rollout::{run_episode, EpisodeSpec};
@@ -801,7 +802,15 @@ fn eval(
         shard: args.shard,
         trace_dir: trace_dir.as_deref(),
     };
-    let report = eval::run(backend.as_mut(), &inputs)?;
+    let episodes = eval::episode_indices(&inputs).len();
+    let report = {
+        let p = cli::progress::EpisodeProgress::new(
+            &format!("{} policy", exp.name()),
+            episodes,
+            args.json,
+        );
+        eval::run(backend.as_mut(), &inputs, &|n| p.finished(n))?
+    };
     // The open-loop gait (θ = 0, the same gait) on the same episodes: what the policy adds.
     let open_loop = if args.no_open_loop || file.is_open_loop() {
         None
@@ -818,7 +827,12 @@ fn eval(
             trace_dir: None,
             ..inputs
         };
-        Some(eval::run(backend.as_mut(), &ol_inputs)?)
+        let p = cli::progress::EpisodeProgress::new(
+            &format!("{} open loop", exp.name()),
+            episodes,
+            args.json,
+        );
+        Some(eval::run(backend.as_mut(), &ol_inputs, &|n| p.finished(n))?)
     };
     let mut runs: Vec<(&str, &trainer::eval::EvalReport)> = vec![("policy", &report)];
     if let Some(ol) = &open_loop {

@@ -243,9 +243,13 @@ pub fn locate_font(
     Err(FontError::NotFound { tried })
 }
 
+/// Largest font file read (DejaVuSans is 0.7 MB; the largest CJK collections are ~30 MB).
+const MAX_FONT_BYTES: u64 = 64 << 20;
+
 /// Reads a font file and checks its sfnt signature (TrueType, OpenType, or a collection).
 fn read_font(path: &Path) -> Result<Vec<u8>, String> {
-    let bytes = fs::read(path).map_err(|e| e.to_string())?;
+    let bytes = shared_types::config::read_limited_bytes(path, MAX_FONT_BYTES)
+        .map_err(|e| e.to_string())?;
     let signature_ok = bytes.len() >= 12
         && matches!(
             &bytes[..4],

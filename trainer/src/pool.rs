@@ -105,8 +105,18 @@ pub enum PoolError {
 
 /// Runs batches of rollouts.
 pub trait RolloutBackend {
+    /// Runs every task; outcome `i` belongs to task `i`. `finished` is called once per task as
+    /// it ends, in completion order, with how many have ended so far (for progress lines; the
+    /// outcomes never depend on it).
+    fn run_batch_observed(
+        &mut self,
+        tasks: &[RolloutTask],
+        finished: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RolloutOutcome>, PoolError>;
     /// Runs every task; outcome `i` belongs to task `i`.
-    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError>;
+    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError> {
+        self.run_batch_observed(tasks, &|_| {})
+    }
     /// Number of workers.
     fn workers(&self) -> usize;
     /// How many times a worker had to be restarted (0 for backends that cannot fail so).
@@ -196,13 +206,18 @@ impl InProcessPool {
 }
 
 impl RolloutBackend for InProcessPool {
-    fn run_batch(&mut self, tasks: &[RolloutTask]) -> Result<Vec<RolloutOutcome>, PoolError> {
+    fn run_batch_observed(
+        &mut self,
+        tasks: &[RolloutTask],
+        finished: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RolloutOutcome>, PoolError> {
         let next = AtomicUsize::new(0);
+        let ended = AtomicUsize::new(0);
         let slots: Mutex<Vec<Option<Result<RolloutOutcome, PoolError>>>> =
             Mutex::new((0..tasks.len()).map(|_| None).collect());
         std::thread::scope(|scope| {
             for (sim, controller) in self.workers.iter_mut() {
-                let (next, slots) = (&next, &slots);
+                let (next, slots, ended) = (&next, &slots, &ended);
                 scope.spawn(move || loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(task) = tasks.get(i) else { break };
@@ -221,6 +236,7 @@ impl RolloutBackend for InProcessPool {
                     if let Ok(mut s) = slots.lock() {
                         s[i] = Some(outcome);
                     }
+                    finished(ended.fetch_add(1, Ordering::Relaxed) + 1);
                 });
             }
         });

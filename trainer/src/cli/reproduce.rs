@@ -379,7 +379,14 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
                 shard: None,
                 trace_dir: None,
             };
-            let r = eval::run(backend.as_mut(), &inputs)?;
+            let r = {
+                let p = super::progress::EpisodeProgress::new(
+                    &format!("{name}: {}", exp.name()),
+                    eval::episode_indices(&inputs).len(),
+                    false,
+                );
+                eval::run(backend.as_mut(), &inputs, &|n| p.finished(n))?
+            };
             total_steps += r.records.iter().map(|r| r.result.steps).sum::<u64>();
             eval::write(&r, &dir)?;
             per_policy.push((name.clone(), r));
@@ -397,7 +404,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
     // Wall time summed over every invocation of this reproduction (resumes included), kept in
     // `wall.json` beside the report.
     let wall_file = out.join("wall.json");
-    let before: f64 = std::fs::read_to_string(&wall_file)
+    let before: f64 = shared_types::config::read_limited(&wall_file, 4096)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|v| v["wall_s"].as_f64())
