@@ -65,21 +65,27 @@ fn instance(tag: &str) -> Instance {
 }
 
 fn hash_via(via: &str, terrain: &str, seed: &str) -> String {
-    let v = run_json(
-        "trainer",
-        &[
-            "rollout",
-            "--via",
-            via,
-            "--terrain",
-            terrain,
-            "--seed",
-            seed,
-            "--steps",
-            "300",
-            "--json",
-        ],
-    );
+    hash_of_policy_via(None, via, terrain, seed)
+}
+
+/// State hash of a 300-step rollout of `policy` (θ = 0 when `None`).
+fn hash_of_policy_via(policy: Option<&str>, via: &str, terrain: &str, seed: &str) -> String {
+    let mut args = vec![
+        "rollout",
+        "--via",
+        via,
+        "--terrain",
+        terrain,
+        "--seed",
+        seed,
+        "--steps",
+        "300",
+        "--json",
+    ];
+    if let Some(p) = policy {
+        args.extend(["--policy", p]);
+    }
+    let v = run_json("trainer", &args);
     v["state_hash"].as_str().unwrap().to_string()
 }
 
@@ -91,6 +97,25 @@ fn inproc_ipc_and_runtime_give_the_same_state_hash() {
         let c = hash_via("runtime", terrain, "3");
         assert_eq!(a, b, "{terrain}: inproc vs ipc");
         assert_eq!(a, c, "{terrain}: inproc vs runtime");
+    }
+}
+
+#[test]
+fn trained_closed_loop_policies_give_the_same_state_hash_on_every_path() {
+    // With θ = 0 the observations never reach the actions; with a trained policy the sensor
+    // samples, their transport, the normalizer and the policy file all feed the hash.
+    let open_loop = hash_via("inproc", "rough:0.104", "5");
+    for obs in ["imu", "imu-force", "imu-contacts"] {
+        let policy = format!(
+            "{}/../docs/reproduction/policies/{obs}.json",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let a = hash_of_policy_via(Some(&policy), "inproc", "rough:0.104", "5");
+        let b = hash_of_policy_via(Some(&policy), "ipc", "rough:0.104", "5");
+        let c = hash_of_policy_via(Some(&policy), "runtime", "rough:0.104", "5");
+        assert_ne!(a, open_loop, "{obs}: the policy must change the rollout");
+        assert_eq!(a, b, "{obs}: inproc vs ipc");
+        assert_eq!(a, c, "{obs}: inproc vs runtime");
     }
 }
 
