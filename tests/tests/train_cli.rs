@@ -75,6 +75,21 @@ fn killed_run_resumed_ends_with_the_same_theta() {
     child.wait().unwrap();
     let resumed = train(&out, &["--resume"]);
     assert_eq!(whole["theta_hash"], resumed["theta_hash"]);
+    // It went on from the checkpoint, not from iteration 0 (θ depends only on the seed, so a
+    // restart would give the same θ), and no iteration ran twice: the curve holds rows 0..=3
+    // once each, equal to the uninterrupted run's in every column but the wall time.
+    let from = resumed["resumed_from_iteration"].as_u64().unwrap();
+    assert!((1..3).contains(&from), "resumed from iteration {from}");
+    let rows = |dir: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(dir.join("curve.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    let (a, b) = (rows(&d.join("whole")), rows(&out));
+    assert_eq!(a.len(), 5, "header + iterations 0..=3");
+    assert_eq!(a, b);
 }
 
 #[test]

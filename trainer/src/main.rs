@@ -901,6 +901,7 @@ fn train(
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", args.obs, args.seed)));
     let (folder, mut state) = train::open(&out, plan.clone(), args.resume)?;
+    let resumed_from = state.iterations_done;
     let setup = ControllerSetup {
         robot: desc,
         sim: cfg,
@@ -999,6 +1000,7 @@ fn train(
             serde_json::json!({
                 "out": out.display().to_string(),
                 "iterations": state.iterations_done,
+                "resumed_from_iteration": resumed_from,
                 "final_eval_return_per_step": state.curve.last().map(|r| r.eval_return_per_step),
                 "best_iteration": best.map(|b| b.iteration),
                 "best_eval_return_per_step": best.map(|b| b.eval_return_per_step),
