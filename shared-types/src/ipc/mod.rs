@@ -596,33 +596,11 @@ impl Services {
             }
         };
         let observation_name = service_name(instance, ServiceKind::Observation)?;
-        let observation = retry_creation_race(|| {
-            node.service_builder(&observation_name)
-                .publish_subscribe::<ObservationSample>()
-                .max_publishers(1)
-                .max_subscribers(4)
-                .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-                .subscriber_max_borrowed_samples(2)
-                .history_size(0)
-                .enable_safe_overflow(true)
-                .max_nodes(8)
-                .open_or_create()
-        })
-        .map_err(|e| err(ServiceKind::Observation)(Box::new(e)))?;
+        let observation = open_stream::<ObservationSample>(node, &observation_name)
+            .map_err(|e| err(ServiceKind::Observation)(Box::new(e)))?;
         let action_name = service_name(instance, ServiceKind::Action)?;
-        let action = retry_creation_race(|| {
-            node.service_builder(&action_name)
-                .publish_subscribe::<ActionSample>()
-                .max_publishers(1)
-                .max_subscribers(4)
-                .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-                .subscriber_max_borrowed_samples(2)
-                .history_size(0)
-                .enable_safe_overflow(true)
-                .max_nodes(8)
-                .open_or_create()
-        })
-        .map_err(|e| err(ServiceKind::Action)(Box::new(e)))?;
+        let action = open_stream::<ActionSample>(node, &action_name)
+            .map_err(|e| err(ServiceKind::Action)(Box::new(e)))?;
         let control_name = service_name(instance, ServiceKind::Control)?;
         let control = retry_creation_race(|| {
             node.service_builder(&control_name)
@@ -681,53 +659,61 @@ impl Services {
     }
 }
 
+/// Opens (or creates) the publish-subscribe service `name` carrying `T`, with the settings
+/// both sides must agree on (see [`Services`]).
+fn open_stream<T: fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+) -> Result<publish_subscribe::PortFactory<Ipc, T, ()>, PublishSubscribeOpenOrCreateError> {
+    retry_creation_race(|| {
+        node.service_builder(name)
+            .publish_subscribe::<T>()
+            .max_publishers(1)
+            .max_subscribers(4)
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .max_nodes(8)
+            .open_or_create()
+    })
+}
+
 /// An open-or-create failure that comes from a peer creating or removing the same service at
 /// that moment, not from the service itself.
 trait CreationRace {
     fn is_creation_race(&self) -> bool;
 }
 
-impl CreationRace for PublishSubscribeOpenOrCreateError {
-    fn is_creation_race(&self) -> bool {
-        matches!(
-            self,
-            Self::SystemInFlux
-                | Self::PublishSubscribeOpenError(PublishSubscribeOpenError::HangsInCreation)
-                | Self::PublishSubscribeCreateError(
-                    PublishSubscribeCreateError::IsBeingCreatedByAnotherInstance
-                        | PublishSubscribeCreateError::AlreadyExists
+/// The same three cases for each pattern's open-or-create error: iceoryx2 0.10 names them
+/// alike but gives every pattern its own enums.
+macro_rules! creation_race {
+    ($either:ident: $open:ident($open_error:ident), $create:ident($create_error:ident)) => {
+        impl CreationRace for $either {
+            fn is_creation_race(&self) -> bool {
+                matches!(
+                    self,
+                    Self::SystemInFlux
+                        | Self::$open($open_error::HangsInCreation)
+                        | Self::$create(
+                            $create_error::IsBeingCreatedByAnotherInstance
+                                | $create_error::AlreadyExists
+                        )
                 )
-        )
-    }
+            }
+        }
+    };
 }
 
-impl CreationRace for RequestResponseOpenOrCreateError {
-    fn is_creation_race(&self) -> bool {
-        matches!(
-            self,
-            Self::SystemInFlux
-                | Self::RequestResponseOpenError(RequestResponseOpenError::HangsInCreation)
-                | Self::RequestResponseCreateError(
-                    RequestResponseCreateError::IsBeingCreatedByAnotherInstance
-                        | RequestResponseCreateError::AlreadyExists
-                )
-        )
-    }
-}
-
-impl CreationRace for EventOpenOrCreateError {
-    fn is_creation_race(&self) -> bool {
-        matches!(
-            self,
-            Self::SystemInFlux
-                | Self::EventOpenError(EventOpenError::HangsInCreation)
-                | Self::EventCreateError(
-                    EventCreateError::IsBeingCreatedByAnotherInstance
-                        | EventCreateError::AlreadyExists
-                )
-        )
-    }
-}
+creation_race!(PublishSubscribeOpenOrCreateError:
+    PublishSubscribeOpenError(PublishSubscribeOpenError),
+    PublishSubscribeCreateError(PublishSubscribeCreateError));
+creation_race!(RequestResponseOpenOrCreateError:
+    RequestResponseOpenError(RequestResponseOpenError),
+    RequestResponseCreateError(RequestResponseCreateError));
+creation_race!(EventOpenOrCreateError:
+    EventOpenError(EventOpenError),
+    EventCreateError(EventCreateError));
 
 /// Attempts of [`retry_creation_race`].
 const CREATION_RACE_ATTEMPTS: u32 = 5;
