@@ -499,6 +499,7 @@ impl IpcPool {
         let mut jobs = Vec::new();
         let mut threads = Vec::new();
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), PoolError>>();
+        let policy_wait = policy_wait_mode(n.max(1));
         for k in 0..n.max(1) {
             let (tx, rx) = mpsc::channel::<Batch>();
             let instance = format!("t{}-w{k}", std::process::id());
@@ -511,7 +512,16 @@ impl IpcPool {
             );
             threads.push(std::thread::spawn(move || {
                 worker(
-                    k, &instance, &setup, &sim_args, rx, &attempts, &restarts, crash, ready,
+                    k,
+                    &instance,
+                    &setup,
+                    &sim_args,
+                    rx,
+                    &attempts,
+                    &restarts,
+                    crash,
+                    policy_wait,
+                    ready,
                 )
             }));
             jobs.push(tx);
@@ -537,6 +547,22 @@ impl IpcPool {
     }
 }
 
+/// How a worker thread waits for its sim-server's observation. Each worker keeps two threads
+/// busy in turn (its sim-server stepping, then this thread computing the action). With a core
+/// for each of them, the controller thread spins through the sim step (≈ 140 µs) instead of
+/// sleeping: a blocked thread's wake-up costs tens of µs per step on a virtual machine
+/// (measured in `trainer bench`, 1 worker on 2 cores: IPC 1.55× the in-process time with event
+/// waits). With fewer cores than busy threads spinning would take the core a sim needs, so it
+/// blocks. The wait mode never changes a result, only how soon it is seen.
+fn policy_wait_mode(workers: usize) -> WaitMode {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if 2 * workers <= cores {
+        WaitMode::Hybrid(Duration::from_micros(500))
+    } else {
+        WaitMode::Event
+    }
+}
+
 impl Drop for IpcPool {
     fn drop(&mut self) {
         self.jobs.clear();
@@ -556,6 +582,7 @@ fn worker(
     attempts: &AtomicU64,
     restarts: &AtomicU64,
     crash: Option<CrashInjection>,
+    policy_wait: WaitMode,
     ready: mpsc::Sender<Result<(), PoolError>>,
 ) {
     let fail = |message: String| PoolError::Worker { worker: k, message };
@@ -616,7 +643,7 @@ fn worker(
                     &mut w.side,
                     &mut controller,
                     &task.spec,
-                    WaitMode::Event,
+                    policy_wait,
                     |s, q| recorded.push(task.record, s, q),
                     kill_after,
                 );

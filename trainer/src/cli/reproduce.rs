@@ -248,7 +248,6 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
             gait: plan.gait.clone(),
         };
         let mut backend = (inp.backend)(&setup)?;
-        let t = Instant::now();
         train::run(backend.as_mut(), &folder, &mut state, None, |p| {
             (inp.log)(&format!(
                 "  {space}: iteration {}/{} eval return/step {:+.4}",
@@ -289,7 +288,9 @@ pub fn run(inp: ReproduceInputs<'_>) -> anyhow::Result<PathBuf> {
                 "{:.2}",
                 best.as_ref().map_or(f64::NAN, |b| b.eval_distance_m)
             ),
-            format!("{:.0} s", t.elapsed().as_secs_f64()),
+            // Summed over the curve's rows, so a resumed or extended training counts every
+            // invocation (the rows keep their own wall time).
+            format!("{:.0} s", state.curve.iter().map(|r| r.wall_s).sum::<f64>()),
         ]);
         report::training_figures(&[(&space.to_string(), &state.curve)], &folder.dir, "curve")?;
         total_steps += state.curve.iter().map(|r| r.steps).sum::<u64>();
