@@ -148,8 +148,8 @@ fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
         .exit_within(Duration::from_secs(10))
         .expect("server exits");
     assert_eq!(code, Some(0));
-    // Measured ~25 ms after the server on a quiet machine (the liveness check runs every
-    // 100 ms); the bound is 10 s.
+    // Measured ~25 ms after the server on a quiet machine (its wait checks the server's
+    // liveness every 20 ms, `LIVENESS_INTERVAL`); the bound is 10 s.
     let (code, _) = r
         .exit_within(Duration::from_secs(10))
         .expect("runtime exits");

@@ -286,9 +286,9 @@ pub struct RootError {
 ///
 /// The fallback is on tmpfs, beside the instance's shared memory, because iceoryx2 writes
 /// (with `fsync`) and deletes these records at every node start and stop: on a disk mounted
-/// with online `discard` (ext4 `discard`, as on this project's CI machines) deleting them
-/// blocks the exiting process in the kernel's discard for seconds under I/O load (measured:
-/// a SIGTERMed sim-server 3–11 s in `blkdev_issue_discard`, against ~25 ms on tmpfs).
+/// with online `discard` (ext4 `discard`, as on this project's machines) deleting them can
+/// block the exiting process in the kernel's discard under I/O load (seen once: a SIGTERMed
+/// sim-server still running seconds later, its kernel stack in `blkdev_issue_discard`).
 ///
 /// iceoryx2's default root, `/tmp/iceoryx2`, is one fixed folder shared by every user, which
 /// another local user can create first. This one is created with mode 0700 and, if it already
