@@ -7,9 +7,12 @@
 //! - [`policy_file`]: the JSON policy file (θ, normalizer, gait, scaling, provenance).
 //! - [`controller`]: sensor sample → 12 joint targets, every control step, allocation-free.
 //! - [`latency`]: the real-time loop's allocation-free latency histogram.
+//! - [`bench`](mod@bench): round-trip latency over iceoryx2 and the Unix-socket baseline
+//!   (`policy-runtime bench`).
 //!
 //! Frames: base frame x forward, y left, z up. Units: SI; angles in radians.
 
+pub mod bench;
 pub mod controller;
 pub mod gait;
 pub mod ik;

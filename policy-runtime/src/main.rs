@@ -9,13 +9,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
+use policy_runtime::bench::{self as ipc_bench, BenchConfig, Endpoint, LatencySummary, Transport};
 use policy_runtime::latency::LatencyHistogram;
 use policy_runtime::{Controller, PolicyFile};
+use quadsim_ipc::{stop, PolicySide, WaitError, WaitMode};
 use shared_types::config::SimConfig;
-use shared_types::ipc::bench::{
-    self as ipc_bench, BenchConfig, Endpoint, LatencySummary, Transport,
-};
-use shared_types::ipc::{stop, PolicySide, WaitError, WaitMode};
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
@@ -157,7 +155,7 @@ fn main() -> Result<()> {
         } => {
             // First, so that a signal during start-up or while waiting for the server is a
             // clean stop.
-            shared_types::ipc::stop::install_handlers().context("installing signal handlers")?;
+            quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
             if let Some(c) = cpu {
                 pin(c)?;
             }
@@ -176,7 +174,7 @@ fn main() -> Result<()> {
                 cfg.control_dt_s,
             )?;
             let mode = wait;
-            shared_types::ipc::quiet_logging();
+            quadsim_ipc::quiet_logging();
             let report = run(
                 &instance,
                 &mut controller,
@@ -428,7 +426,7 @@ fn rollout_rate(via: &str, steps: u64) -> Result<f64> {
 }
 
 fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
-    shared_types::ipc::quiet_logging();
+    quadsim_ipc::quiet_logging();
     let event = measure("event", iterations, false)?;
     let uds = measure("uds", iterations, false)?;
     // Spinning last, pinned: the two processes on different cores (this one stays pinned).

@@ -1,28 +1,35 @@
-//! `Controller::step` must not allocate: a counting global allocator watches 1000 steps of each
-//! observation space with a nonzero θ, observation recording on, and varying sensor values.
+//! The per-step paths of this crate must not allocate: a counting global allocator watches
+//! 1000 steps of `Controller::step` in each observation space (nonzero θ, observation recording
+//! on, varying sensor values), and 1000 round trips of the Unix-socket baseline.
 
+use policy_runtime::bench::uds::UdsChannel;
 use policy_runtime::{Controller, GaitConfig, Policy, NUM_ACTIONS};
 use shared_types::observation::ObservationSpace;
 use shared_types::sample::SensorSample;
+use shared_types::wire::{ActionSample, Done, ObservationSample};
 use shared_types::{RobotDescription, RobotKinematics};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 struct CountingAllocator;
 
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
 thread_local! {
-    // Only the measuring thread counts, so the test harness's own threads cannot interfere.
+    // Only the measuring thread counts, into its own counter, so neither the test harness's
+    // threads nor the other test (run in parallel) can interfere.
     static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: the thread-locals may be gone while a thread exits.
+    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+    }
 }
 
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
+        note();
         unsafe { System.alloc(layout) }
     }
 
@@ -31,9 +38,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
+        note();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -56,7 +61,7 @@ fn controller_step_allocates_nothing() {
         let mut sample = SensorSample::default();
         let mut checksum = 0.0;
 
-        ALLOCATIONS.store(0, Ordering::Relaxed);
+        ALLOCATIONS.with(|n| n.set(0));
         COUNTING.with(|c| c.set(true));
         for k in 0..1000u64 {
             sample.step = k;
@@ -70,9 +75,37 @@ fn controller_step_allocates_nothing() {
         }
         COUNTING.with(|c| c.set(false));
 
-        let n = ALLOCATIONS.load(Ordering::Relaxed);
+        let n = ALLOCATIONS.with(|n| n.get());
         assert_eq!(n, 0, "{space}: {n} allocations in 1000 steps");
         assert!(checksum.is_finite());
         assert_eq!(controller.counters().steps, 1000);
     }
+}
+
+#[test]
+fn socket_baseline_round_trip_allocates_nothing() {
+    let (mut a, mut b) = UdsChannel::pair().expect("socket pair");
+    ALLOCATIONS.with(|n| n.set(0));
+    COUNTING.with(|c| c.set(true));
+    {
+        for step in 0..1000 {
+            a.send(&ObservationSample::new(
+                1,
+                step,
+                Done::Running,
+                SensorSample::default(),
+            ))
+            .expect("send");
+            let obs: ObservationSample = b.recv().expect("recv");
+            b.send(&ActionSample::new(1, obs.step, [0.0; 12]))
+                .expect("send");
+            let _: ActionSample = a.recv().expect("recv");
+        }
+    }
+    COUNTING.with(|c| c.set(false));
+    let n = ALLOCATIONS.with(|n| n.get());
+    assert_eq!(
+        n, 0,
+        "the socket baseline allocated {n} times in 1000 steps"
+    );
 }

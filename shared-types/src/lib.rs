@@ -10,14 +10,12 @@
 //! - [`seed`]: how every random stream is derived from a base seed and an index path.
 //! - [`observation`]: the policy's three observation spaces (paper §IV).
 //! - [`wire`]: the `#[repr(C)]` samples exchanged over shared memory.
-//! - [`ipc`]: iceoryx2 building blocks: service names and the ports of each side.
 //!
 //! Frames: base frame `f_base` is x forward, y left, z up; the world frame `f_world` has gravity
 //! (0, 0, −9.81) m/s². Units are SI; angles are radians.
 
 pub mod config;
 pub mod hash;
-pub mod ipc;
 pub mod kinematics;
 pub mod observation;
 pub mod robot;

@@ -838,7 +838,7 @@ mod sealed {
 }
 
 /// A wire payload viewed as its bytes, for transports other than iceoryx2 (the Unix socket
-/// baseline of [`crate::ipc::uds`]). Implemented for the four payloads only; their layouts have
+/// baseline of `policy-runtime bench`). Implemented for the four payloads only; their layouts have
 /// no padding, so every byte is initialized and every byte pattern is a valid value.
 pub trait WireBytes: Copy + sealed::Sealed + 'static {
     /// Type name used in errors.

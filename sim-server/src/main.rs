@@ -111,7 +111,7 @@ enum Command {
         /// awake policy's answer without a sleep and wake-up (measured: one trainer worker
         /// 37.5 → 31.8 s per paper-sized iteration) and costs at most 100 µs per step.
         #[arg(long, default_value = "hybrid:100")]
-        wait: shared_types::ipc::WaitMode,
+        wait: quadsim_ipc::WaitMode,
         /// Self-driving: run this many episodes without control requests, each as soon as a
         /// policy side (e.g. `policy-runtime run`) is attached, then exit.
         #[arg(long)]
@@ -165,8 +165,8 @@ fn load(common: &Common) -> Result<Sim> {
 
 /// `sim-server instances [--clean]`.
 fn instances(clean: bool, json: bool) -> Result<()> {
-    use shared_types::ipc::instances;
-    shared_types::ipc::quiet_logging();
+    use quadsim_ipc::instances;
+    quadsim_ipc::quiet_logging();
     let list = instances::list()?;
     let mut removed = Vec::new();
     if clean {
@@ -196,10 +196,7 @@ fn instances(clean: bool, json: bool) -> Result<()> {
         return Ok(());
     }
     if list.is_empty() {
-        println!(
-            "no quadsim instances (root {})",
-            shared_types::ipc::ipc_root()?
-        );
+        println!("no quadsim instances (root {})", quadsim_ipc::ipc_root()?);
         return Ok(());
     }
     println!(
@@ -440,8 +437,8 @@ fn main() -> Result<()> {
                 );
             }
             // Before anything slow, so a stop during start-up is a clean stop too.
-            shared_types::ipc::stop::install_handlers().context("installing signal handlers")?;
-            shared_types::ipc::quiet_logging();
+            quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
+            quadsim_ipc::quiet_logging();
             let mut sim = load(&cli.common)?;
             let opts = sim_server::serve::ServeOptions {
                 instance: instance.clone(),
@@ -462,7 +459,7 @@ fn main() -> Result<()> {
             })
             .with_context(|| format!("serving instance '{instance}'"))?;
             let how = summary.stopped_by.map_or(String::new(), |s| {
-                format!(" (stopped by {})", shared_types::ipc::stop::signal_name(s))
+                format!(" (stopped by {})", quadsim_ipc::stop::signal_name(s))
             });
             eprintln!(
                 "sim-server[{instance}]: {} episodes, {} steps, {} peer lost, {} deadline misses{how}",

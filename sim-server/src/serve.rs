@@ -20,15 +20,13 @@
 //! logs one line per episode and returns after the last. That is how `sim-server serve` and a
 //! `policy-runtime run` started by hand run real episodes with no third process.
 //!
-//! **Stopping**: a SIGINT/SIGTERM (see [`shared_types::ipc::stop`]) ends the wait in hand; a
+//! **Stopping**: a SIGINT/SIGTERM (see [`quadsim_ipc::stop`]) ends the wait in hand; a
 //! running episode is abandoned (its policy side gets a final `aborted` observation) and
 //! [`serve`] returns normally with [`ServeSummary::stopped_by`] set, so the caller drops the
 //! ports, which removes the instance's shared memory.
 
 use crate::sim::Sim;
-use shared_types::ipc::{
-    stop, ControlCall, CreateError, RespondError, SimSide, WaitError, WaitMode,
-};
+use quadsim_ipc::{stop, ControlCall, CreateError, RespondError, SimSide, WaitError, WaitMode};
 use shared_types::wire::{
     Control, ControlErrorCode, ControlKind, ControlResponse, Done, EpisodeStatsWire,
 };
@@ -94,7 +92,7 @@ pub enum ServeError {
     Respond(#[from] RespondError),
     /// An observation could not be published.
     #[error(transparent)]
-    Publish(#[from] shared_types::ipc::PublishError),
+    Publish(#[from] quadsim_ipc::PublishError),
 }
 
 /// What the service did, for its exit report.
@@ -133,7 +131,7 @@ struct Service<'a> {
     started: Instant,
     summary: ServeSummary,
     /// Counters of the side at the episode's start, to report per-episode counts.
-    counters_at_start: shared_types::ipc::Counters,
+    counters_at_start: quadsim_ipc::Counters,
     /// Base x at the episode's start (for the self-driving log line).
     start_x: f64,
 }

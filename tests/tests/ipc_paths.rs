@@ -1,8 +1,8 @@
 //! The three rollout paths agree, parallel instances stay apart, and the faults of a real
 //! deployment (a dead policy, a killed server, bad samples) are handled, over real processes.
 
+use quadsim_ipc::{ControlClient, PolicySide, WaitError, WaitMode};
 use quadsim_tests::{bin, run_json};
-use shared_types::ipc::{ControlClient, PolicySide, WaitError, WaitMode};
 use shared_types::scenario::Scenario;
 use shared_types::wire::{ControlRequest, ControlResponse, Done};
 use std::process::{Child, Command, Stdio};
@@ -50,7 +50,7 @@ fn spawn(name: &str, args: &[&str]) -> Proc {
 struct Instance(String);
 impl Drop for Instance {
     fn drop(&mut self) {
-        let _ = shared_types::ipc::remove_stale_resources(&self.0);
+        let _ = quadsim_ipc::remove_stale_resources(&self.0);
     }
 }
 impl std::ops::Deref for Instance {

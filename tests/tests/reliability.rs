@@ -70,7 +70,7 @@ fn name(tag: &str) -> String {
 
 /// Every file of `instance` in /dev/shm and under the private root.
 fn files_of(instance: &str) -> Vec<PathBuf> {
-    shared_types::ipc::instances::list()
+    quadsim_ipc::instances::list()
         .expect("list instances")
         .into_iter()
         .filter(|i| i.name == instance)
@@ -80,10 +80,10 @@ fn files_of(instance: &str) -> Vec<PathBuf> {
 
 /// Waits until `instance` is served (its sim-server's node is alive).
 fn wait_served(instance: &str) -> u32 {
-    let i = shared_types::ipc::InstanceName::new(instance).unwrap();
+    let i = quadsim_ipc::InstanceName::new(instance).unwrap();
     let start = Instant::now();
     loop {
-        if let Some(pid) = shared_types::ipc::serving_pid(&i) {
+        if let Some(pid) = quadsim_ipc::serving_pid(&i) {
             return pid;
         }
         assert!(
@@ -98,10 +98,10 @@ fn wait_served(instance: &str) -> u32 {
 struct Cleanup(String);
 impl Drop for Cleanup {
     fn drop(&mut self) {
-        let _ = shared_types::ipc::remove_stale_resources(&self.0);
-        for i in shared_types::ipc::instances::list().unwrap_or_default() {
+        let _ = quadsim_ipc::remove_stale_resources(&self.0);
+        for i in quadsim_ipc::instances::list().unwrap_or_default() {
             if i.name == self.0 && !i.alive() {
-                shared_types::ipc::instances::clean(&i);
+                quadsim_ipc::instances::clean(&i);
             }
         }
     }
@@ -201,7 +201,7 @@ fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
     wait_served(&inst);
     let mut r = spawn("policy-runtime", &["run", "--instance", &inst, "--json"]);
     // Let the episode run a while (stats through a control client of our own).
-    let mut client = shared_types::ipc::ControlClient::create(&inst).unwrap();
+    let mut client = quadsim_ipc::ControlClient::create(&inst).unwrap();
     let start = Instant::now();
     loop {
         let st = client
@@ -265,7 +265,7 @@ fn a_second_server_is_told_who_serves_and_files_are_private() {
         let mode = std::fs::symlink_metadata(f).unwrap().permissions().mode();
         assert_eq!(mode & 0o077, 0, "{} has mode {:o}", f.display(), mode);
     }
-    let root = shared_types::ipc::ipc_root().unwrap();
+    let root = quadsim_ipc::ipc_root().unwrap();
     let mode = std::fs::metadata(root).unwrap().permissions().mode();
     assert_eq!(mode & 0o777, 0o700, "{root}");
     s.signal(libc::SIGTERM);

@@ -13,7 +13,7 @@ use crate::pool::{
 };
 use crate::rollout::{EpisodeResult, EpisodeSpec, EpisodeTracker, RolloutError};
 use policy_runtime::Controller;
-use shared_types::ipc::{PolicySide, PublishError, RequestError, WaitError, WaitMode};
+use quadsim_ipc::{PolicySide, PublishError, RequestError, WaitError, WaitMode};
 use shared_types::sample::SensorSample;
 use shared_types::wire::{ControlRequest, Done, ObservationSample};
 use std::collections::VecDeque;
@@ -160,27 +160,14 @@ pub fn run_episode_ipc(
     Ok(tracker.result(stats.stats.state_hash))
 }
 
-/// The process id in an instance name this crate makes (`t<pid>-w<k>`, `rollout-<pid>`,
-/// `runtime-<pid>`, and the tests' `…-<pid>`).
-fn instance_pid(instance: &str) -> Option<u32> {
-    if let Some(rest) = instance.strip_prefix('t') {
-        if let Some((pid, _)) = rest.split_once("-w") {
-            if let Ok(p) = pid.parse() {
-                return Some(p);
-            }
-        }
-    }
-    instance.rsplit('-').next()?.parse().ok()
-}
-
 /// Removes what the instances of dead processes left in shared memory: a trainer killed with
 /// `kill -9` takes its sim-servers with it (`PR_SET_PDEATHSIG`), and their instance names,
 /// which carry its process id, are never reused. Lists the quadsim instances
-/// ([`shared_types::ipc::instances`]) and cleans those whose name carries the pid of a dead
+/// ([`quadsim_ipc::instances`]) and cleans those whose name carries the pid of a dead
 /// process and that no live process uses; returns how many were cleaned. Instances named by
 /// hand are left to `sim-server instances --clean`.
 pub fn remove_orphaned_instances() -> usize {
-    use shared_types::ipc::instances;
+    use quadsim_ipc::instances;
     let Ok(list) = instances::list() else {
         return 0;
     };
@@ -189,7 +176,7 @@ pub fn remove_orphaned_instances() -> usize {
     // killed mid-creation) it leaves, silently, rather than warn on every start.
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Fatal);
     for info in list {
-        let Some(pid) = instance_pid(&info.name) else {
+        let Some(pid) = quadsim_ipc::owner_pid(&info.name) else {
             continue;
         };
         if info.alive() || pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists()
@@ -428,7 +415,7 @@ pub struct SimWorker {
 impl SimWorker {
     /// Starts the process and connects to it.
     pub fn start(instance: &str, sim_args: &[OsString]) -> Result<Self, String> {
-        shared_types::ipc::quiet_logging();
+        quadsim_ipc::quiet_logging();
         let bin = sibling_binary("sim-server");
         if !bin.exists() {
             return Err(format!(
@@ -451,7 +438,7 @@ impl SimWorker {
             mut side,
         } = self;
         // After a stop request every wait ends at once: skip the request, SIGTERM does it.
-        if !shared_types::ipc::stop::stop_requested() {
+        if !quadsim_ipc::stop::stop_requested() {
             let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(2));
         }
         drop(side);
@@ -492,7 +479,7 @@ impl IpcPool {
         sim_args: Vec<OsString>,
         crash: Option<CrashInjection>,
     ) -> Result<Self, PoolError> {
-        shared_types::ipc::quiet_logging();
+        quadsim_ipc::quiet_logging();
         remove_orphaned_instances();
         let attempts = Arc::new(AtomicU64::new(0));
         let restarts = Arc::new(AtomicU64::new(0));
@@ -502,7 +489,7 @@ impl IpcPool {
         let policy_wait = policy_wait_mode(n.max(1));
         for k in 0..n.max(1) {
             let (tx, rx) = mpsc::channel::<Batch>();
-            let instance = format!("t{}-w{k}", std::process::id());
+            let instance = quadsim_ipc::owned_instance(&format!("t-w{k}"), std::process::id());
             let (setup, sim_args, attempts, restarts, ready) = (
                 setup.clone(),
                 sim_args.clone(),
@@ -611,11 +598,8 @@ fn worker(
             let mut last_error = String::new();
             let mut outcome = None;
             for _attempt in 0..MAX_ATTEMPTS {
-                if let Some(signal) = shared_types::ipc::stop::stop_signal() {
-                    last_error = format!(
-                        "stopped by {}",
-                        shared_types::ipc::stop::signal_name(signal)
-                    );
+                if let Some(signal) = quadsim_ipc::stop::stop_signal() {
+                    last_error = format!("stopped by {}", quadsim_ipc::stop::signal_name(signal));
                     break;
                 }
                 if sim.is_none() {
@@ -751,7 +735,7 @@ impl RolloutBackend for IpcPool {
 }
 
 /// A backend that starts no batch once a stop was requested (SIGINT / SIGTERM, see
-/// [`shared_types::ipc::stop`]). With IPC workers a batch in hand is abandoned (their waits
+/// [`quadsim_ipc::stop`]). With IPC workers a batch in hand is abandoned (their waits
 /// end); an in-process batch runs to its end. Either way training stops between iterations,
 /// after the last checkpoint, so the run folder stays consistent and `--resume` continues it.
 pub struct StopAware(pub Box<dyn RolloutBackend>);
@@ -764,16 +748,13 @@ impl RolloutBackend for StopAware {
     ) -> Result<Vec<RolloutOutcome>, PoolError> {
         let stopped = |signal| PoolError::Worker {
             worker: 0,
-            message: format!(
-                "stopped by {}",
-                shared_types::ipc::stop::signal_name(signal)
-            ),
+            message: format!("stopped by {}", quadsim_ipc::stop::signal_name(signal)),
         };
-        if let Some(signal) = shared_types::ipc::stop::stop_signal() {
+        if let Some(signal) = quadsim_ipc::stop::stop_signal() {
             return Err(stopped(signal));
         }
         let r = self.0.run_batch_observed(tasks, finished);
-        match shared_types::ipc::stop::stop_signal() {
+        match quadsim_ipc::stop::stop_signal() {
             Some(signal) if r.is_err() => Err(stopped(signal)),
             _ => r,
         }
@@ -793,7 +774,7 @@ impl RolloutBackend for StopAware {
 /// polls its statistics until the episode ends. Ends at the horizon or a fall (the sim does not
 /// know `stop_at_distance_m`).
 pub fn run_episode_runtime(
-    client: &mut shared_types::ipc::ControlClient,
+    client: &mut quadsim_ipc::ControlClient,
     spec: &EpisodeSpec,
 ) -> Result<EpisodeResult, IpcRolloutError> {
     use crate::rollout::EpisodeEnd;
@@ -846,18 +827,5 @@ pub fn run_episode_runtime(
                 })
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::instance_pid;
-
-    #[test]
-    fn pids_are_read_from_instance_names() {
-        assert_eq!(instance_pid("t1279-w0"), Some(1279));
-        assert_eq!(instance_pid("rollout-42"), Some(42));
-        assert_eq!(instance_pid("e2e-kill9-10002"), Some(10002));
-        assert_eq!(instance_pid("w0"), None);
     }
 }

@@ -63,12 +63,12 @@ enum Command {
         /// default spins 100 µs (the action follows the observation within microseconds when
         /// this side is awake), then blocks.
         #[arg(long, default_value = "hybrid:100")]
-        wait: shared_types::ipc::WaitMode,
+        wait: quadsim_ipc::WaitMode,
         /// How this process waits for observations (--via ipc): event, spin or hybrid:US. The
         /// default spins 400 µs, about one physics step, then blocks: one rollout is two
         /// processes on two cores, so neither steals the other's time.
         #[arg(long, default_value = "hybrid:400")]
-        policy_wait: shared_types::ipc::WaitMode,
+        policy_wait: quadsim_ipc::WaitMode,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -95,7 +95,7 @@ enum Command {
     Bench {
         /// How the sim-servers wait for actions: event, spin or hybrid:US.
         #[arg(long, default_value = "hybrid:100")]
-        sim_wait: shared_types::ipc::WaitMode,
+        sim_wait: quadsim_ipc::WaitMode,
         /// Which pools to time.
         #[arg(long, value_enum, default_value = "both")]
         via: BenchVia,
@@ -341,7 +341,7 @@ fn rollout_runtime(
     urdf: &Option<PathBuf>,
     config: &Option<PathBuf>,
 ) -> Result<(trainer::rollout::EpisodeResult, f64)> {
-    let instance = format!("runtime-{}", std::process::id());
+    let instance = quadsim_ipc::owned_instance("runtime", std::process::id());
     let args = sim_args(urdf, config);
     let mut sim = ipc::spawn_sim_server(&instance, &args).context("starting sim-server")?;
     let mut runtime = std::process::Command::new(ipc::sibling_binary("policy-runtime"));
@@ -352,7 +352,7 @@ fn rollout_runtime(
         runtime.args(["--obs", &file.observation_space.to_string()]);
     }
     let mut rt = ipc::spawn_guarded(runtime).context("starting policy-runtime")?;
-    let mut client = shared_types::ipc::ControlClient::create(&instance)?;
+    let mut client = quadsim_ipc::ControlClient::create(&instance)?;
     // Either child failing is reported with its exit status and its stderr, not as a timeout.
     let children = |sim: &mut ipc::ChildGuard, rt: &mut ipc::ChildGuard| {
         let mut s = String::new();
@@ -376,8 +376,8 @@ fn rollout_runtime(
                 children(&mut sim, &mut rt)
             );
         }
-        if let Some(sig) = shared_types::ipc::stop::stop_signal() {
-            bail!("stopped by {}", shared_types::ipc::stop::signal_name(sig));
+        if let Some(sig) = quadsim_ipc::stop::stop_signal() {
+            bail!("stopped by {}", quadsim_ipc::stop::signal_name(sig));
         }
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
@@ -436,7 +436,7 @@ fn load_policy(spec: &str, obs: Option<ObservationSpace>) -> Result<PolicyFile> 
 /// abandoned; a training run is saved after its last completed iteration and `--resume`
 /// continues it). A second signal exits at once with the same code.
 fn main() -> std::process::ExitCode {
-    if let Err(e) = shared_types::ipc::stop::install_handlers() {
+    if let Err(e) = quadsim_ipc::stop::install_handlers() {
         eprintln!("Error: installing signal handlers: {e}");
         return std::process::ExitCode::FAILURE;
     }
@@ -444,7 +444,7 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("Error: {e:?}");
-            match shared_types::ipc::stop::stop_signal() {
+            match quadsim_ipc::stop::stop_signal() {
                 Some(sig) => std::process::ExitCode::from((128 + sig).clamp(0, 255) as u8),
                 None => std::process::ExitCode::FAILURE,
             }
@@ -454,7 +454,7 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<()> {
     let cli = Cli::parse();
-    shared_types::ipc::quiet_logging();
+    quadsim_ipc::quiet_logging();
     ipc::remove_orphaned_instances();
     let desc = RobotDescription::load(cli.urdf.as_deref()).context("loading the robot")?;
     let cfg = SimConfig::load(cli.config.as_deref()).context("loading the config")?;
@@ -494,7 +494,7 @@ fn run() -> Result<()> {
                     (r, started.elapsed().as_secs_f64())
                 }
                 Via::Ipc => {
-                    let instance = format!("rollout-{}", std::process::id());
+                    let instance = quadsim_ipc::owned_instance("rollout", std::process::id());
                     let mut args = sim_args(&cli.urdf, &cli.config);
                     args.extend(["--wait".into(), wait.to_string().into()]);
                     let mut w =
@@ -655,7 +655,7 @@ fn run() -> Result<()> {
 }
 
 struct BenchOptions {
-    sim_wait: shared_types::ipc::WaitMode,
+    sim_wait: quadsim_ipc::WaitMode,
     via: BenchVia,
     repeats: usize,
     directions: usize,
@@ -974,10 +974,10 @@ fn train(
     );
     if let Err(e) = ran {
         bar.abandon();
-        if let Some(sig) = shared_types::ipc::stop::stop_signal() {
+        if let Some(sig) = quadsim_ipc::stop::stop_signal() {
             return Err(anyhow::Error::new(e).context(format!(
                 "stopped by {}; {} holds a consistent checkpoint after iteration {}: add --resume to continue",
-                shared_types::ipc::stop::signal_name(sig),
+                quadsim_ipc::stop::signal_name(sig),
                 out.display(),
                 state.iterations_done
             )));

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use thiserror::Error;
 
-use crate::wire::{
+use shared_types::wire::{
     ActionSample, ControlRequest, ControlResponse, ObservationSample, SampleError, WireBytes,
 };
 
@@ -207,8 +207,8 @@ impl Drop for UdsListener {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sample::SensorSample;
-    use crate::wire::Done;
+    use shared_types::sample::SensorSample;
+    use shared_types::wire::Done;
 
     #[test]
     fn uds_round_trip_same_bytes() {
@@ -222,7 +222,7 @@ mod tests {
         policy.send(&action).expect("send action");
         let back: ActionSample = sim.recv().expect("receive action");
         assert_eq!(back, action);
-        assert_eq!(back.admit(1, 3), Ok(crate::wire::Admit::Fresh));
+        assert_eq!(back.admit(1, 3), Ok(shared_types::wire::Admit::Fresh));
     }
 
     #[test]

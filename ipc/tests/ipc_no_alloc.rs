@@ -5,10 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::time::Duration;
 
-use shared_types::ipc::uds::UdsChannel;
-use shared_types::ipc::{PolicySide, SimSide, WaitMode};
-use shared_types::sample::SensorSample;
-use shared_types::wire::{ActionSample, Done, ObservationSample};
+use quadsim_ipc::{PolicySide, SimSide, WaitMode};
 
 struct Counting;
 
@@ -122,25 +119,4 @@ fn per_step_paths_do_not_allocate_beyond_iceoryx2_loans() {
             );
         }
     }
-
-    let (mut a, mut b) = UdsChannel::pair().expect("socket pair");
-    let n = allocations(|| {
-        for step in 0..1000 {
-            a.send(&ObservationSample::new(
-                1,
-                step,
-                Done::Running,
-                SensorSample::default(),
-            ))
-            .expect("send");
-            let obs: ObservationSample = b.recv().expect("recv");
-            b.send(&ActionSample::new(1, obs.step, [0.0; 12]))
-                .expect("send");
-            let _: ActionSample = a.recv().expect("recv");
-        }
-    });
-    assert_eq!(
-        n, 0,
-        "the socket baseline allocated {n} times in 1000 steps"
-    );
 }

@@ -3,11 +3,10 @@
 #![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
-use std::path::Path;
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::Duration;
 
-use shared_types::ipc::{PolicySide, SimSide, WaitMode};
+use quadsim_ipc::{PolicySide, SimSide, WaitMode};
 use shared_types::scenario::Scenario;
 use shared_types::wire::{Control, ControlKind, ControlRequest, ControlResponse, Done};
 
@@ -22,42 +21,26 @@ pub const T: Duration = Duration::from_secs(10);
 pub fn instance(tag: &str) -> String {
     let name = format!("{tag}-{}", std::process::id());
     assert!(
-        name.len() <= shared_types::ipc::MAX_INSTANCE_LEN,
+        name.len() <= quadsim_ipc::MAX_INSTANCE_LEN,
         "{name} too long"
     );
     name
 }
 
-fn collect(dir: &Path, needle: &str, out: &mut Vec<String>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let path = entry.path();
-        if entry.file_name().to_string_lossy().contains(needle) {
-            out.push(path.display().to_string());
-        }
-        if path.is_dir() {
-            collect(&path, needle, out);
-        }
-    }
-}
-
-/// Files of `instance` in `/dev/shm` and `/tmp/iceoryx2` (all carry the prefix `qs_<instance>_`).
+/// Files of exactly `instance` on this machine (shared memory, records, sockets).
 pub fn leftovers(instance: &str) -> Vec<String> {
-    let needle = format!("qs_{instance}_");
-    let mut out = Vec::new();
-    collect(Path::new("/dev/shm"), &needle, &mut out);
-    collect(Path::new("/tmp/iceoryx2"), &needle, &mut out);
-    out
+    quadsim_ipc::instances::files_of(instance)
+        .expect("the IPC root")
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect()
 }
 
 /// Files of `instance` in `/dev/shm` only.
 pub fn shm_files(instance: &str) -> Vec<String> {
-    let needle = format!("qs_{instance}_");
-    let mut out = Vec::new();
-    collect(Path::new("/dev/shm"), &needle, &mut out);
-    out
+    let mut files = leftovers(instance);
+    files.retain(|f| f.starts_with("/dev/shm/") && !f[9..].contains('/'));
+    files
 }
 
 pub fn assert_clean(instance: &str) {

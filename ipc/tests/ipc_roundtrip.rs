@@ -11,8 +11,7 @@ use common::{
     CHILD_INSTANCE, CHILD_ROLE, T,
 };
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
-use shared_types::ipc::bench::{self, Endpoint, Transport};
-use shared_types::ipc::{
+use quadsim_ipc::{
     config_for, CreateError, InstanceName, Ipc, PolicySide, RequestError, ServiceKind, SimSide,
     WaitError, WaitMode,
 };
@@ -45,16 +44,6 @@ fn child_process_entry() {
             let _policy = PolicySide::create(&instance).expect("policy side");
             println!("READY");
             thread::sleep(Duration::from_secs(60));
-        }
-        "echo-event" | "echo-spin" | "echo-uds" => {
-            let transport = match role.as_str() {
-                "echo-event" => Transport::IceoryxEvent,
-                "echo-spin" => Transport::IceoryxSpin,
-                _ => Transport::Uds,
-            };
-            println!("READY");
-            bench::run_echo_peer(transport, &Endpoint::for_transport(transport, &instance), T)
-                .expect("echo peer");
         }
         other => panic!("unknown child role {other}"),
     }
@@ -546,7 +535,7 @@ fn remove_stale_resources_by_hand() {
     child.wait_ready();
     child.kill9();
     assert!(!leftovers(&name).is_empty());
-    let (cleaned, failed) = shared_types::ipc::remove_stale_resources(&name).expect("cleanup node");
+    let (cleaned, failed) = quadsim_ipc::remove_stale_resources(&name).expect("cleanup node");
     assert_eq!((cleaned, failed), (1, 0));
     assert_clean(&name);
 }
@@ -777,7 +766,7 @@ fn invalid_instance_names_are_refused() {
     ));
     let err = PolicySide::create("a/b").err().expect("refused");
     assert!(err.to_string().contains("a/b"), "{err}");
-    let long = "y".repeat(shared_types::ipc::MAX_INSTANCE_LEN);
+    let long = "y".repeat(quadsim_ipc::MAX_INSTANCE_LEN);
     {
         // The longest allowed name works (socket paths stay within sun_path).
         let mut sim = SimSide::create(&long).expect("longest name");
@@ -788,69 +777,4 @@ fn invalid_instance_names_are_refused() {
             .expect("observation");
     }
     assert_clean(&long);
-}
-
-#[test]
-fn latency_helper_measures_all_transports() {
-    for (tag, transport) in [
-        ("lat-event", Transport::IceoryxEvent),
-        ("lat-spin", Transport::IceoryxSpin),
-        (
-            "lat-hybrid",
-            Transport::IceoryxHybrid(Duration::from_micros(20)),
-        ),
-        ("lat-uds", Transport::Uds),
-    ] {
-        let name = instance(tag);
-        let mut config = bench::BenchConfig::new(&name, 200);
-        config.warmup = 20;
-        let s = bench::measure_round_trip(transport, &config).expect("measure");
-        assert_eq!(s.round_trips, 200);
-        assert!(s.min_us > 0.0 && s.min_us <= s.p50_us && s.p50_us <= s.p99_us);
-        assert!(s.p99_us <= s.p999_us && s.p999_us <= s.max_us);
-        assert_clean(&name);
-    }
-}
-
-/// Prints the latency figures (run with `--release -- --ignored --nocapture`).
-#[test]
-#[ignore = "benchmark: run explicitly in release"]
-fn latency_report() {
-    let n = std::env::var("QUADSIM_LATENCY_N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(20_000);
-    println!("round trip ObservationSample out, ActionSample back; n = {n}");
-    println!("-- two threads");
-    for (tag, transport) in [
-        ("rep-t-event", Transport::IceoryxEvent),
-        ("rep-t-spin", Transport::IceoryxSpin),
-        (
-            "rep-t-hybrid",
-            Transport::IceoryxHybrid(Duration::from_micros(50)),
-        ),
-        ("rep-t-uds", Transport::Uds),
-    ] {
-        let name = instance(tag);
-        let s = bench::measure_round_trip(transport, &bench::BenchConfig::new(&name, n))
-            .expect("measure");
-        println!("{s}");
-        assert_clean(&name);
-    }
-    println!("-- two processes");
-    for (tag, role, transport) in [
-        ("rep-p-event", "echo-event", Transport::IceoryxEvent),
-        ("rep-p-spin", "echo-spin", Transport::IceoryxSpin),
-        ("rep-p-uds", "echo-uds", Transport::Uds),
-    ] {
-        let name = instance(tag);
-        let mut child = ChildProc::spawn(role, &name);
-        child.wait_ready();
-        let endpoint = Endpoint::for_transport(transport, &name);
-        let s = bench::measure_with_peer(transport, &endpoint, &bench::BenchConfig::new(&name, n))
-            .expect("measure");
-        child.wait_success();
-        println!("{s}");
-        assert_clean(&name);
-    }
 }

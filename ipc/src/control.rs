@@ -1,7 +1,7 @@
 //! A control-only client of an instance: sends reset / stats / shutdown requests to its
 //! sim-server and waits for the responses, without observation or action ports.
 //!
-//! [`super::PolicySide`] is built on one (it adds the observation subscriber and the action
+//! [`crate::PolicySide`] is built on one (it adds the observation subscriber and the action
 //! publisher); a supervisor that only drives episodes (the trainer with `--via runtime`, a test
 //! that kills and restarts a policy-runtime) uses one on its own, so that the policy process
 //! stays the action service's only publisher and its death is seen by the sim.
@@ -13,11 +13,11 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::{EventId, Node, PortFactory};
 
-use super::{
-    create_node, event_id, peer_present, CreateError, Deadline, DomainGuard, InstanceName, Ipc,
-    Pause, RequestError, ServiceKind, Services, WaitError, WaitMode, Waited,
+use crate::{
+    create_node, event_id, peer_present, require_peer, wait_for, CreateError, DomainGuard,
+    InstanceName, Ipc, RequestError, ServiceKind, Services, WaitError, WaitFor, WaitMode, Waited,
 };
-use crate::wire::{ControlKind, ControlRequest, ControlResponse};
+use shared_types::wire::{ControlKind, ControlRequest, ControlResponse};
 
 /// The control client's ports, services and node. Not `Send` (see the module docs of
 /// [`super`]).
@@ -55,7 +55,7 @@ impl ControlClient {
             .client_builder()
             .create()
             .map_err(services.port_error(ServiceKind::Control, "client"))?;
-        super::tighten_permissions(&instance);
+        crate::tighten_permissions(&instance);
         Ok(Self {
             notifier,
             listener,
@@ -82,7 +82,7 @@ impl ControlClient {
     pub fn wait_for_server(&self, timeout: Duration) -> Result<(), WaitError> {
         let start = Instant::now();
         while !self.server_present() {
-            if let Some(signal) = super::stop::stop_signal() {
+            if let Some(signal) = crate::stop::stop_signal() {
                 return Err(WaitError::Stopped {
                     instance: self.instance().clone(),
                     what: Waited::Server,
@@ -149,71 +149,59 @@ impl ControlClient {
                 source,
             })?;
 
-        let mut deadline = Deadline::new(timeout.saturating_sub(start.elapsed()), WaitMode::Event);
-        loop {
-            let received = match pending.receive() {
-                Ok(Some(r)) => Some(*r.payload()),
-                Ok(None) if !pending.is_connected() => match pending.receive() {
-                    Ok(Some(r)) => Some(*r.payload()),
-                    Ok(None) => {
-                        return Err(RequestError::Dropped {
-                            service: self.services.service_ref(ServiceKind::Control),
-                        })
-                    }
-                    Err(source) => return Err(self.receive_error(source)),
-                },
-                Ok(None) => None,
-                Err(source) => return Err(self.receive_error(source)),
-            };
-            if let Some(response) = received {
-                response.validate().map_err(|source| WaitError::Refused {
-                    service: self.services.service_ref(ServiceKind::Control),
+        let services = &self.services;
+        let receive_error = |source| WaitError::Receive {
+            service: services.service_ref(ServiceKind::Control),
+            source,
+        };
+        let waited = wait_for(
+            WaitFor {
+                instance: &services.instance,
+                what: Waited::ControlResponse,
+                listener_service: services.service_ref(ServiceKind::ObservationEvent),
+            },
+            &self.listener,
+            timeout.saturating_sub(start.elapsed()),
+            WaitMode::Event,
+            || {
+                let received = match pending.receive() {
+                    Ok(Some(r)) => *r.payload(),
+                    // The server dropped the request; a response sent just before counts.
+                    Ok(None) if !pending.is_connected() => match pending.receive() {
+                        Ok(Some(r)) => *r.payload(),
+                        Ok(None) => return Ok(Some(Err(()))),
+                        Err(source) => return Err(receive_error(source)),
+                    },
+                    Ok(None) => return Ok(None),
+                    Err(source) => return Err(receive_error(source)),
+                };
+                received.validate().map_err(|source| WaitError::Refused {
+                    service: services.service_ref(ServiceKind::Control),
                     source,
                 })?;
-                return Ok(response);
-            }
-            match deadline.pause(&self.listener) {
-                Ok(Pause::Again) => {}
-                Ok(Pause::Stopped(signal)) => {
-                    return Err(WaitError::Stopped {
-                        instance: self.instance().clone(),
-                        what: Waited::ControlResponse,
-                        signal,
-                    }
-                    .into())
-                }
-                Ok(Pause::Expired) => {
-                    return Err(RequestError::Timeout {
-                        instance: self.instance().clone(),
-                        kind,
-                        after: timeout,
-                    })
-                }
-                Ok(Pause::Liveness) => {
-                    if !self.server_present() {
-                        return Err(WaitError::PeerGone {
-                            service: self.services.service_ref(ServiceKind::Control),
-                            port: "server",
-                        }
-                        .into());
-                    }
-                }
-                Err(source) => {
-                    return Err(WaitError::Listener {
-                        service: self.services.service_ref(ServiceKind::ObservationEvent),
-                        source,
-                    }
-                    .into())
-                }
-            }
+                Ok(Some(Ok(received)))
+            },
+            || {
+                require_peer(
+                    &services.control,
+                    |f| f.dynamic_config().number_of_servers(),
+                    services,
+                    ServiceKind::Control,
+                    "server",
+                )
+            },
+        );
+        match waited {
+            Ok(Ok(response)) => Ok(response),
+            Ok(Err(())) => Err(RequestError::Dropped {
+                service: services.service_ref(ServiceKind::Control),
+            }),
+            Err(WaitError::Timeout { .. }) => Err(RequestError::Timeout {
+                instance: services.instance.clone(),
+                kind,
+                after: timeout,
+            }),
+            Err(e) => Err(e.into()),
         }
-    }
-
-    fn receive_error(&self, source: iceoryx2::port::ReceiveError) -> RequestError {
-        WaitError::Receive {
-            service: self.services.service_ref(ServiceKind::Control),
-            source,
-        }
-        .into()
     }
 }

@@ -3,7 +3,7 @@
 //!
 //! ```no_run
 //! use std::time::Duration;
-//! use shared_types::ipc::{PolicySide, WaitMode};
+//! use quadsim_ipc::{PolicySide, WaitMode};
 //! use shared_types::scenario::Scenario;
 //! use shared_types::wire::ControlRequest;
 //!
@@ -31,13 +31,14 @@ use std::time::Duration;
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::{EventId, PortFactory};
+use iceoryx2::prelude::PortFactory;
 
-use super::{
-    event_id, peer_present, receive_admitted, ControlClient, Counters, CreateError, Deadline,
-    InstanceName, Ipc, Pause, PublishError, RequestError, ServiceKind, WaitError, WaitMode, Waited,
+use crate::{
+    event_id, publish, receive_admitted, require_peer, wait_for, ControlClient, Counters,
+    CreateError, InstanceName, Ipc, PublishError, RequestError, ServiceKind, WaitError, WaitFor,
+    WaitMode, Waited,
 };
-use crate::wire::{
+use shared_types::wire::{
     ActionSample, ControlKind, ControlRequest, ControlResponse, ObservationOrder, ObservationSample,
 };
 
@@ -126,62 +127,43 @@ impl PolicySide {
     /// and counted as stale. One with another layout version, an unknown done code, or a step
     /// that does not advance its episode is consumed, counted and returned as
     /// [`WaitError::Refused`]; call again to keep waiting. With nothing to receive, every
-    /// [`super::LIVENESS_INTERVAL`] the observation publisher's presence is checked
+    /// [`crate::LIVENESS_INTERVAL`] the observation publisher's presence is checked
     /// ([`WaitError::PeerGone`]); after `timeout`, [`WaitError::Timeout`].
     pub fn wait_observation(
         &mut self,
         timeout: Duration,
         mode: WaitMode,
     ) -> Result<ObservationSample, WaitError> {
-        let mut deadline = Deadline::new(timeout, mode);
-        loop {
-            let services = &self.control.services;
-            let order = &mut self.order;
-            if let Some(obs) = receive_admitted(
-                &self.subscriber,
-                &mut self.counters,
-                || services.service_ref(ServiceKind::Observation),
-                |o: &ObservationSample| order.admit(o),
-            )? {
-                return Ok(obs);
-            }
-            match deadline.pause(&self.control.listener) {
-                Ok(Pause::Again) => {}
-                Ok(Pause::Stopped(signal)) => {
-                    return Err(WaitError::Stopped {
-                        instance: self.instance().clone(),
-                        what: Waited::Observation,
-                        signal,
-                    })
-                }
-                Ok(Pause::Expired) => {
-                    return Err(WaitError::Timeout {
-                        instance: self.instance().clone(),
-                        what: Waited::Observation,
-                        after: timeout,
-                    })
-                }
-                Ok(Pause::Liveness) => {
-                    if !peer_present(&self.control.services.observation, |f| {
-                        f.dynamic_config().number_of_publishers()
-                    }) {
-                        return Err(WaitError::PeerGone {
-                            service: self.control.services.service_ref(ServiceKind::Observation),
-                            port: "publisher",
-                        });
-                    }
-                }
-                Err(source) => {
-                    return Err(WaitError::Listener {
-                        service: self
-                            .control
-                            .services
-                            .service_ref(ServiceKind::ObservationEvent),
-                        source,
-                    })
-                }
-            }
-        }
+        let services = &self.control.services;
+        let order = &mut self.order;
+        let (subscriber, counters) = (&self.subscriber, &mut self.counters);
+        wait_for(
+            WaitFor {
+                instance: &services.instance,
+                what: Waited::Observation,
+                listener_service: services.service_ref(ServiceKind::ObservationEvent),
+            },
+            &self.control.listener,
+            timeout,
+            mode,
+            || {
+                receive_admitted(
+                    subscriber,
+                    counters,
+                    || services.service_ref(ServiceKind::Observation),
+                    |o: &ObservationSample| order.admit(o),
+                )
+            },
+            || {
+                require_peer(
+                    &services.observation,
+                    |f| f.dynamic_config().number_of_publishers(),
+                    services,
+                    ServiceKind::Observation,
+                    "publisher",
+                )
+            },
+        )
     }
 
     /// Loans an action in shared memory, pre-fills it with [`ActionSample::default`] (current
@@ -191,26 +173,16 @@ impl PolicySide {
         &mut self,
         fill: impl FnOnce(&mut ActionSample),
     ) -> Result<usize, PublishError> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|source| PublishError::Loan {
-                service: self.control.services.service_ref(ServiceKind::Action),
-                source,
-            })?;
-        let mut sample = sample.write_payload(ActionSample::default());
-        fill(sample.payload_mut());
-        let reached = sample.send().map_err(|source| PublishError::Send {
-            service: self.control.services.service_ref(ServiceKind::Action),
-            source,
-        })?;
-        self.control
-            .notifier
-            .notify_with_custom_event_id(EventId::new(event_id::ACTION))
-            .map_err(|source| PublishError::Notify {
-                service: self.control.services.service_ref(ServiceKind::ActionEvent),
-                source,
-            })?;
-        Ok(reached)
+        publish(
+            &self.publisher,
+            &self.control.notifier,
+            &self.control.services,
+            (
+                ServiceKind::Action,
+                ServiceKind::ActionEvent,
+                event_id::ACTION,
+            ),
+            fill,
+        )
     }
 }

@@ -16,10 +16,12 @@ use std::time::{Duration, Instant};
 
 use thiserror::Error;
 
-use super::uds::{UdsChannel, UdsError, UdsListener};
-use super::{CreateError, PolicySide, PublishError, SimSide, WaitError, WaitMode};
-use crate::sample::SensorSample;
-use crate::wire::{ActionSample, Done, ObservationSample, SampleError};
+use quadsim_ipc::{CreateError, PolicySide, PublishError, SimSide, WaitError, WaitMode};
+use shared_types::sample::SensorSample;
+use shared_types::wire::{ActionSample, Done, ObservationSample, SampleError};
+use uds::{UdsChannel, UdsError, UdsListener};
+
+pub mod uds;
 
 /// The transport measured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

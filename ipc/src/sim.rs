@@ -5,7 +5,7 @@
 //!
 //! ```no_run
 //! use std::time::Duration;
-//! use shared_types::ipc::{SimSide, WaitError, WaitMode};
+//! use quadsim_ipc::{SimSide, WaitError, WaitMode};
 //! use shared_types::wire::{Control, ControlKind, ControlResponse, Done, EpisodeStatsWire};
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -68,12 +68,13 @@ use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{EventId, Node, PortFactory};
 
-use super::{
-    create_node, event_id, peer_present, receive_admitted, serving_pid, tighten_permissions,
-    Counters, CreateError, Deadline, DomainGuard, InstanceName, Ipc, Pause, PublishError,
-    RespondError, ServiceKind, Services, WaitError, WaitMode, Waited, SIM_NODE_NAME,
+use crate::{
+    create_node, event_id, publish, receive_admitted, require_peer, serving_pid,
+    tighten_permissions, wait_for, Counters, CreateError, DomainGuard, InstanceName, Ipc,
+    PublishError, RespondError, ServiceKind, Services, WaitError, WaitFor, WaitMode, Waited,
+    SIM_NODE_NAME,
 };
-use crate::wire::{
+use shared_types::wire::{
     ActionSample, Control, ControlRequest, ControlResponse, ObservationSample, SampleError,
 };
 
@@ -207,7 +208,7 @@ impl SimSide {
     pub fn wait_policy(&self, timeout: Duration) -> Result<(), WaitError> {
         let start = Instant::now();
         while !self.policy_connected() {
-            if let Some(signal) = super::stop::stop_signal() {
+            if let Some(signal) = crate::stop::stop_signal() {
                 return Err(WaitError::Stopped {
                     instance: self.instance().clone(),
                     what: Waited::Policy,
@@ -234,26 +235,17 @@ impl SimSide {
         &mut self,
         fill: impl FnOnce(&mut ObservationSample),
     ) -> Result<usize, PublishError> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|source| PublishError::Loan {
-                service: self.services.service_ref(ServiceKind::Observation),
-                source,
-            })?;
-        let mut sample = sample.write_payload(ObservationSample::default());
-        fill(sample.payload_mut());
-        let reached = sample.send().map_err(|source| PublishError::Send {
-            service: self.services.service_ref(ServiceKind::Observation),
-            source,
-        })?;
-        self.notifier
-            .notify_with_custom_event_id(EventId::new(event_id::OBSERVATION))
-            .map_err(|source| PublishError::Notify {
-                service: self.services.service_ref(ServiceKind::ObservationEvent),
-                source,
-            })?;
-        Ok(reached)
+        publish(
+            &self.publisher,
+            &self.notifier,
+            &self.services,
+            (
+                ServiceKind::Observation,
+                ServiceKind::ObservationEvent,
+                event_id::OBSERVATION,
+            ),
+            fill,
+        )
     }
 
     /// Waits for the action answering observation `(want_episode, want_step)`.
@@ -262,7 +254,7 @@ impl SimSide {
     /// version, later episode, other step, non-finite target) consumes the sample, counts it and
     /// returns [`WaitError::Refused`]; call again to keep waiting. A pending control request ends
     /// the wait with [`WaitError::ControlPending`] (checked after the action). With nothing to
-    /// receive, every [`super::LIVENESS_INTERVAL`] the action publisher's presence is checked
+    /// receive, every [`crate::LIVENESS_INTERVAL`] the action publisher's presence is checked
     /// ([`WaitError::PeerGone`]); after `timeout`, [`WaitError::Timeout`].
     pub fn wait_action(
         &mut self,
@@ -271,86 +263,56 @@ impl SimSide {
         timeout: Duration,
         mode: WaitMode,
     ) -> Result<ActionSample, WaitError> {
-        let mut deadline = Deadline::new(timeout, mode);
-        loop {
-            let services = &self.services;
-            if let Some(action) = receive_admitted(
-                &self.subscriber,
-                &mut self.counters,
-                || services.service_ref(ServiceKind::Action),
-                |a: &ActionSample| a.admit(want_episode, want_step),
-            )? {
-                return Ok(action);
-            }
-            match self.server.has_requests() {
-                Ok(false) => {}
-                Ok(true) => {
-                    return Err(WaitError::ControlPending {
-                        instance: self.instance().clone(),
-                    })
+        let services = &self.services;
+        let (subscriber, counters, server) = (&self.subscriber, &mut self.counters, &self.server);
+        wait_for(
+            WaitFor {
+                instance: &services.instance,
+                what: Waited::Action {
+                    episode: want_episode,
+                    step: want_step,
+                },
+                listener_service: services.service_ref(ServiceKind::ActionEvent),
+            },
+            &self.listener,
+            timeout,
+            mode,
+            || {
+                let action = receive_admitted(
+                    subscriber,
+                    counters,
+                    || services.service_ref(ServiceKind::Action),
+                    |a: &ActionSample| a.admit(want_episode, want_step),
+                )?;
+                if action.is_some() {
+                    return Ok(action);
                 }
-                Err(e) => {
-                    return Err(WaitError::Receive {
-                        service: self.services.service_ref(ServiceKind::Control),
+                match server.has_requests() {
+                    Ok(false) => Ok(None),
+                    Ok(true) => Err(WaitError::ControlPending {
+                        instance: services.instance.clone(),
+                    }),
+                    Err(e) => Err(WaitError::Receive {
+                        service: services.service_ref(ServiceKind::Control),
                         source: e.into(),
-                    })
+                    }),
                 }
-            }
-            match deadline.pause(&self.listener) {
-                Ok(Pause::Again) => {}
-                Ok(Pause::Stopped(signal)) => {
-                    return Err(WaitError::Stopped {
-                        instance: self.instance().clone(),
-                        what: Waited::Action {
-                            episode: want_episode,
-                            step: want_step,
-                        },
-                        signal,
-                    })
-                }
-                Ok(Pause::Expired) => {
-                    return Err(WaitError::Timeout {
-                        instance: self.instance().clone(),
-                        what: Waited::Action {
-                            episode: want_episode,
-                            step: want_step,
-                        },
-                        after: timeout,
-                    })
-                }
-                Ok(Pause::Liveness) => {
-                    if !peer_present(&self.services.action, |f| {
-                        f.dynamic_config().number_of_publishers()
-                    }) {
-                        return Err(WaitError::PeerGone {
-                            service: self.services.service_ref(ServiceKind::Action),
-                            port: "publisher",
-                        });
-                    }
-                }
-                Err(source) => {
-                    return Err(WaitError::Listener {
-                        service: self.services.service_ref(ServiceKind::ActionEvent),
-                        source,
-                    })
-                }
-            }
-        }
+            },
+            || {
+                require_peer(
+                    &services.action,
+                    |f| f.dynamic_config().number_of_publishers(),
+                    services,
+                    ServiceKind::Action,
+                    "publisher",
+                )
+            },
+        )
     }
 
     /// Takes the next control request, if one is pending.
     pub fn poll_control(&mut self) -> Result<Option<ControlCall>, WaitError> {
-        match self.server.receive() {
-            Ok(Some(active)) => {
-                let request = *active.payload();
-                Ok(Some(ControlCall { active, request }))
-            }
-            Ok(None) => Ok(None),
-            Err(source) => Err(WaitError::Receive {
-                service: self.services.service_ref(ServiceKind::Control),
-                source,
-            }),
-        }
+        take_control(&self.server, &self.services)
     }
 
     /// Waits for the next control request. Never reports `PeerGone` (a sim-server waits for its
@@ -360,35 +322,20 @@ impl SimSide {
         timeout: Duration,
         mode: WaitMode,
     ) -> Result<ControlCall, WaitError> {
-        let mut deadline = Deadline::new(timeout, mode);
-        loop {
-            if let Some(call) = self.poll_control()? {
-                return Ok(call);
-            }
-            match deadline.pause(&self.listener) {
-                Ok(Pause::Again | Pause::Liveness) => {}
-                Ok(Pause::Stopped(signal)) => {
-                    return Err(WaitError::Stopped {
-                        instance: self.instance().clone(),
-                        what: Waited::ControlRequest,
-                        signal,
-                    })
-                }
-                Ok(Pause::Expired) => {
-                    return Err(WaitError::Timeout {
-                        instance: self.instance().clone(),
-                        what: Waited::ControlRequest,
-                        after: timeout,
-                    })
-                }
-                Err(source) => {
-                    return Err(WaitError::Listener {
-                        service: self.services.service_ref(ServiceKind::ActionEvent),
-                        source,
-                    })
-                }
-            }
-        }
+        let (server, services) = (&self.server, &self.services);
+        wait_for(
+            WaitFor {
+                instance: &services.instance,
+                what: Waited::ControlRequest,
+                listener_service: services.service_ref(ServiceKind::ActionEvent),
+            },
+            &self.listener,
+            timeout,
+            mode,
+            || take_control(server, services),
+            // Waiting for a request needs no peer: any client may send one.
+            || Ok(()),
+        )
     }
 
     /// Sends `response` to the client of `call`, closes the call and wakes the client.
@@ -419,5 +366,23 @@ impl SimSide {
                 source,
             })?;
         Ok(())
+    }
+}
+
+/// Takes the next control request from `server`, if one is pending.
+fn take_control(
+    server: &Server<Ipc, ControlRequest, (), ControlResponse, ()>,
+    services: &Services,
+) -> Result<Option<ControlCall>, WaitError> {
+    match server.receive() {
+        Ok(Some(active)) => {
+            let request = *active.payload();
+            Ok(Some(ControlCall { active, request }))
+        }
+        Ok(None) => Ok(None),
+        Err(source) => Err(WaitError::Receive {
+            service: services.service_ref(ServiceKind::Control),
+            source,
+        }),
     }
 }

@@ -2,8 +2,8 @@
 //! whether any process still uses them, and removal of the files of the dead ones.
 //!
 //! An instance's files are those whose name starts with its prefix `qs_<instance>_`
-//! ([`super::InstanceName::file_prefix`]): shared memory in `/dev/shm`, and node records,
-//! service records and event sockets under the private root ([`super::ipc_root`]). Files under
+//! ([`crate::InstanceName::file_prefix`]): shared memory in `/dev/shm`, and node records,
+//! service records and event sockets under the private root ([`crate::ipc_root`]). Files under
 //! iceoryx2's old shared root `/tmp/iceoryx2` (written by quadsim builds before the private
 //! root) are listed and cleaned too.
 //!
@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState, SemanticString};
 
-use super::{config_for, InstanceName, Ipc, RootError, SIM_NODE_NAME};
+use crate::{config_for, InstanceName, Ipc, RootError, SIM_NODE_NAME};
 
 /// iceoryx2's default root folder, used by quadsim before it had a private one.
 pub const LEGACY_ROOT: &str = "/tmp/iceoryx2/";
@@ -63,7 +63,7 @@ pub struct CleanReport {
 /// `<digits>.<suffix>` (node monitors, port tags, event sockets) or `node.details`. The first
 /// (shortest) instance name whose rest fits is taken.
 pub fn split_name(file: &str) -> Option<&str> {
-    let body = file.strip_prefix("qs_")?;
+    let body = file.strip_prefix(crate::names::FILE_PREFIX)?;
     for (i, _) in body.match_indices('_') {
         let (name, rest) = (&body[..i], &body[i + 1..]);
         if !name.is_empty() && InstanceName::new(name).is_ok() && iceoryx_shaped(rest) {
@@ -109,7 +109,7 @@ fn scan(dir: &Path, depth: u32, out: &mut Vec<(String, PathBuf, u64)>) {
 }
 
 fn roots() -> Result<Vec<String>, RootError> {
-    let mut roots = vec![super::ipc_root()?.to_owned()];
+    let mut roots = vec![crate::ipc_root()?.to_owned()];
     if roots[0] != LEGACY_ROOT {
         roots.push(LEGACY_ROOT.to_owned());
     }
@@ -147,15 +147,31 @@ fn nodes_of(name: &InstanceName, root: &str) -> (Vec<u32>, Option<u32>, u64, u64
     (live, server, dead, inaccessible)
 }
 
-/// Lists the instances that have files on this machine, sorted by name.
-pub fn list() -> Result<Vec<InstanceInfo>, RootError> {
+/// Every quadsim file on this machine, `(instance, path, bytes)`, sorted.
+fn all_files() -> Result<Vec<(String, PathBuf, u64)>, RootError> {
     let mut files = Vec::new();
     scan(Path::new("/dev/shm"), 0, &mut files);
-    let roots = roots()?;
-    for root in &roots {
+    for root in &roots()? {
         scan(Path::new(root), 2, &mut files);
     }
     files.sort();
+    Ok(files)
+}
+
+/// The files of exactly `instance` (not of an instance whose name merely starts the same way,
+/// e.g. `a` and `a_1`): shared memory, node and service records, event sockets.
+pub fn files_of(instance: &str) -> Result<Vec<PathBuf>, RootError> {
+    Ok(all_files()?
+        .into_iter()
+        .filter(|(name, _, _)| name == instance)
+        .map(|(_, path, _)| path)
+        .collect())
+}
+
+/// Lists the instances that have files on this machine, sorted by name.
+pub fn list() -> Result<Vec<InstanceInfo>, RootError> {
+    let files = all_files()?;
+    let roots = roots()?;
     let mut out: Vec<InstanceInfo> = Vec::new();
     for (name, path, bytes) in files {
         match out.last_mut() {
@@ -204,7 +220,7 @@ pub fn clean(info: &InstanceInfo) -> CleanReport {
         }
     }
     // Dead nodes' resources, the iceoryx2 way (only under the current root).
-    let _ = super::remove_stale_resources(&info.name);
+    let _ = crate::remove_stale_resources(&info.name);
     let mut files = Vec::new();
     scan(Path::new("/dev/shm"), 0, &mut files);
     for root in &roots {

@@ -1,9 +1,9 @@
 //! Requested stops: SIGINT / SIGTERM handling shared by the three binaries.
 //!
 //! [`install_handlers`] makes the first SIGINT or SIGTERM set a process-wide flag and nothing
-//! else; every wait of this crate ([`super::SimSide`], [`super::PolicySide`],
-//! [`super::ControlClient`]) checks the flag each time it wakes up and ends with
-//! [`super::WaitError::Stopped`], so a process blocked on shared memory notices the signal
+//! else; every wait of this crate ([`crate::SimSide`], [`crate::PolicySide`],
+//! [`crate::ControlClient`]) checks the flag each time it wakes up and ends with
+//! [`crate::WaitError::Stopped`], so a process blocked on shared memory notices the signal
 //! within one wake-up and can finish cleanly (drop its ports, which removes its shared memory,
 //! and write what it owes). A second SIGINT or SIGTERM exits at once with `128 + signal`
 //! (`_exit`, no cleanup): the way out when a clean stop hangs.
