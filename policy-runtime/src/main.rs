@@ -13,12 +13,10 @@ use policy_runtime::bench::{self as ipc_bench, BenchConfig, Endpoint, LatencySum
 use policy_runtime::latency::LatencyHistogram;
 use policy_runtime::{Controller, PolicyFile};
 use quadsim_ipc::{stop, PolicySide, WaitError, WaitMode};
-use shared_types::config::SimConfig;
+use shared_types::cli::CommonArgs;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
-use shared_types::robot::RobotDescription;
 use shared_types::wire::Done;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -28,12 +26,10 @@ use std::time::{Duration, Instant};
     about = "quadsim's controller as a real-time process"
 )]
 struct Cli {
-    /// Robot URDF file (default: the bundled robot); the IK reads its kinematics.
-    #[arg(long, global = true)]
-    urdf: Option<PathBuf>,
-    /// Simulation config, JSON (the control period and standing pose come from it).
-    #[arg(long, global = true)]
-    config: Option<PathBuf>,
+    /// `--urdf` (the IK reads its kinematics) and `--config` (the control period and standing
+    /// pose come from it).
+    #[command(flatten)]
+    common: CommonArgs,
     #[command(subcommand)]
     command: Command,
 }
@@ -119,27 +115,6 @@ fn pin(cpu: usize) -> Result<()> {
     Ok(())
 }
 
-/// `zero` in `obs` (default imu-contacts), or a policy file, whose own observation space
-/// `--obs` must match when given (as the trainer checks).
-fn load_policy(spec: &str, obs: Option<ObservationSpace>) -> Result<PolicyFile> {
-    if spec == "zero" {
-        return Ok(PolicyFile::zero(
-            obs.unwrap_or(ObservationSpace::ImuContacts),
-            Default::default(),
-        ));
-    }
-    let file = PolicyFile::load(std::path::Path::new(spec))?;
-    if let Some(want) = obs {
-        if want != file.observation_space {
-            bail!(
-                "{spec}: the policy uses observation space {} but --obs {want} was asked for",
-                file.observation_space
-            );
-        }
-    }
-    Ok(file)
-}
-
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -163,9 +138,9 @@ fn main() -> Result<()> {
                 connect_timeout_s.is_finite() && connect_timeout_s > 0.0,
                 "--connect-timeout-s {connect_timeout_s}: must be > 0"
             );
-            let desc = RobotDescription::load(cli.urdf.as_deref()).context("loading the robot")?;
-            let cfg = SimConfig::load(cli.config.as_deref()).context("loading the config")?;
-            let file = load_policy(&policy, obs)?;
+            let desc = cli.common.robot().context("loading the robot")?;
+            let cfg = cli.common.sim_config().context("loading the config")?;
+            let file = PolicyFile::from_spec(&policy, obs)?;
             let kin = RobotKinematics::from_description(&desc);
             let mut controller = Controller::new(
                 &kin,

@@ -120,6 +120,16 @@ pub enum PolicyFileError {
         /// What is wrong.
         message: String,
     },
+    /// The file's observation space is not the one asked for (`--obs`).
+    #[error("{file}: the policy uses observation space {found} but --obs {wanted} was asked for")]
+    SpaceMismatch {
+        /// The file.
+        file: String,
+        /// Its space.
+        found: ObservationSpace,
+        /// The one asked for.
+        wanted: ObservationSpace,
+    },
 }
 
 impl PolicyFile {
@@ -158,6 +168,28 @@ impl PolicyFile {
             gait,
             action_scaling: policy.scaling.clone(),
             provenance,
+        }
+    }
+
+    /// The policy a command line names: `zero` (θ = 0, the open-loop gait, in `obs` or
+    /// imu-contacts) or a policy file, whose observation space must be `obs` when given.
+    pub fn from_spec(spec: &str, obs: Option<ObservationSpace>) -> Result<Self, PolicyFileError> {
+        if spec == "zero" {
+            return Ok(Self::zero(
+                obs.unwrap_or(ObservationSpace::ImuContacts),
+                GaitConfig::default(),
+            ));
+        }
+        let file = Self::load(Path::new(spec))?;
+        match obs {
+            Some(wanted) if wanted != file.observation_space => {
+                Err(PolicyFileError::SpaceMismatch {
+                    file: spec.to_string(),
+                    found: file.observation_space,
+                    wanted,
+                })
+            }
+            _ => Ok(file),
         }
     }
 

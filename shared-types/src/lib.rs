@@ -3,6 +3,7 @@
 //! - [`robot`]: the robot as read from its URDF file, validated, with the leg structure found.
 //! - [`kinematics`]: each leg's joint chain (origins, axes, limits) and its forward kinematics; the
 //!   sim's GRF transform (paper eq. 1) and the controller's inverse kinematics both read it.
+//! - `cli` (feature `cli`): the `--urdf` / `--config` arguments every binary shares.
 //! - [`config`]: the simulation configuration (serde, unknown fields refused).
 //! - [`scenario`]: what an episode's world is (terrain, disturbances, randomized dynamics).
 //! - [`sample`]: one control step's sensor reading as the controller sees it.
@@ -14,6 +15,8 @@
 //! Frames: base frame `f_base` is x forward, y left, z up; the world frame `f_world` has gravity
 //! (0, 0, −9.81) m/s². Units are SI; angles are radians.
 
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod config;
 pub mod hash;
 pub mod kinematics;

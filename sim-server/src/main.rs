@@ -6,9 +6,9 @@
 //! - `serve`: the long-running shared-memory service (see `serve` module docs).
 
 use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
+use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
-use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::{bench, callgrind, stand, walk, Sim};
 use std::path::{Path, PathBuf};
@@ -21,19 +21,9 @@ use std::path::{Path, PathBuf};
 )]
 struct Cli {
     #[command(flatten)]
-    common: Common,
+    common: CommonArgs,
     #[command(subcommand)]
     command: Command,
-}
-
-#[derive(Args, Clone)]
-struct Common {
-    /// Robot URDF file (default: the bundled quadsim_minimal robot).
-    #[arg(long, global = true)]
-    urdf: Option<PathBuf>,
-    /// Simulation config, JSON (default: built-in; unknown fields are refused).
-    #[arg(long, global = true)]
-    config: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -157,9 +147,9 @@ enum Command {
     },
 }
 
-fn load(common: &Common) -> Result<Sim> {
-    let desc = RobotDescription::load(common.urdf.as_deref()).context("loading the robot")?;
-    let cfg = SimConfig::load(common.config.as_deref()).context("loading the config")?;
+fn load(common: &CommonArgs) -> Result<Sim> {
+    let desc = common.robot().context("loading the robot")?;
+    let cfg = common.sim_config().context("loading the config")?;
     Ok(Sim::new(desc, cfg)?)
 }
 
@@ -233,13 +223,12 @@ struct BenchArgs<'a> {
 
 /// `sim-server bench`: flat then rough, timed (interleaved with `--compare` when given), then
 /// the callgrind counts when asked.
-fn run_bench(common: &Common, sim: &mut Sim, args: BenchArgs) -> Result<()> {
+fn run_bench(common: &CommonArgs, sim: &mut Sim, args: BenchArgs) -> Result<()> {
     let real_time = 1.0 / sim.config().control_dt_s;
     let names = ["flat", "rough"];
     let mut other = match args.compare {
         Some(path) => {
-            let desc =
-                RobotDescription::load(common.urdf.as_deref()).context("loading the robot")?;
+            let desc = common.robot().context("loading the robot")?;
             let cfg = SimConfig::from_file(path).context("loading the --compare config")?;
             Some(Sim::new(desc, cfg)?)
         }

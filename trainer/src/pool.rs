@@ -101,6 +101,9 @@ pub enum PoolError {
     /// A worker could not be set up.
     #[error("worker {worker}: {message}")]
     Worker { worker: usize, message: String },
+    /// No workers were asked for.
+    #[error("--workers 0: at least 1 worker is needed")]
+    NoWorkers,
 }
 
 /// Runs batches of rollouts.
@@ -255,5 +258,40 @@ impl RolloutBackend for InProcessPool {
 
     fn workers(&self) -> usize {
         self.workers.len()
+    }
+}
+
+/// A backend that starts no batch once a stop was requested (SIGINT / SIGTERM, see
+/// [`quadsim_ipc::stop`]). With IPC workers a batch in hand is abandoned (their waits
+/// end); an in-process batch runs to its end. Either way training stops between iterations,
+/// after the last checkpoint, so the run folder stays consistent and `--resume` continues it.
+pub struct StopAware(pub Box<dyn RolloutBackend>);
+
+impl RolloutBackend for StopAware {
+    fn run_batch_observed(
+        &mut self,
+        tasks: &[RolloutTask],
+        finished: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RolloutOutcome>, PoolError> {
+        let stopped = |signal| PoolError::Worker {
+            worker: 0,
+            message: format!("stopped by {}", quadsim_ipc::stop::signal_name(signal)),
+        };
+        if let Some(signal) = quadsim_ipc::stop::stop_signal() {
+            return Err(stopped(signal));
+        }
+        let r = self.0.run_batch_observed(tasks, finished);
+        match quadsim_ipc::stop::stop_signal() {
+            Some(signal) if r.is_err() => Err(stopped(signal)),
+            _ => r,
+        }
+    }
+
+    fn workers(&self) -> usize {
+        self.0.workers()
+    }
+
+    fn restarts(&self) -> u64 {
+        self.0.restarts()
     }
 }

@@ -1,9 +1,13 @@
-//! One episode, in process: `(sim, scenario, seed, controller, horizon) → EpisodeResult`.
+//! One episode: `(sim, scenario, seed, controller, horizon) → EpisodeResult`, over any
+//! [`SimLink`].
 //!
-//! This is the pure definition of a rollout that every other path (over IPC with the trainer,
-//! over IPC with a policy-runtime process) must reproduce bit for bit: the controller sees each
-//! sample, returns 12 joint targets, the sim steps; the episode ends at the horizon, at a fall,
-//! or when the base has gone `stop_at_distance_m` forward.
+//! [`run_episode`] is the one episode loop: the controller sees each sample, returns 12 joint
+//! targets, the sim steps; the episode ends at the horizon, at a fall, or when the base has gone
+//! `stop_at_distance_m` forward. The sim is behind a [`SimLink`]: a [`Sim`] in this process
+//! (`--via inproc`), or a sim-server process over iceoryx2 ([`crate::ipc_link::IpcLink`],
+//! `--via ipc`). Both carry the same samples bit for bit, so the result and state hash are the
+//! same. With `--via runtime` the loop runs inside `policy-runtime` and this process only
+//! supervises ([`crate::runtime`]); the sim's own episode statistics give the same result.
 
 use policy_runtime::{Controller, ControllerError};
 use serde::{Deserialize, Serialize};
@@ -75,23 +79,68 @@ impl EpisodeResult {
     }
 }
 
-/// Why an episode could not run to its end.
+/// Why an episode could not run to its end; `E` is the [`SimLink`]'s error.
 #[derive(Debug, thiserror::Error)]
-pub enum RolloutError {
+pub enum RolloutError<E: std::error::Error + 'static = StepError> {
     /// The controller refused a sample or produced a bad action.
     #[error("controller, step {step}: {source}")]
     Controller {
+        /// The step whose sample it was.
         step: u64,
+        /// Why.
         #[source]
         source: ControllerError,
     },
-    /// The sim refused the targets.
+    /// The sim (or the link to it) failed at a reset, a step or the final hash.
     #[error("sim, step {step}: {source}")]
     Sim {
+        /// The last step reached.
         step: u64,
+        /// Why.
         #[source]
-        source: StepError,
+        source: E,
     },
+}
+
+/// The policy's view of a sim: where [`run_episode`] sends joint targets and gets samples.
+///
+/// Implementations carry the samples unchanged (the in-process [`Sim`], or a sim-server over
+/// iceoryx2), so every implementation gives the same episode bit for bit.
+pub trait SimLink {
+    /// Why the link failed.
+    type Error: std::error::Error + 'static;
+    /// Starts `spec`'s episode; returns the reset sample (step 0).
+    fn reset(&mut self, spec: &EpisodeSpec) -> Result<SensorSample, Self::Error>;
+    /// Applies `q_target` (rad, 12 joints) for the step after `last`; returns the post-step
+    /// sample.
+    fn step(
+        &mut self,
+        last: &SensorSample,
+        q_target: &[f64; 12],
+    ) -> Result<SensorSample, Self::Error>;
+    /// The sim's state hash after the last step.
+    fn state_hash(&mut self) -> Result<u64, Self::Error>;
+}
+
+/// `--via inproc`: the sim in this process.
+impl SimLink for Sim {
+    type Error = StepError;
+
+    fn reset(&mut self, spec: &EpisodeSpec) -> Result<SensorSample, StepError> {
+        Ok(*Sim::reset(self, &spec.scenario, spec.seed))
+    }
+
+    fn step(
+        &mut self,
+        _last: &SensorSample,
+        q_target: &[f64; 12],
+    ) -> Result<SensorSample, StepError> {
+        Sim::step(self, q_target).copied()
+    }
+
+    fn state_hash(&mut self) -> Result<u64, StepError> {
+        Ok(Sim::state_hash(self))
+    }
 }
 
 /// Tracks an episode's return and end condition from the samples, whichever path carries them.
@@ -159,16 +208,18 @@ impl EpisodeTracker {
     }
 }
 
-/// Runs one episode in process. `on_step` sees every post-step sample and the targets that led
+/// Runs one episode over `sim`. `on_step` sees every post-step sample and the targets that led
 /// to it (for traces and figures); pass `|_, _| {}` when not needed.
-pub fn run_episode(
-    sim: &mut Sim,
+pub fn run_episode<L: SimLink>(
+    sim: &mut L,
     controller: &mut Controller,
     spec: &EpisodeSpec,
     mut on_step: impl FnMut(&SensorSample, &[f64; 12]),
-) -> Result<EpisodeResult, RolloutError> {
+) -> Result<EpisodeResult, RolloutError<L::Error>> {
     controller.reset();
-    let first = *sim.reset(&spec.scenario, spec.seed);
+    let first = sim
+        .reset(spec)
+        .map_err(|source| RolloutError::Sim { step: 0, source })?;
     let mut tracker = EpisodeTracker::new(*spec, &first);
     let mut sample = first;
     while !tracker.ended() {
@@ -176,11 +227,15 @@ pub fn run_episode(
         let targets = controller
             .step(&sample)
             .map_err(|source| RolloutError::Controller { step, source })?;
-        sample = *sim
-            .step(&targets)
+        sample = sim
+            .step(&sample, &targets)
             .map_err(|source| RolloutError::Sim { step, source })?;
         on_step(&sample, &targets);
         tracker.observe(&sample);
     }
-    Ok(tracker.result(sim.state_hash()))
+    let step = sample.step;
+    let hash = sim
+        .state_hash()
+        .map_err(|source| RolloutError::Sim { step, source })?;
+    Ok(tracker.result(hash))
 }

@@ -1,177 +1,103 @@
-//! `trainer bench`: one paper-sized ARS iteration's batch (16 directions × 2 rollouts × 5000
-//! steps, plus the evaluation rollout), timed with 1 and 2 workers, through the IPC pool
-//! (`sim-server serve` processes) and the in-process pool (threads), interleaved.
-//!
-//! Each repeat runs the four configurations back to back (IPC 1, in-process 1, IPC 2,
-//! in-process 2), so that a change in the machine's load between repeats hits all four alike;
-//! the ratios (IPC over in-process at equal workers, 1 over 2 workers) are taken within a
-//! repeat and reported as median and spread. Starting the workers is not timed.
+//! `trainer bench`: one paper-sized ARS iteration timed with 1 and 2 workers, over IPC and in
+//! process (the harness is [`trainer::bench`]).
 
-use serde::Serialize;
-use sim_server::bench::Spread;
-use trainer::pool::{RolloutBackend, RolloutTask};
+use anyhow::Result;
+use shared_types::cli::CommonArgs;
+use shared_types::config::SimConfig;
+use shared_types::robot::RobotDescription;
+use trainer::ars::ArsConfig;
+use trainer::backend::make_backend;
+use trainer::bench::{self, Backend};
+use trainer::pool::ControllerSetup;
+use trainer::train::{self, TrainPlan, TrainState};
 
-/// Where the rollouts of one configuration run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Backend {
-    /// `sim-server serve` processes over iceoryx2.
+/// `trainer bench`.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// How the sim-servers wait for actions: event, spin or hybrid:US.
+    #[arg(long, default_value = "hybrid:100")]
+    pub sim_wait: quadsim_ipc::WaitMode,
+    /// Which pools to time.
+    #[arg(long, value_enum, default_value = "both")]
+    pub via: BenchVia,
+    /// Repeats of the four configurations (IPC 1, in-process 1, IPC 2, in-process 2).
+    #[arg(long, default_value_t = 1)]
+    pub repeats: usize,
+    /// Directions (paper: 16).
+    #[arg(long, default_value_t = 16)]
+    pub directions: usize,
+    /// Steps per episode (paper: 5000).
+    #[arg(long, default_value_t = 5000)]
+    pub episode_steps: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Which pools `trainer bench` times.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchVia {
+    /// sim-server processes over iceoryx2.
     Ipc,
     /// Threads of this process.
     Inproc,
+    /// Both, interleaved.
+    Both,
 }
 
-/// The configurations of one repeat, in run order.
-pub const CONFIGURATIONS: [(Backend, usize); 4] = [
-    (Backend::Ipc, 1),
-    (Backend::Inproc, 1),
-    (Backend::Ipc, 2),
-    (Backend::Inproc, 2),
-];
-
-/// Wall times of one configuration.
-#[derive(Clone, Debug, Serialize)]
-pub struct Timed {
-    /// Where the rollouts ran.
-    pub backend: Backend,
-    /// Workers.
-    pub workers: usize,
-    /// Seconds for the whole batch, per repeat.
-    pub iteration_s: Spread,
-    /// Control steps simulated in one batch.
-    pub simulated_steps: u64,
-    /// Simulated control steps per second of wall time (median).
-    pub steps_per_s: f64,
-}
-
-/// What `trainer bench` measured.
-#[derive(Clone, Debug, Serialize)]
-pub struct BenchReport {
-    /// Rollouts per batch.
-    pub rollouts: usize,
-    /// Every configuration.
-    pub timed: Vec<Timed>,
-    /// Wall time of 1 worker over 2, per backend (within each repeat).
-    pub scaling_ipc: Spread,
-    /// As `scaling_ipc`, in process.
-    pub scaling_inproc: Spread,
-    /// IPC wall time over in-process wall time, 1 worker (> 1: IPC is slower).
-    pub ipc_over_inproc_1_worker: Spread,
-    /// The same with 2 workers.
-    pub ipc_over_inproc_2_workers: Spread,
-}
-
-impl BenchReport {
-    /// One configuration's timing.
-    pub fn get(&self, backend: Backend, workers: usize) -> Option<&Timed> {
-        self.timed
-            .iter()
-            .find(|t| t.backend == backend && t.workers == workers)
-    }
-}
-
-/// Runs `tasks` `repeats` times in each of [`CONFIGURATIONS`]; `make` starts a backend.
+/// `trainer bench`: one iteration's batch, timed, with 1 and 2 workers (see `cli::bench`).
 pub fn run(
-    tasks: &[RolloutTask],
-    repeats: usize,
-    backends: &[Backend],
-    make: &mut dyn FnMut(Backend, usize) -> anyhow::Result<Box<dyn RolloutBackend>>,
-) -> anyhow::Result<BenchReport> {
-    let configs: Vec<(Backend, usize)> = CONFIGURATIONS
-        .into_iter()
-        .filter(|(b, _)| backends.contains(b))
-        .collect();
-    // wall[c][r]: configuration c, repeat r.
-    let mut wall = vec![Vec::new(); configs.len()];
-    let mut steps = vec![0u64; configs.len()];
-    for _ in 0..repeats.max(1) {
-        for (c, &(backend, workers)) in configs.iter().enumerate() {
-            let mut b = make(backend, workers)?;
-            let started = std::time::Instant::now();
-            let outcomes = b.run_batch(tasks)?;
-            wall[c].push(started.elapsed().as_secs_f64());
-            steps[c] = outcomes.iter().map(|o| o.result.steps).sum();
-        }
-    }
-    let index = |b: Backend, w: usize| configs.iter().position(|&x| x == (b, w));
-    let ratio = |num: Option<usize>, den: Option<usize>| match (num, den) {
-        (Some(n), Some(d)) => {
-            Spread::of(wall[n].iter().zip(&wall[d]).map(|(a, b)| a / b).collect())
-        }
-        _ => Spread::of(Vec::new()),
+    o: BenchArgs,
+    common: &CommonArgs,
+    desc: RobotDescription,
+    cfg: SimConfig,
+) -> Result<()> {
+    let plan = TrainPlan {
+        ars: ArsConfig {
+            directions: o.directions,
+            top_b: o.directions,
+            episode_steps: o.episode_steps,
+            ..ArsConfig::default()
+        },
+        iterations: 1,
+        gait: Default::default(),
+        sim: cfg.clone(),
+        robot: desc.source.clone(),
     };
-    let (ipc1, ipc2) = (index(Backend::Ipc, 1), index(Backend::Ipc, 2));
-    let (in1, in2) = (index(Backend::Inproc, 1), index(Backend::Inproc, 2));
-    let report = BenchReport {
-        rollouts: tasks.len(),
-        scaling_ipc: ratio(ipc1, ipc2),
-        scaling_inproc: ratio(in1, in2),
-        ipc_over_inproc_1_worker: ratio(ipc1, in1),
-        ipc_over_inproc_2_workers: ratio(ipc2, in2),
-        timed: configs
-            .iter()
-            .zip(wall)
-            .zip(&steps)
-            .map(|((&(backend, workers), w), &s)| {
-                let iteration_s = Spread::of(w);
-                Timed {
-                    backend,
-                    workers,
-                    steps_per_s: s as f64 / iteration_s.median,
-                    simulated_steps: s,
-                    iteration_s,
-                }
-            })
-            .collect(),
+    plan.ars.validate()?;
+    let state = TrainState::new(plan.clone());
+    let (tasks, _) = train::iteration_tasks(&state, true);
+    let setup = ControllerSetup {
+        robot: desc,
+        sim: cfg,
+        obs: plan.ars.obs,
+        gait: plan.gait.clone(),
     };
-    Ok(report)
-}
-
-impl BenchReport {
-    /// The report as text.
-    pub fn text(&self, directions: usize, episode_steps: u64) -> String {
-        let steps = self.timed.first().map_or(0, |t| t.simulated_steps);
-        let mut out = format!(
-            "one ARS iteration: {} rollouts ({directions} directions x 2 + evaluation) of up to {episode_steps} steps, {steps} simulated steps\n",
-            self.rollouts
-        );
-        for t in &self.timed {
-            let s = &t.iteration_s;
-            let name = match t.backend {
-                Backend::Ipc => "ipc",
-                Backend::Inproc => "in-process",
-            };
-            out += &format!(
-                "  {name:<10} {} worker{}: {:>7.2} s  {:>8.0} steps/s  (median of {}; {:.2}–{:.2} s)\n",
-                t.workers,
-                if t.workers == 1 { " " } else { "s" },
-                s.median,
-                t.steps_per_s,
-                s.values.len(),
-                s.min,
-                s.max
-            );
+    let backends: &[Backend] = match o.via {
+        BenchVia::Ipc => &[Backend::Ipc],
+        BenchVia::Inproc => &[Backend::Inproc],
+        BenchVia::Both => &[Backend::Ipc, Backend::Inproc],
+    };
+    let mut make = |backend: Backend, workers: usize| {
+        let mut args = common.child_args();
+        args.extend(["--wait".into(), o.sim_wait.to_string().into()]);
+        make_backend(backend, &setup, workers, args, None)
+    };
+    let r = bench::run(&tasks, o.repeats, backends, &mut make)?;
+    if o.json {
+        let mut v = serde_json::to_value(&r)?;
+        // The keys of the IPC-only bench before issue 10, kept for scripts.
+        if let (Some(a), Some(b)) = (r.get(Backend::Ipc, 1), r.get(Backend::Ipc, 2)) {
+            v["iteration_s_1_worker"] = a.iteration_s.median.into();
+            v["iteration_s_2_workers"] = b.iteration_s.median.into();
+            v["steps_per_s_1_worker"] = a.steps_per_s.into();
+            v["steps_per_s_2_workers"] = b.steps_per_s.into();
+            v["scaling_2_over_1"] = r.scaling_ipc.median.into();
+            v["simulated_steps"] = a.simulated_steps.into();
         }
-        let line = |name: &str, s: &Spread| {
-            if s.values.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    "  {name}: {:.3} (median; {:.3}–{:.3})\n",
-                    s.median, s.min, s.max
-                )
-            }
-        };
-        out += &line("scaling 1 -> 2 workers, ipc", &self.scaling_ipc);
-        out += &line("scaling 1 -> 2 workers, in-process", &self.scaling_inproc);
-        out += &line(
-            "ipc / in-process wall time, 1 worker",
-            &self.ipc_over_inproc_1_worker,
-        );
-        out += &line(
-            "ipc / in-process wall time, 2 workers",
-            &self.ipc_over_inproc_2_workers,
-        );
-        out
+        println!("{v}");
+    } else {
+        print!("{}", r.text(o.directions, o.episode_steps));
     }
+    Ok(())
 }

@@ -1,0 +1,170 @@
+//! `trainer eval`: one of the paper's evaluations, with the open-loop gait beside the policy.
+
+use anyhow::{Context, Result};
+use policy_runtime::PolicyFile;
+use shared_types::cli::CommonArgs;
+use shared_types::config::SimConfig;
+use shared_types::observation::ObservationSpace;
+use shared_types::robot::RobotDescription;
+use std::path::PathBuf;
+use trainer::backend::{make_backend, PoolVia};
+use trainer::eval::{self, EvalInputs, EvalPlan};
+use trainer::pool::ControllerSetup;
+use trainer::progress::EpisodeProgress;
+
+/// `trainer eval`.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Which experiment.
+    pub experiment: trainer::eval::Experiment,
+    /// `zero` or a policy file.
+    #[arg(long, default_value = "zero")]
+    pub policy: String,
+    /// Observation space of the zero policy.
+    #[arg(long)]
+    pub obs: Option<ObservationSpace>,
+    /// Episodes (default: the experiment's; see `eval --help`).
+    #[arg(long)]
+    pub episodes: Option<u64>,
+    /// Step limit per episode (default: the experiment's).
+    #[arg(long)]
+    pub max_steps: Option<u64>,
+    /// Rollout workers.
+    #[arg(long, default_value_t = 2)]
+    pub workers: usize,
+    /// Where the rollouts run: ipc (sim-server processes, the default) or inproc (threads).
+    #[arg(long, value_enum, default_value = "ipc")]
+    pub via: PoolVia,
+    /// Base seed of the episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Run only the episodes with index ≡ k (mod n).
+    #[arg(long)]
+    pub shard: Option<trainer::eval::Shard>,
+    /// Write episodes.jsonl, summary.json and figures here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write every episode's full per-step trace (bincode) under OUT/traces.
+    #[arg(long)]
+    pub trace: bool,
+    /// Do not run the open-loop gait (θ = 0) on the same episodes beside the policy (by
+    /// default its row is in every table and figure, and its records in OUT/open-loop).
+    #[arg(long)]
+    pub no_open_loop: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Prints an evaluation's summary: its table, or one JSON object.
+pub fn print_summary(report: &trainer::eval::EvalReport, json: bool) {
+    let v = trainer::eval::summary_json(report);
+    if json {
+        println!("{v}");
+    } else {
+        println!("{}", trainer::report::summary_text(report));
+    }
+}
+
+/// Runs the evaluation (and the open loop beside it), writes its folder, prints its table.
+pub fn run(
+    args: EvalArgs,
+    common: &CommonArgs,
+    desc: RobotDescription,
+    cfg: SimConfig,
+) -> Result<()> {
+    anyhow::ensure!(
+        args.episodes != Some(0),
+        "--episodes 0: at least 1 episode is needed"
+    );
+    anyhow::ensure!(
+        args.max_steps != Some(0),
+        "--max-steps 0: an episode needs at least 1 step"
+    );
+    anyhow::ensure!(args.workers > 0, "--workers 0: at least 1 worker is needed");
+    let file = PolicyFile::from_spec(&args.policy, args.obs)?;
+    let policy_json = file.to_json_string()?;
+    let exp = args.experiment;
+    let plan = EvalPlan {
+        experiment: exp,
+        episodes: args.episodes.unwrap_or(exp.default_episodes()),
+        max_steps: args.max_steps.unwrap_or(exp.default_max_steps()),
+        seed: args.seed,
+        policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&policy_json)),
+        config_hash: eval::config_hash(&cfg),
+    };
+    let robot_urdf = common.robot_urdf_text()?;
+    let trace_dir = if args.trace {
+        let out = args
+            .out
+            .as_ref()
+            .context("--trace needs --out DIR (the traces go to DIR/traces)")?;
+        let d = out.join("traces");
+        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+        Some(d)
+    } else {
+        None
+    };
+    let setup = ControllerSetup {
+        robot: desc,
+        sim: cfg.clone(),
+        obs: file.observation_space,
+        gait: file.gait.clone(),
+    };
+    let mut backend = make_backend(args.via, &setup, args.workers, common.child_args(), None)?;
+    let inputs = EvalInputs {
+        plan,
+        policy: &file,
+        policy_json: &policy_json,
+        sim: &cfg,
+        robot_urdf: &robot_urdf,
+        robot_source: &setup.robot.source,
+        shard: args.shard,
+        trace_dir: trace_dir.as_deref(),
+    };
+    let episodes = eval::episode_indices(&inputs).len();
+    let report = {
+        let p = EpisodeProgress::new(&format!("{} policy", exp.name()), episodes, args.json);
+        eval::run(backend.as_mut(), &inputs, &|n| p.finished(n))?
+    };
+    // The open-loop gait (θ = 0, the same gait) on the same episodes: what the policy adds.
+    let open_loop = if args.no_open_loop || file.is_open_loop() {
+        None
+    } else {
+        let ol = file.open_loop();
+        let ol_json = ol.to_json_string()?;
+        let ol_inputs = EvalInputs {
+            plan: EvalPlan {
+                policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&ol_json)),
+                ..inputs.plan.clone()
+            },
+            policy: &ol,
+            policy_json: &ol_json,
+            trace_dir: None,
+            ..inputs
+        };
+        let p = EpisodeProgress::new(&format!("{} open loop", exp.name()), episodes, args.json);
+        Some(eval::run(backend.as_mut(), &ol_inputs, &|n| p.finished(n))?)
+    };
+    let mut runs: Vec<(&str, &trainer::eval::EvalReport)> = vec![("policy", &report)];
+    if let Some(ol) = &open_loop {
+        runs.push(("open loop", ol));
+    }
+    if let Some(out) = &args.out {
+        eval::write(&report, out)?;
+        if let Some(ol) = &open_loop {
+            eval::write(ol, &out.join("open-loop"))?;
+        }
+        trainer::report::figures(&runs, out)?;
+    }
+    if args.json {
+        let mut v = trainer::eval::summary_json(&report);
+        if let Some(ol) = &open_loop {
+            v["open_loop"] = trainer::eval::summary_json(ol);
+        }
+        println!("{v}");
+    } else {
+        println!("{}", trainer::report::summary_text_of(&runs));
+    }
+    Ok(())
+}

@@ -1,0 +1,9 @@
+//! The subcommands, one module each: the arguments and a thin body over the library.
+
+pub mod bench;
+pub mod eval;
+pub mod merge;
+pub mod replay;
+pub mod reproduce;
+pub mod rollout;
+pub mod train;

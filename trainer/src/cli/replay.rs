@@ -1,0 +1,45 @@
+//! `trainer replay`: re-run a recorded trace and compare it bit for bit.
+
+use anyhow::{bail, Result};
+use shared_types::cli::CommonArgs;
+use std::path::PathBuf;
+
+/// `trainer replay`.
+#[derive(clap::Args)]
+pub struct ReplayArgs {
+    /// The trace file (written by `eval --trace`).
+    pub file: PathBuf,
+    /// Exit non-zero unless the replay is bit-identical.
+    #[arg(long)]
+    pub verify: bool,
+    /// Also export the recorded trace as CSV to this file.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+}
+
+/// Replays the trace (and exports it as CSV if asked).
+pub fn run(args: ReplayArgs, common: &CommonArgs) -> Result<()> {
+    let ReplayArgs { file, verify, csv } = args;
+    // The trace stores the robot and config it ran with; other ones would be ignored.
+    if let Some(flag) = [("--urdf", &common.urdf), ("--config", &common.config)]
+        .iter()
+        .find_map(|(f, v)| v.as_ref().map(|_| *f))
+    {
+        bail!(
+            "replay: {flag} is not used: a trace is re-run with the robot and config \
+             stored in it (see `trainer replay --help`); drop {flag}"
+        );
+    }
+    let name = file.display().to_string();
+    let t = trainer::trace::load(&file)?;
+    if let Some(out) = csv {
+        trainer::checkpoint::write_atomic(&out, trainer::trace::to_csv(&t).as_bytes())?;
+        println!("wrote {} steps to {}", t.steps.len(), out.display());
+    }
+    let r = trainer::trace::replay(&t, &name)?;
+    println!("{name}: {}", trainer::trace::describe(&r));
+    if verify && !r.identical() {
+        bail!("{name}: replay is not bit-identical");
+    }
+    Ok(())
+}

@@ -1,0 +1,309 @@
+//! Rollout workers as `sim-server` processes over iceoryx2, one controller thread each.
+//!
+//! [`IpcPool`] runs batches on K `sim-server serve` processes. A worker whose process dies or
+//! stops answering restarts it (same instance name: its stale shared memory is cleaned on
+//! creation) and runs the rollout again from its seed, so a crash changes nothing in the
+//! results.
+
+use crate::ipc_link::IpcLink;
+use crate::janitor::remove_orphaned_instances;
+use crate::pool::{
+    observations_of, prepare, ControllerSetup, PoolError, Recorder, RolloutBackend, RolloutOutcome,
+    RolloutTask,
+};
+use crate::rollout::{run_episode, RolloutError};
+use crate::supervise::{describe_status, SimWorker};
+use quadsim_ipc::WaitMode;
+use std::ffi::OsString;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Attempts per rollout before the batch fails.
+pub const MAX_ATTEMPTS: u32 = 3;
+
+/// Test-only fault injection: the `at`-th rollout attempt of the pool (counted from 0 over its
+/// life) kills its sim-server after `after_steps` steps. Happens once.
+#[derive(Clone, Copy, Debug)]
+pub struct CrashInjection {
+    /// Which rollout attempt.
+    pub at: u64,
+    /// After how many steps.
+    pub after_steps: u64,
+}
+
+struct Batch {
+    tasks: Arc<Vec<RolloutTask>>,
+    next: Arc<AtomicUsize>,
+    results: mpsc::Sender<(usize, Result<RolloutOutcome, PoolError>)>,
+}
+
+/// Rollout workers as `sim-server` processes, driven by one thread each.
+pub struct IpcPool {
+    jobs: Vec<mpsc::Sender<Batch>>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+    restarts: Arc<AtomicU64>,
+}
+
+impl IpcPool {
+    /// Starts `n` workers; `sim_args` go to every `sim-server` (`--urdf`, `--config`).
+    pub fn new(
+        setup: &ControllerSetup,
+        n: usize,
+        sim_args: Vec<OsString>,
+        crash: Option<CrashInjection>,
+    ) -> Result<Self, PoolError> {
+        quadsim_ipc::quiet_logging();
+        remove_orphaned_instances();
+        let attempts = Arc::new(AtomicU64::new(0));
+        let restarts = Arc::new(AtomicU64::new(0));
+        let mut jobs = Vec::new();
+        let mut threads = Vec::new();
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), PoolError>>();
+        let policy_wait = policy_wait_mode(n.max(1));
+        for k in 0..n.max(1) {
+            let (tx, rx) = mpsc::channel::<Batch>();
+            let instance = quadsim_ipc::owned_instance(&format!("t-w{k}"), std::process::id());
+            let (setup, sim_args, attempts, restarts, ready) = (
+                setup.clone(),
+                sim_args.clone(),
+                attempts.clone(),
+                restarts.clone(),
+                ready_tx.clone(),
+            );
+            threads.push(std::thread::spawn(move || {
+                worker(
+                    k,
+                    &instance,
+                    &setup,
+                    &sim_args,
+                    rx,
+                    &attempts,
+                    &restarts,
+                    crash,
+                    policy_wait,
+                    ready,
+                )
+            }));
+            jobs.push(tx);
+        }
+        drop(ready_tx);
+        for _ in 0..n.max(1) {
+            match ready_rx.recv() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return Err(e),
+                Err(_) => {
+                    return Err(PoolError::Worker {
+                        worker: 0,
+                        message: "a worker thread died while starting".into(),
+                    })
+                }
+            }
+        }
+        Ok(Self {
+            jobs,
+            threads,
+            restarts,
+        })
+    }
+}
+
+/// How a worker thread waits for its sim-server's observation. Each worker keeps two threads
+/// busy in turn (its sim-server stepping, then this thread computing the action). With a core
+/// for each of them, the controller thread spins through the sim step (≈ 140 µs) instead of
+/// sleeping: a blocked thread's wake-up costs tens of µs per step on a virtual machine
+/// (measured in `trainer bench`, 1 worker on 2 cores: IPC 1.55× the in-process time with event
+/// waits). With fewer cores than busy threads spinning would take the core a sim needs, so it
+/// blocks. The wait mode never changes a result, only how soon it is seen.
+fn policy_wait_mode(workers: usize) -> WaitMode {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if 2 * workers <= cores {
+        WaitMode::Hybrid(Duration::from_micros(500))
+    } else {
+        WaitMode::Event
+    }
+}
+
+impl Drop for IpcPool {
+    fn drop(&mut self) {
+        self.jobs.clear();
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn worker(
+    k: usize,
+    instance: &str,
+    setup: &ControllerSetup,
+    sim_args: &[OsString],
+    jobs: mpsc::Receiver<Batch>,
+    attempts: &AtomicU64,
+    restarts: &AtomicU64,
+    crash: Option<CrashInjection>,
+    policy_wait: WaitMode,
+    ready: mpsc::Sender<Result<(), PoolError>>,
+) {
+    let fail = |message: String| PoolError::Worker { worker: k, message };
+    let mut controller = match setup.controller() {
+        Ok(c) => c,
+        Err(m) => {
+            let _ = ready.send(Err(fail(m)));
+            return;
+        }
+    };
+    let mut sim = match SimWorker::start(instance, sim_args) {
+        Ok(w) => Some(w),
+        Err(m) => {
+            let _ = ready.send(Err(fail(m)));
+            return;
+        }
+    };
+    let _ = ready.send(Ok(()));
+    drop(ready);
+    while let Ok(batch) = jobs.recv() {
+        loop {
+            let i = batch.next.fetch_add(1, Ordering::Relaxed);
+            let Some(task) = batch.tasks.get(i) else {
+                break;
+            };
+            let mut last_error = String::new();
+            let mut outcome = None;
+            for _attempt in 0..MAX_ATTEMPTS {
+                if let Some(signal) = quadsim_ipc::stop::stop_signal() {
+                    last_error = format!("stopped by {}", quadsim_ipc::stop::signal_name(signal));
+                    break;
+                }
+                if sim.is_none() {
+                    restarts.fetch_add(1, Ordering::Relaxed);
+                    match SimWorker::start(instance, sim_args) {
+                        Ok(w) => sim = Some(w),
+                        Err(m) => {
+                            last_error = m;
+                            continue;
+                        }
+                    }
+                }
+                let Some(w) = sim.as_mut() else { continue };
+                if let Err(e) = prepare(&mut controller, task, i) {
+                    outcome = Some(Err(e));
+                    break;
+                }
+                let n = attempts.fetch_add(1, Ordering::Relaxed);
+                let inject = crash.filter(|c| c.at == n);
+                let mut recorded = Recorder::default();
+                let process = &mut w.process;
+                let mut kill = || process.kill();
+                let mut link = IpcLink::new(&mut w.side, policy_wait);
+                if let Some(c) = inject {
+                    link = link.kill_after(c.after_steps, &mut kill);
+                }
+                let r = run_episode(&mut link, &mut controller, &task.spec, |s, q| {
+                    recorded.push(task.record, s, q)
+                });
+                match r {
+                    Ok(result) => {
+                        outcome = Some(Ok(RolloutOutcome {
+                            result,
+                            observations: observations_of(&controller, task),
+                            recorded,
+                        }));
+                        break;
+                    }
+                    Err(RolloutError::Sim { source, .. }) if source.retryable() => {
+                        let e = source;
+                        last_error = e.to_string();
+                        // Drop the side before the process so the next start cleans up a
+                        // dead instance, not a half-open one.
+                        if let Some(w) = sim.take() {
+                            let SimWorker { mut process, side } = w;
+                            drop(side);
+                            if let Some(status) = process.exited() {
+                                last_error += &format!(
+                                    " (sim-server exited with {})",
+                                    describe_status(status)
+                                );
+                            }
+                            process.kill();
+                            last_error += &process.stderr.text();
+                        }
+                    }
+                    Err(e) => {
+                        outcome = Some(Err(fail(format!("rollout {i}: {e}"))));
+                        break;
+                    }
+                }
+            }
+            let outcome = outcome.unwrap_or_else(|| {
+                Err(fail(format!(
+                    "rollout {i} failed {MAX_ATTEMPTS} times; last error: {last_error}"
+                )))
+            });
+            if batch.results.send((i, outcome)).is_err() {
+                break;
+            }
+        }
+    }
+    if let Some(w) = sim.take() {
+        w.shutdown();
+    }
+}
+
+impl RolloutBackend for IpcPool {
+    fn run_batch_observed(
+        &mut self,
+        tasks: &[RolloutTask],
+        finished: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RolloutOutcome>, PoolError> {
+        let tasks = Arc::new(tasks.to_vec());
+        let next = Arc::new(AtomicUsize::new(0));
+        let (tx, rx) = mpsc::channel();
+        for job in &self.jobs {
+            job.send(Batch {
+                tasks: tasks.clone(),
+                next: next.clone(),
+                results: tx.clone(),
+            })
+            .map_err(|_| PoolError::Worker {
+                worker: 0,
+                message: "a worker thread has exited".into(),
+            })?;
+        }
+        drop(tx);
+        let mut slots: Vec<Option<RolloutOutcome>> = (0..tasks.len()).map(|_| None).collect();
+        let mut first_error = None;
+        for (ended, (i, r)) in rx.iter().enumerate() {
+            finished(ended + 1);
+            match r {
+                Ok(o) => slots[i] = Some(o),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = first_error {
+            return Err(e);
+        }
+        slots
+            .into_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.ok_or(PoolError::Worker {
+                    worker: 0,
+                    message: format!("rollout {i} got no result (a worker thread died)"),
+                })
+            })
+            .collect()
+    }
+
+    fn workers(&self) -> usize {
+        self.jobs.len()
+    }
+
+    fn restarts(&self) -> u64 {
+        self.restarts.load(Ordering::Relaxed)
+    }
+}
