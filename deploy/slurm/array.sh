@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fan one quadsim evaluation out over a Slurm job array: array task k runs shard k/N.
 #
-#   sbatch --array=0-7 deploy/slurm-array.sh survival /path/to/policy.json
+#   sbatch --array=0-7 deploy/slurm/array.sh survival /path/to/policy.json
 #   # after the array finished:
 #   trainer merge results/survival/shard-* --out results/survival/merged
 #
@@ -15,7 +15,7 @@
 #SBATCH --output=results/slurm-%A_%a.out
 set -euo pipefail
 
-EXPERIMENT=${1:?usage: sbatch --array=0-N deploy/slurm-array.sh EXPERIMENT POLICY [EPISODES]}
+EXPERIMENT=${1:?usage: sbatch --array=0-N deploy/slurm/array.sh EXPERIMENT POLICY [EPISODES]}
 POLICY=${2:?policy file (or zero)}
 EPISODES=${3:-1000}
 SHARDS=${SLURM_ARRAY_TASK_COUNT:?run as a job array}

@@ -1,6 +1,6 @@
 # Fan one quadsim evaluation out over a Kubernetes Indexed Job: pod k runs shard k/N.
 #
-#   kubectl apply -f deploy/k8s-indexed-job.yaml
+#   kubectl apply -f deploy/k8s/indexed-job.yaml
 #   # when all pods completed, on a machine that mounts the same volume:
 #   trainer merge /results/survival/shard-*  --out /results/survival/merged
 #
