@@ -192,5 +192,6 @@ def run_locally(a, eenv, escript, menv, mscript):
 if __name__ == "__main__":
     main()
     if failures:
-        print(f"k8s check: 0 passed, 1 failed ({len(failures)} checks failed)")
+        print(f"k8s check: {len(failures)} checks failed")
+        print("k8s-check: 0 passed, 1 failed")
         sys.exit(1)
