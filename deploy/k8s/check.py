@@ -151,19 +151,14 @@ def run_locally(a, eenv, escript, menv, mscript):
         t0 = time.time()
         base = dict(os.environ, PATH=path, RUST_BACKTRACE="0")
         over = dict(RESULTS=t + "/results", POLICY=policy, EPISODES=str(episodes), MAX_STEPS=str(max_steps),
-                    SHARDS=str(shards), WORKERS="1")
-        # Two pods at a time, like parallelism on a 2-core machine; index order reversed.
-        procs = []
+                    SHARDS=str(shards))
+        # One pod at a time, each with the manifest's WORKERS, index order reversed.
         for k in reversed(range(shards)):
-            env = dict(base, **{**eenv, **over}, JOB_COMPLETION_INDEX=str(k), HOSTNAME=f"quadsim-eval-{k}")
-            procs.append((k, subprocess.Popen(["/bin/sh", "-c", escript], env=env, stdout=subprocess.PIPE,
-                                              stderr=subprocess.STDOUT, text=True)))
-            if len(procs) % 2 == 0:
-                procs[-2][1].wait()
-        for k, p in procs:
-            out = p.communicate()[0]
+            env = dict(base, **{**eenv, **over}, JOB_COMPLETION_INDEX=str(k))
+            p = subprocess.run(["/bin/sh", "-c", escript], env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
             if not check(p.returncode == 0, f"shard pod {k} exits 0"):
-                print(out)
+                print(p.stdout)
                 return
         menv2 = dict(base, **{**menv, "RESULTS": over["RESULTS"]})
         m = subprocess.run(["/bin/sh", "-c", mscript], env=menv2, capture_output=True, text=True)
