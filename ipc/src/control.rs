@@ -14,8 +14,9 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::{EventId, Node, PortFactory};
 
 use crate::{
-    create_node, event_id, peer_present, require_peer, wait_for, CreateError, DomainGuard,
-    InstanceName, Ipc, RequestError, ServiceKind, Services, WaitError, WaitFor, WaitMode, Waited,
+    create_node, event_id, peer_present, poll_until, require_peer, wait_for, CreateError,
+    DomainGuard, InstanceName, Ipc, RequestError, ServiceKind, Services, WaitError, WaitFor,
+    WaitMode, Waited,
 };
 use shared_types::wire::{ControlKind, ControlRequest, ControlResponse};
 
@@ -80,25 +81,9 @@ impl ControlClient {
 
     /// Waits (polling every millisecond) until [`ControlClient::server_present`].
     pub fn wait_for_server(&self, timeout: Duration) -> Result<(), WaitError> {
-        let start = Instant::now();
-        while !self.server_present() {
-            if let Some(signal) = crate::stop::stop_signal() {
-                return Err(WaitError::Stopped {
-                    instance: self.instance().clone(),
-                    what: Waited::Server,
-                    signal,
-                });
-            }
-            if start.elapsed() >= timeout {
-                return Err(WaitError::Timeout {
-                    instance: self.instance().clone(),
-                    what: Waited::Server,
-                    after: timeout,
-                });
-            }
-            std::thread::sleep(Duration::from_millis(1).min(timeout));
-        }
-        Ok(())
+        poll_until(self.instance(), Waited::Server, timeout, || {
+            self.server_present()
+        })
     }
 
     /// Sends `request` and waits for its response, all within `timeout`: first for a server

@@ -86,7 +86,7 @@ pub use wait::{Counters, WaitMode, Waited, LIVENESS_INTERVAL};
 
 pub(crate) use node::{create_node, DomainGuard, SIM_NODE_NAME};
 pub(crate) use services::{peer_present, publish, require_peer, Services};
-pub(crate) use wait::{receive_admitted, wait_for, WaitFor};
+pub(crate) use wait::{poll_until, receive_admitted, wait_for, WaitFor};
 
 /// The iceoryx2 service flavour used by both sides (inter-process, single-threaded ports).
 pub type Ipc = iceoryx2::prelude::ipc::Service;

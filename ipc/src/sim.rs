@@ -58,7 +58,7 @@
 //! # }
 //! ```
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::listener::Listener;
@@ -69,7 +69,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{EventId, Node, PortFactory};
 
 use crate::{
-    create_node, event_id, publish, receive_admitted, require_peer, serving_pid,
+    create_node, event_id, poll_until, publish, receive_admitted, require_peer, serving_pid,
     tighten_permissions, wait_for, Counters, CreateError, DomainGuard, InstanceName, Ipc,
     PublishError, RespondError, ServiceKind, Services, WaitError, WaitFor, WaitMode, Waited,
     SIM_NODE_NAME,
@@ -206,25 +206,9 @@ impl SimSide {
 
     /// Waits (polling every millisecond) until [`SimSide::policy_connected`].
     pub fn wait_policy(&self, timeout: Duration) -> Result<(), WaitError> {
-        let start = Instant::now();
-        while !self.policy_connected() {
-            if let Some(signal) = crate::stop::stop_signal() {
-                return Err(WaitError::Stopped {
-                    instance: self.instance().clone(),
-                    what: Waited::Policy,
-                    signal,
-                });
-            }
-            if start.elapsed() >= timeout {
-                return Err(WaitError::Timeout {
-                    instance: self.instance().clone(),
-                    what: Waited::Policy,
-                    after: timeout,
-                });
-            }
-            std::thread::sleep(Duration::from_millis(1).min(timeout));
-        }
-        Ok(())
+        poll_until(self.instance(), Waited::Policy, timeout, || {
+            self.policy_connected()
+        })
     }
 
     /// Loans an observation in shared memory, pre-fills it with [`ObservationSample::default`]

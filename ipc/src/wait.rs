@@ -268,3 +268,33 @@ pub(crate) fn wait_for<T>(
         }
     }
 }
+
+/// Waits (checking every millisecond, at most) until `present()` holds: for a peer to appear,
+/// which no event announces. Ends with [`WaitError::Timeout`] after `timeout` and with
+/// [`WaitError::Stopped`] on a stop request.
+pub(crate) fn poll_until(
+    instance: &InstanceName,
+    what: Waited,
+    timeout: Duration,
+    mut present: impl FnMut() -> bool,
+) -> Result<(), WaitError> {
+    let start = Instant::now();
+    while !present() {
+        if let Some(signal) = stop::stop_signal() {
+            return Err(WaitError::Stopped {
+                instance: instance.clone(),
+                what,
+                signal,
+            });
+        }
+        if start.elapsed() >= timeout {
+            return Err(WaitError::Timeout {
+                instance: instance.clone(),
+                what,
+                after: timeout,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(1).min(timeout));
+    }
+    Ok(())
+}

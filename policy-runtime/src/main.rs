@@ -8,31 +8,16 @@
 //!   rollout rate in process and over IPC, measured through the `trainer` binary.
 
 use anyhow::{bail, Context, Result};
-use clap::{Parser, Subcommand};
+use clap::Subcommand;
 use policy_runtime::bench::{self as ipc_bench, BenchConfig, Endpoint, LatencySummary, Transport};
 use policy_runtime::latency::LatencyHistogram;
 use policy_runtime::{Controller, PolicyFile};
 use quadsim_ipc::{stop, PolicySide, WaitError, WaitMode};
-use shared_types::cli::CommonArgs;
+use shared_types::cli::Cli;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::wire::Done;
 use std::time::{Duration, Instant};
-
-#[derive(Parser)]
-#[command(
-    name = "policy-runtime",
-    version,
-    about = "quadsim's controller as a real-time process"
-)]
-struct Cli {
-    /// `--urdf` (the IK reads its kinematics) and `--config` (the control period and standing
-    /// pose come from it).
-    #[command(flatten)]
-    common: CommonArgs,
-    #[command(subcommand)]
-    command: Command,
-}
 
 #[derive(Subcommand)]
 enum Command {
@@ -116,7 +101,10 @@ fn pin(cpu: usize) -> Result<()> {
 }
 
 fn main() -> Result<()> {
-    let cli = Cli::parse();
+    let cli = Cli::<Command>::parse_as(
+        "policy-runtime",
+        "quadsim's controller as a real-time process",
+    );
     match cli.command {
         Command::Run {
             instance,

@@ -10,6 +10,32 @@ use crate::robot::{RobotDescription, UrdfError};
 /// Largest URDF file read (a robot description, not a mesh).
 const MAX_URDF_BYTES: u64 = 16 << 20;
 
+/// A quadsim binary's command line: the [`CommonArgs`] and one of its subcommands `C`.
+#[derive(clap::Parser, Debug)]
+#[command(version)]
+pub struct Cli<C: clap::Subcommand> {
+    /// `--urdf`, `--config`.
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: C,
+}
+
+impl<C: clap::Subcommand> Cli<C> {
+    /// Parses this process's arguments as the binary `name` (`about` heads its `--help`); on
+    /// bad input prints clap's message and exits with status 2.
+    pub fn parse_as(name: &'static str, about: &'static str) -> Self {
+        use clap::{CommandFactory, FromArgMatches};
+        let matches = Self::command()
+            .name(name)
+            .bin_name(name)
+            .about(about)
+            .get_matches();
+        Self::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+    }
+}
+
 /// `--urdf FILE` and `--config FILE`, global to every subcommand.
 #[derive(clap::Args, Clone, Debug, Default, PartialEq, Eq)]
 pub struct CommonArgs {

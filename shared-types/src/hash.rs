@@ -55,6 +55,14 @@ impl StateHasher {
     }
 }
 
+/// FNV-1a 64 of a byte string in one call: the fingerprint of a file's text (policy files,
+/// URDFs, configs), a container's payload, or θ's bits.
+pub fn of_bytes(bytes: &[u8]) -> u64 {
+    let mut h = StateHasher::new();
+    h.bytes(bytes);
+    h.finish()
+}
+
 /// Formats a hash the way every command prints it: 16 lower-case hex digits.
 pub fn hex(hash: u64) -> String {
     format!("{hash:016x}")

@@ -121,6 +121,37 @@ pub struct TerrainParseError {
     pub reason: &'static str,
 }
 
+/// Highest heightfield accepted (m): ten times the paper's training terrain.
+pub const MAX_TERRAIN_HEIGHT_M: f64 = 0.5;
+/// Steepest incline accepted (rad): 45°, beyond which the robot slides off any ground.
+pub const MAX_INCLINE_RAD: f64 = std::f64::consts::FRAC_PI_4;
+
+impl Terrain {
+    /// Whether the sim can build this terrain; the reason when not. Every variant is checked
+    /// here (the match has no catch-all, so a new terrain must say what it accepts), and both
+    /// the CLI parser and the sim-server's reset use it.
+    pub fn validate(&self) -> Result<(), &'static str> {
+        match *self {
+            Terrain::Flat | Terrain::Slope => Ok(()),
+            Terrain::Incline { slope_rad } => {
+                if slope_rad.is_finite() && slope_rad.abs() < MAX_INCLINE_RAD {
+                    Ok(())
+                } else {
+                    Err("angle must be below 45 degrees")
+                }
+            }
+            Terrain::Rough { max_height_m } | Terrain::Blocks { max_height_m } => {
+                if max_height_m.is_finite() && (0.0..=MAX_TERRAIN_HEIGHT_M).contains(&max_height_m)
+                {
+                    Ok(())
+                } else {
+                    Err("height must be within 0..0.5 m")
+                }
+            }
+        }
+    }
+}
+
 impl std::str::FromStr for Terrain {
     type Err = TerrainParseError;
 
@@ -144,32 +175,23 @@ impl std::str::FromStr for Terrain {
                 Err(err("value is not finite"))
             }
         };
-        match kind {
-            "flat" if arg.is_none() => Ok(Terrain::Flat),
-            "slope" if arg.is_none() => Ok(Terrain::Slope),
-            "rough" | "blocks" => {
-                let h = number(arg)?;
-                if !(0.0..=0.5).contains(&h) {
-                    return Err(err("height must be within 0..0.5 m"));
-                }
-                Ok(if kind == "rough" {
-                    Terrain::Rough { max_height_m: h }
-                } else {
-                    Terrain::Blocks { max_height_m: h }
-                })
-            }
-            "incline" => {
-                let d = number(arg)?;
-                if d.abs() >= 45.0 {
-                    return Err(err("angle must be below 45 degrees"));
-                }
-                Ok(Terrain::Incline {
-                    slope_rad: d.to_radians(),
-                })
-            }
-            "flat" | "slope" => Err(err("takes no value")),
-            _ => Err(err("unknown terrain")),
-        }
+        let terrain = match kind {
+            "flat" if arg.is_none() => Terrain::Flat,
+            "slope" if arg.is_none() => Terrain::Slope,
+            "rough" => Terrain::Rough {
+                max_height_m: number(arg)?,
+            },
+            "blocks" => Terrain::Blocks {
+                max_height_m: number(arg)?,
+            },
+            "incline" => Terrain::Incline {
+                slope_rad: number(arg)?.to_radians(),
+            },
+            "flat" | "slope" => return Err(err("takes no value")),
+            _ => return Err(err("unknown terrain")),
+        };
+        terrain.validate().map_err(err)?;
+        Ok(terrain)
     }
 }
 

@@ -116,37 +116,62 @@ impl SampleError {
     }
 }
 
-/// Whether an episode goes on after an observation, and why not.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[repr(u32)]
-pub enum Done {
-    /// The episode goes on: the sim waits for (lockstep) or expects (realtime) an action.
-    Running = 0,
-    /// The robot fell (see `FallConfig`); this is the episode's last observation.
-    Fallen = 1,
-    /// The episode reached its horizon (`ControlRequest::horizon_steps`).
-    Horizon = 2,
-    /// The sim lost its policy peer (dead or gone) and ended the episode.
-    PeerLost = 3,
-    /// A control request (reset or shutdown) ended the episode early.
-    Aborted = 4,
+/// Defines a `#[repr(u32)]` enum carried as a `u32` on the wire, with `code()` and `decode()`:
+/// the one number ↔ variant table of each such enum, written once as its declaration.
+macro_rules! wire_code {
+    (
+        $(#[$meta:meta])*
+        pub enum $name:ident {
+            $( $(#[$vmeta:meta])* $variant:ident = $code:expr, )+
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+        #[repr(u32)]
+        pub enum $name {
+            $( $(#[$vmeta])* $variant = $code, )+
+        }
+
+        impl $name {
+            /// Every variant, in declaration order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
+            /// The `u32` code carried on the wire.
+            pub const fn code(self) -> u32 {
+                self as u32
+            }
+
+            /// The variant a wire code stands for, if any.
+            pub const fn decode(code: u32) -> Option<Self> {
+                $( if code == $code { return Some($name::$variant); } )+
+                None
+            }
+        }
+    };
+}
+
+wire_code! {
+    /// Whether an episode goes on after an observation, and why not.
+    pub enum Done {
+        /// The episode goes on: the sim waits for (lockstep) or expects (realtime) an action.
+        Running = 0,
+        /// The robot fell (see `FallConfig`); this is the episode's last observation.
+        Fallen = 1,
+        /// The episode reached its horizon (`ControlRequest::horizon_steps`).
+        Horizon = 2,
+        /// The sim lost its policy peer (dead or gone) and ended the episode.
+        PeerLost = 3,
+        /// A control request (reset or shutdown) ended the episode early.
+        Aborted = 4,
+    }
 }
 
 impl Done {
-    /// The `u32` code carried in `ObservationSample::done` and `EpisodeStatsWire::done`.
-    pub const fn code(self) -> u32 {
-        self as u32
-    }
-
-    /// The [`Done`] for a wire code.
+    /// The [`Done`] for a wire code (`ObservationSample::done`, `EpisodeStatsWire::done`).
     pub const fn from_code(code: u32) -> Result<Self, SampleError> {
-        match code {
-            0 => Ok(Done::Running),
-            1 => Ok(Done::Fallen),
-            2 => Ok(Done::Horizon),
-            3 => Ok(Done::PeerLost),
-            4 => Ok(Done::Aborted),
-            other => Err(SampleError::UnknownDone(other)),
+        match Self::decode(code) {
+            Some(done) => Ok(done),
+            None => Err(SampleError::UnknownDone(code)),
         }
     }
 
@@ -528,32 +553,25 @@ impl TryFrom<ScenarioWire> for Scenario {
     }
 }
 
-/// What a [`ControlRequest`] asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[repr(u32)]
-pub enum ControlKind {
-    /// End the current episode (if any) and start a new one from `seed`, `scenario` and
-    /// `horizon_steps`; the sim then publishes the new episode's step-0 observation.
-    Reset = 1,
-    /// Report the statistics of the current (or last) episode.
-    Stats = 2,
-    /// End the current episode and let the sim process exit after responding.
-    Shutdown = 3,
+wire_code! {
+    /// What a [`ControlRequest`] asks for.
+    pub enum ControlKind {
+        /// End the current episode (if any) and start a new one from `seed`, `scenario` and
+        /// `horizon_steps`; the sim then publishes the new episode's step-0 observation.
+        Reset = 1,
+        /// Report the statistics of the current (or last) episode.
+        Stats = 2,
+        /// End the current episode and let the sim process exit after responding.
+        Shutdown = 3,
+    }
 }
 
 impl ControlKind {
-    /// The `u32` code carried in `kind`.
-    pub const fn code(self) -> u32 {
-        self as u32
-    }
-
     /// The [`ControlKind`] for a wire code (0 is never valid, so zeroed memory is refused).
     pub const fn from_code(code: u32) -> Result<Self, SampleError> {
-        match code {
-            1 => Ok(ControlKind::Reset),
-            2 => Ok(ControlKind::Stats),
-            3 => Ok(ControlKind::Shutdown),
-            other => Err(SampleError::UnknownControlKind(other)),
+        match Self::decode(code) {
+            Some(kind) => Ok(kind),
+            None => Err(SampleError::UnknownControlKind(code)),
         }
     }
 }
@@ -665,45 +683,35 @@ impl ControlRequest {
     }
 }
 
-/// Why the sim refused a control request (`ControlResponse::error_code`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[repr(u32)]
-pub enum ControlErrorCode {
-    /// Not refused.
-    None = 0,
-    /// The request has another wire layout version.
-    LayoutVersion = 1,
-    /// Unknown `kind`.
-    UnknownKind = 2,
-    /// The scenario does not decode, or the sim cannot build it.
-    InvalidScenario = 3,
-    /// Another field is invalid for this kind.
-    InvalidRequest = 4,
-    /// The sim cannot serve the request in its current state.
-    Busy = 5,
-    /// The sim failed while serving the request.
-    Internal = 6,
-    /// A code this binary does not know (a newer peer).
-    Unknown = u32::MAX,
+wire_code! {
+    /// Why the sim refused a control request (`ControlResponse::error_code`).
+    pub enum ControlErrorCode {
+        /// Not refused.
+        None = 0,
+        /// The request has another wire layout version.
+        LayoutVersion = 1,
+        /// Unknown `kind`.
+        UnknownKind = 2,
+        /// The scenario does not decode, or the sim cannot build it.
+        InvalidScenario = 3,
+        /// Another field is invalid for this kind.
+        InvalidRequest = 4,
+        /// The sim cannot serve the request in its current state.
+        Busy = 5,
+        /// The sim failed while serving the request.
+        Internal = 6,
+        /// A code this binary does not know (a newer peer).
+        Unknown = u32::MAX,
+    }
 }
 
 impl ControlErrorCode {
-    /// The `u32` code carried in `error_code`.
-    pub const fn code(self) -> u32 {
-        self as u32
-    }
-
-    /// The code for a wire value; unknown values map to [`ControlErrorCode::Unknown`].
+    /// The code for a wire value (`error_code`); unknown values map to
+    /// [`ControlErrorCode::Unknown`].
     pub const fn from_code(code: u32) -> Self {
-        match code {
-            0 => ControlErrorCode::None,
-            1 => ControlErrorCode::LayoutVersion,
-            2 => ControlErrorCode::UnknownKind,
-            3 => ControlErrorCode::InvalidScenario,
-            4 => ControlErrorCode::InvalidRequest,
-            5 => ControlErrorCode::Busy,
-            6 => ControlErrorCode::Internal,
-            _ => ControlErrorCode::Unknown,
+        match Self::decode(code) {
+            Some(c) => c,
+            None => ControlErrorCode::Unknown,
         }
     }
 }
@@ -1150,17 +1158,30 @@ mod tests {
     }
 
     #[test]
-    fn done_codes() {
-        for d in [
-            Done::Running,
-            Done::Fallen,
-            Done::Horizon,
-            Done::PeerLost,
-            Done::Aborted,
-        ] {
+    fn wire_codes_round_trip_and_unknown_codes_are_refused() {
+        // The codes are part of the wire layout: a peer of another revision must read them
+        // the same way.
+        let done: Vec<u32> = Done::ALL.iter().map(|d| d.code()).collect();
+        assert_eq!(done, [0, 1, 2, 3, 4]);
+        for &d in Done::ALL {
             assert_eq!(Done::from_code(d.code()), Ok(d));
         }
         assert_eq!(Done::from_code(5), Err(SampleError::UnknownDone(5)));
+        let kinds: Vec<u32> = ControlKind::ALL.iter().map(|k| k.code()).collect();
+        assert_eq!(kinds, [1, 2, 3]);
+        for &k in ControlKind::ALL {
+            assert_eq!(ControlKind::from_code(k.code()), Ok(k));
+        }
+        assert_eq!(
+            ControlKind::from_code(0),
+            Err(SampleError::UnknownControlKind(0))
+        );
+        let errors: Vec<u32> = ControlErrorCode::ALL.iter().map(|c| c.code()).collect();
+        assert_eq!(errors, [0, 1, 2, 3, 4, 5, 6, u32::MAX]);
+        for &c in ControlErrorCode::ALL {
+            assert_eq!(ControlErrorCode::from_code(c.code()), c);
+        }
+        assert_eq!(ControlErrorCode::from_code(7), ControlErrorCode::Unknown);
         assert!(!Done::Running.is_terminal());
         assert!(Done::Horizon.is_terminal());
     }

@@ -6,25 +6,12 @@
 //! - `serve`: the long-running shared-memory service (see `serve` module docs).
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
-use shared_types::cli::CommonArgs;
+use clap::Subcommand;
+use shared_types::cli::{Cli, CommonArgs};
 use shared_types::config::SimConfig;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::{bench, callgrind, stand, walk, Sim};
 use std::path::{Path, PathBuf};
-
-#[derive(Parser)]
-#[command(
-    name = "sim-server",
-    version,
-    about = "quadsim's simulated quadruped: physics, terrain and emulated sensors"
-)]
-struct Cli {
-    #[command(flatten)]
-    common: CommonArgs,
-    #[command(subcommand)]
-    command: Command,
-}
 
 #[derive(Subcommand)]
 enum Command {
@@ -315,7 +302,10 @@ fn run_bench(common: &CommonArgs, sim: &mut Sim, args: BenchArgs) -> Result<()> 
 }
 
 fn main() -> Result<()> {
-    let cli = Cli::parse();
+    let cli = Cli::<Command>::parse_as(
+        "sim-server",
+        "quadsim's simulated quadruped: physics, terrain and emulated sensors",
+    );
     match cli.command {
         Command::Stand {
             incline,

@@ -277,25 +277,9 @@ fn done_name(code: u32) -> &'static str {
 
 /// Scenario values the wire format carries but the sim cannot build.
 fn check_scenario(s: &shared_types::scenario::Scenario) -> Result<(), String> {
-    use shared_types::scenario::Terrain;
-    match s.terrain {
-        Terrain::Incline { slope_rad } if !(slope_rad.is_finite() && slope_rad.abs() < 0.8) => {
-            Err(format!("incline slope {slope_rad} rad out of range"))
-        }
-        Terrain::Rough { max_height_m } | Terrain::Blocks { max_height_m }
-            if !(max_height_m.is_finite() && (0.0..=0.5).contains(&max_height_m)) =>
-        {
-            Err(format!(
-                "{} terrain height {max_height_m} m out of range",
-                s.terrain
-            ))
-        }
-        Terrain::Flat
-        | Terrain::Incline { .. }
-        | Terrain::Rough { .. }
-        | Terrain::Blocks { .. }
-        | Terrain::Slope => Ok(()),
-    }
+    s.terrain
+        .validate()
+        .map_err(|reason| format!("{} terrain: {reason}", s.terrain))
 }
 
 impl Service<'_> {

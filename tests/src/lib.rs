@@ -4,9 +4,11 @@
 //! The binaries are built by invoking the same cargo, with the same profile, that is running
 //! the tests: `cargo test` alone then suffices, and a stale binary is never tested.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 use std::sync::OnceLock;
+use std::time::{Duration, Instant};
 
 /// The target directory's profile folder that holds this test binary (`target/<profile>`).
 fn profile_dir() -> PathBuf {
@@ -123,5 +125,90 @@ impl TempDir {
 impl Drop for TempDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A child process of a test, killed (SIGKILL) and reaped on drop, so a failing test leaves no
+/// servers behind. The child is public for what a test needs of it (`id`, its pipes).
+pub struct Proc(pub Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+impl Proc {
+    /// Starts a workspace binary with its stdout and stderr piped (read them with
+    /// [`Proc::stdout`] / [`Proc::stderr`] once it exited: a chatty child whose pipe is never
+    /// read would block).
+    pub fn spawn(name: &str, args: &[&str]) -> Self {
+        Self::start(name, args, Stdio::piped)
+    }
+
+    /// Starts a workspace binary with its stdout and stderr discarded.
+    pub fn spawn_quiet(name: &str, args: &[&str]) -> Self {
+        Self::start(name, args, Stdio::null)
+    }
+
+    fn start(name: &str, args: &[&str], out: fn() -> Stdio) -> Self {
+        Proc(
+            Command::new(bin(name))
+                .args(args)
+                .stdin(Stdio::null())
+                .stdout(out())
+                .stderr(out())
+                .spawn()
+                .unwrap_or_else(|e| panic!("start {name}: {e}")),
+        )
+    }
+
+    /// Sends `sig` to the child.
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: a pid this process started and has not reaped, so it is not reused.
+        unsafe { libc::kill(self.0.id() as i32, sig) };
+    }
+
+    /// Kills the child now (SIGKILL) and reaps it.
+    pub fn kill9(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+
+    /// Waits up to `t` for the child to exit; its exit code (`None`: killed by a signal) and
+    /// how long it took, or `None` if it is still running.
+    pub fn exit_within(&mut self, t: Duration) -> Option<(Option<i32>, Duration)> {
+        let start = Instant::now();
+        while start.elapsed() < t {
+            if let Ok(Some(s)) = self.0.try_wait() {
+                return Some((s.code(), start.elapsed()));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        None
+    }
+
+    /// Whether the child exits within `t`.
+    pub fn exited_within(&mut self, t: Duration) -> bool {
+        self.exit_within(t).is_some()
+    }
+
+    /// Everything the child wrote to its (piped) stderr.
+    pub fn stderr(&mut self) -> String {
+        let mut s = String::new();
+        if let Some(mut e) = self.0.stderr.take() {
+            let _ = e.read_to_string(&mut s);
+        }
+        s
+    }
+
+    /// Everything the child wrote to its (piped) stdout.
+    pub fn stdout(&mut self) -> String {
+        let mut s = String::new();
+        if let Some(mut e) = self.0.stdout.take() {
+            let _ = e.read_to_string(&mut s);
+        }
+        s
     }
 }

@@ -2,48 +2,10 @@
 //! deployment (a dead policy, a killed server, bad samples) are handled, over real processes.
 
 use quadsim_ipc::{ControlClient, PolicySide, WaitError, WaitMode};
-use quadsim_tests::{bin, run_json};
+use quadsim_tests::{run_json, Proc};
 use shared_types::scenario::Scenario;
 use shared_types::wire::{ControlRequest, ControlResponse, Done};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// A child process killed on drop.
-struct Proc(Child);
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-impl Proc {
-    fn kill9(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-    fn exited_within(&mut self, t: Duration) -> bool {
-        let start = Instant::now();
-        while start.elapsed() < t {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return true;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        false
-    }
-}
-
-fn spawn(name: &str, args: &[&str]) -> Proc {
-    Proc(
-        Command::new(bin(name))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("start {name}: {e}")),
-    )
-}
 
 /// An instance name whose leftovers (dead nodes' shared memory) are removed on drop. Declare
 /// it before the processes so that it drops after them.
@@ -146,11 +108,11 @@ fn wait_until(what: &str, t: Duration, mut f: impl FnMut() -> bool) {
 #[test]
 fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
     let name = instance("deadpolicy");
-    let _server = spawn(
+    let _server = Proc::spawn_quiet(
         "sim-server",
         &["serve", "--instance", &*name, "--peer-timeout-s", "1"],
     );
-    let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let mut policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
     let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     let r = client
@@ -173,7 +135,7 @@ fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
         "noticed within the timeout"
     );
     // A restarted peer and a new reset work.
-    let _policy2 = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let _policy2 = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
     let r = client
         .request(
             &ControlRequest::reset(2, &Scenario::flat(), 100),
@@ -191,11 +153,11 @@ fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
 #[test]
 fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
     let name = instance("realtime");
-    let _server = spawn(
+    let _server = Proc::spawn_quiet(
         "sim-server",
         &["serve", "--instance", &*name, "--mode", "realtime"],
     );
-    let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let mut policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
     let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     client
@@ -227,7 +189,7 @@ fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
 #[test]
 fn a_killed_server_leaves_nothing_that_stops_the_next_one() {
     let name = instance("kill9");
-    let mut first = spawn("sim-server", &["serve", "--instance", &*name]);
+    let mut first = Proc::spawn_quiet("sim-server", &["serve", "--instance", &*name]);
     let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     let _ = stats(&mut client);
@@ -238,10 +200,10 @@ fn a_killed_server_leaves_nothing_that_stops_the_next_one() {
     assert!(e.is_err(), "request to a dead server must fail");
     assert!(start.elapsed() < Duration::from_secs(5));
     drop(client);
-    let _second = spawn("sim-server", &["serve", "--instance", &*name]);
+    let _second = Proc::spawn_quiet("sim-server", &["serve", "--instance", &*name]);
     let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
-    let _policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let _policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
     let r = client
         .request(
             &ControlRequest::reset(1, &Scenario::flat(), 20),
@@ -258,8 +220,8 @@ fn a_killed_server_leaves_nothing_that_stops_the_next_one() {
 #[test]
 fn policy_runtime_exits_when_its_server_is_killed() {
     let name = instance("orphan");
-    let mut server = spawn("sim-server", &["serve", "--instance", &*name]);
-    let mut policy = spawn("policy-runtime", &["run", "--instance", &*name]);
+    let mut server = Proc::spawn_quiet("sim-server", &["serve", "--instance", &*name]);
+    let mut policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
     let mut client = ControlClient::create(&name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     client
@@ -281,7 +243,7 @@ fn policy_runtime_exits_when_its_server_is_killed() {
 #[test]
 fn bad_actions_are_refused_and_counted_by_a_real_server() {
     let name = instance("badaction");
-    let _server = spawn("sim-server", &["serve", "--instance", &*name]);
+    let _server = Proc::spawn_quiet("sim-server", &["serve", "--instance", &*name]);
     let mut side = PolicySide::create(&name).unwrap();
     side.wait_for_server(Duration::from_secs(20)).unwrap();
     let r = side

@@ -5,64 +5,12 @@
 //! and allows an order of magnitude more. The assertions that matter are on exit codes, files
 //! and counters.
 
-use quadsim_tests::{bin, run, run_failing, TempDir};
+use quadsim_tests::{bin, run, run_failing, Proc, TempDir};
 use std::io::{BufRead, BufReader, Read};
 use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// A child killed on drop (a failing test must not leave servers behind).
-struct Proc(Child);
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-impl Proc {
-    fn signal(&self, sig: i32) {
-        // SAFETY: a pid we started and have not reaped.
-        unsafe { libc::kill(self.0.id() as i32, sig) };
-    }
-    /// Waits up to `t` for the exit; returns (code, elapsed) or None on timeout.
-    fn exit_within(&mut self, t: Duration) -> Option<(Option<i32>, Duration)> {
-        let start = Instant::now();
-        while start.elapsed() < t {
-            if let Ok(Some(s)) = self.0.try_wait() {
-                return Some((s.code(), start.elapsed()));
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        None
-    }
-    fn stderr(&mut self) -> String {
-        let mut s = String::new();
-        if let Some(mut e) = self.0.stderr.take() {
-            let _ = e.read_to_string(&mut s);
-        }
-        s
-    }
-    fn stdout(&mut self) -> String {
-        let mut s = String::new();
-        if let Some(mut e) = self.0.stdout.take() {
-            let _ = e.read_to_string(&mut s);
-        }
-        s
-    }
-}
-
-fn spawn(name: &str, args: &[&str]) -> Proc {
-    Proc(
-        Command::new(bin(name))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap_or_else(|e| panic!("start {name}: {e}")),
-    )
-}
 
 fn name(tag: &str) -> String {
     format!("rel-{tag}-{}", std::process::id())
@@ -70,12 +18,7 @@ fn name(tag: &str) -> String {
 
 /// Every file of `instance` in /dev/shm and under the private root.
 fn files_of(instance: &str) -> Vec<PathBuf> {
-    quadsim_ipc::instances::list()
-        .expect("list instances")
-        .into_iter()
-        .filter(|i| i.name == instance)
-        .flat_map(|i| i.files.into_iter().map(|(p, _)| p))
-        .collect()
+    quadsim_ipc::instances::files_of(instance).expect("list instances")
 }
 
 /// Waits until `instance` is served (its sim-server's node is alive).
@@ -111,7 +54,7 @@ impl Drop for Cleanup {
 fn sigterm_stops_a_lone_server_with_exit_0_and_no_files_left() {
     let inst = name("lone");
     let _c = Cleanup(inst.clone());
-    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     wait_served(&inst);
     assert!(!files_of(&inst).is_empty());
     s.signal(libc::SIGTERM);
@@ -128,9 +71,9 @@ fn sigterm_stops_a_lone_server_with_exit_0_and_no_files_left() {
 fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
     let inst = name("pair");
     let _c = Cleanup(inst.clone());
-    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     wait_served(&inst);
-    let mut r = spawn("policy-runtime", &["run", "--instance", &inst]);
+    let mut r = Proc::spawn("policy-runtime", &["run", "--instance", &inst]);
     // The runtime says when it is attached; before that line it may still be opening the
     // services, and a server that goes away then leaves it waiting for another (its connect
     // timeout), which is not what this test is about.
@@ -165,7 +108,7 @@ fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
 fn a_runtime_waiting_for_its_server_stops_on_sigint() {
     let inst = name("nobody");
     let _c = Cleanup(inst.clone());
-    let mut r = spawn("policy-runtime", &["run", "--instance", &inst]);
+    let mut r = Proc::spawn("policy-runtime", &["run", "--instance", &inst]);
     // Wait for its node (it creates the services while waiting).
     let start = Instant::now();
     while files_of(&inst).is_empty() && start.elapsed() < Duration::from_secs(30) {
@@ -184,7 +127,7 @@ fn a_runtime_waiting_for_its_server_stops_on_sigint() {
 fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
     let inst = name("stop");
     let _c = Cleanup(inst.clone());
-    let mut s = spawn(
+    let mut s = Proc::spawn(
         "sim-server",
         &[
             "serve",
@@ -199,7 +142,7 @@ fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
         ],
     );
     wait_served(&inst);
-    let mut r = spawn("policy-runtime", &["run", "--instance", &inst, "--json"]);
+    let mut r = Proc::spawn("policy-runtime", &["run", "--instance", &inst, "--json"]);
     // Let the episode run a while (stats through a control client of our own).
     let mut client = quadsim_ipc::ControlClient::create(&inst).unwrap();
     let start = Instant::now();
@@ -251,7 +194,7 @@ fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
 fn a_second_server_is_told_who_serves_and_files_are_private() {
     let inst = name("twice");
     let _c = Cleanup(inst.clone());
-    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     let pid = wait_served(&inst);
     assert_eq!(pid, s.0.id());
     let err = run_failing("sim-server", &["serve", "--instance", &inst]);
@@ -276,7 +219,7 @@ fn a_second_server_is_told_who_serves_and_files_are_private() {
 fn instances_lists_a_killed_server_as_dead_and_cleans_it() {
     let inst = name("dead");
     let _c = Cleanup(inst.clone());
-    let mut s = spawn("sim-server", &["serve", "--instance", &inst]);
+    let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     let pid = wait_served(&inst);
     let list = run("sim-server", &["instances", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
@@ -338,7 +281,7 @@ fn a_run_folder_has_one_writer_and_sigterm_leaves_it_resumable() {
         "--out",
         out_s,
     ];
-    let mut first = spawn("trainer", &args);
+    let mut first = Proc::spawn("trainer", &args);
     let start = Instant::now();
     while !out.join("checkpoint.bin").exists() {
         assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");

@@ -143,14 +143,8 @@ impl ArsConfig {
         if self.episode_steps == 0 {
             return bad("episode_steps", "0".into(), "must be ≥ 1");
         }
-        if let Terrain::Rough { max_height_m } | Terrain::Blocks { max_height_m } = self.terrain {
-            if !(max_height_m.is_finite() && (0.0..=0.5).contains(&max_height_m)) {
-                return bad(
-                    "terrain",
-                    self.terrain.to_string(),
-                    "height must be within 0..0.5 m",
-                );
-            }
+        if let Err(reason) = self.terrain.validate() {
+            return bad("terrain", self.terrain.to_string(), reason);
         }
         if self.eval_episodes == 0 {
             return bad("eval_episodes", "0".into(), "must be ≥ 1");

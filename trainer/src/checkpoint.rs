@@ -9,7 +9,7 @@
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
-use shared_types::hash::StateHasher;
+use shared_types::hash;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -84,12 +84,6 @@ pub const CHECKPOINT: Kind = Kind {
     max_bytes: 256 << 20,
 };
 
-fn payload_hash(bytes: &[u8]) -> u64 {
-    let mut h = StateHasher::new();
-    h.bytes(bytes);
-    h.finish()
-}
-
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename over
 /// the target, fsync of the folder. A crash leaves either the old file or the new one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
@@ -129,7 +123,7 @@ pub fn encode<T: Serialize>(kind: Kind, value: &T, file: &Path) -> Result<Vec<u8
     out.extend_from_slice(&kind.magic);
     out.extend_from_slice(&kind.version.to_le_bytes());
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&payload_hash(&payload).to_le_bytes());
+    out.extend_from_slice(&hash::of_bytes(&payload).to_le_bytes());
     out.extend_from_slice(&payload);
     Ok(out)
 }
@@ -185,7 +179,7 @@ pub fn decode<T: DeserializeOwned>(
         });
     }
     let payload = &bytes[HEADER_LEN..want as usize];
-    let computed = payload_hash(payload);
+    let computed = hash::of_bytes(payload);
     if computed == stored && bytes.len() as u64 > want {
         return Err(ContainerError::Trailing {
             file: file_buf(),

@@ -287,8 +287,8 @@ fn file_err(file: &Path, e: impl std::fmt::Display) -> EvalError {
 
 /// Hash of a config as printed in records.
 pub fn config_hash(cfg: &SimConfig) -> String {
-    hash::hex(trace::text_hash(
-        &serde_json::to_string(cfg).unwrap_or_default(),
+    hash::hex(hash::of_bytes(
+        serde_json::to_string(cfg).unwrap_or_default().as_bytes(),
     ))
 }
 
@@ -371,7 +371,7 @@ pub fn run(
                 header: TraceHeader {
                     quadsim_version: env!("CARGO_PKG_VERSION").to_string(),
                     policy_json: inputs.policy_json.to_string(),
-                    policy_hash: trace::text_hash(inputs.policy_json),
+                    policy_hash: shared_types::hash::of_bytes(inputs.policy_json.as_bytes()),
                     spec: task.spec,
                     sim: inputs.sim.clone(),
                     robot_urdf: inputs.robot_urdf.to_string(),

@@ -2,23 +2,10 @@
 //! [`cli`]: its arguments and a thin body over the `trainer` library.
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
-use shared_types::cli::CommonArgs;
+use clap::Subcommand;
+use shared_types::cli::Cli;
 
 mod cli;
-
-#[derive(Parser)]
-#[command(
-    name = "trainer",
-    version,
-    about = "quadsim's ARS trainer, rollouts and evaluations"
-)]
-struct Cli {
-    #[command(flatten)]
-    common: CommonArgs,
-    #[command(subcommand)]
-    command: Command,
-}
 
 #[derive(Subcommand)]
 enum Command {
@@ -64,7 +51,8 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run() -> Result<()> {
-    let cli = Cli::parse();
+    let cli =
+        Cli::<Command>::parse_as("trainer", "quadsim's ARS trainer, rollouts and evaluations");
     quadsim_ipc::quiet_logging();
     trainer::janitor::remove_orphaned_instances();
     let common = &cli.common;

@@ -389,7 +389,9 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
                 episodes,
                 max_steps,
                 seed: inp.seed,
-                policy_hash: shared_types::hash::hex(crate::trace::text_hash(&policy_json)),
+                policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(
+                    policy_json.as_bytes(),
+                )),
                 config_hash: eval::config_hash(&inp.sim),
             };
             let dir = out.join("eval").join(exp.name()).join(name);

@@ -11,7 +11,7 @@ use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
 use policy_runtime::{Controller, PolicyFile};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
-use shared_types::hash::{self, StateHasher};
+use shared_types::hash;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::robot::RobotDescription;
 use shared_types::sample::SensorSample;
@@ -66,13 +66,6 @@ pub struct Trace {
     pub steps: Vec<TraceStep>,
     /// The episode's result.
     pub result: EpisodeResult,
-}
-
-/// Hash of a text (policy files, URDFs): FNV-1a 64.
-pub fn text_hash(text: &str) -> u64 {
-    let mut h = StateHasher::new();
-    h.bytes(text.as_bytes());
-    h.finish()
 }
 
 /// Why a replay failed.

@@ -90,7 +90,7 @@ pub fn run(
         episodes: args.episodes.unwrap_or(exp.default_episodes()),
         max_steps: args.max_steps.unwrap_or(exp.default_max_steps()),
         seed: args.seed,
-        policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&policy_json)),
+        policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(policy_json.as_bytes())),
         config_hash: eval::config_hash(&cfg),
     };
     let robot_urdf = common.robot_urdf_text()?;
@@ -135,7 +135,9 @@ pub fn run(
         let ol_json = ol.to_json_string()?;
         let ol_inputs = EvalInputs {
             plan: EvalPlan {
-                policy_hash: shared_types::hash::hex(trainer::trace::text_hash(&ol_json)),
+                policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(
+                    ol_json.as_bytes(),
+                )),
                 ..inputs.plan.clone()
             },
             policy: &ol,

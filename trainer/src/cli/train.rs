@@ -222,11 +222,9 @@ pub fn run(
                 "best_iteration": best.map(|b| b.iteration),
                 "best_eval_return_per_step": best.map(|b| b.eval_return_per_step),
                 "worker_restarts": backend.restarts(),
-                "theta_hash": shared_types::hash::hex({
-                    let mut h = shared_types::hash::StateHasher::new();
-                    h.bytes(&train::theta_bytes(&state.theta));
-                    h.finish()
-                }),
+                "theta_hash": shared_types::hash::hex(shared_types::hash::of_bytes(
+                    &train::theta_bytes(&state.theta)
+                )),
                 "wall_s": wall,
             })
         );
