@@ -16,7 +16,7 @@
 
 use crate::pool::{PoolError, Record, RolloutBackend, RolloutTask};
 use crate::rollout::{EpisodeResult, EpisodeSpec};
-use crate::table::SurvivalTable;
+use crate::table::{SurvivalBin, SurvivalTable, TableError};
 use crate::trace::{self, Trace, TraceHeader};
 use policy_runtime::PolicyFile;
 use serde::{Deserialize, Serialize};
@@ -474,79 +474,149 @@ pub fn sweep_summary(report: &EvalReport) -> Vec<(f64, u64, u64, f64)> {
         .collect()
 }
 
-/// The summary JSON of a report — identical for a run and the merge of its shards.
-pub fn summary_json(report: &EvalReport) -> serde_json::Value {
-    let plan = &report.plan;
-    let mut v = serde_json::json!({
-        "experiment": plan.experiment.name(),
-        "episodes": report.records.len(),
-        "max_steps": plan.max_steps,
-        "seed": plan.seed,
-        "policy_hash": plan.policy_hash,
-    });
-    if let Some(edges) = plan.experiment.bin_edges() {
-        let eps: Vec<(f64, bool)> = report
+impl EvalReport {
+    /// The survival table (Tables III–IV) of an experiment that has one (survival, adapt,
+    /// slope); `None` for the others.
+    pub fn survival_table(&self) -> Option<Result<SurvivalTable, TableError>> {
+        let edges = self.plan.experiment.bin_edges()?;
+        let eps: Vec<(f64, bool)> = self
             .records
             .iter()
             .map(|r| (r.result.distance_m, r.alive()))
             .collect();
-        match SurvivalTable::survival(&eps, edges) {
-            Ok(table) => {
-                v["bins"] = serde_json::to_value(&table).unwrap_or_default()["bins"].clone();
-            }
-            Err(e) => v["bins_error"] = e.to_string().into(),
+        Some(SurvivalTable::survival(&eps, edges))
+    }
+}
+
+/// One terrain height of a sweep's summary.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepRow {
+    /// Episodes that fell.
+    pub dead: u64,
+    /// Episodes at this height.
+    pub episodes: u64,
+    /// The terrain's maximum height (m).
+    pub height_m: f64,
+    /// Mean forward distance (m).
+    pub mean_distance_m: f64,
+}
+
+/// An evaluation's summary (`summary.json`, `--json`): identical for a run and the merge of its
+/// shards. Fields an experiment does not have are left out. They are declared in alphabetical
+/// order, which is the order the file has always had.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalSummary {
+    /// Episodes that did not fall.
+    pub alive: usize,
+    /// The survival table (survival, adapt, slope).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bins: Option<Vec<SurvivalBin>>,
+    /// Why the survival table could not be made, if it could not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bins_error: Option<String>,
+    /// Episodes that fell.
+    pub dead: usize,
+    /// Push episodes that ended before the ball hit (they have no push to average).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ended_before_impact: Option<usize>,
+    /// Episodes.
+    pub episodes: usize,
+    /// The experiment's name.
+    pub experiment: String,
+    /// Per terrain height (sweep).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heights: Option<Vec<SweepRow>>,
+    /// Step limit per episode.
+    pub max_steps: u64,
+    /// Mean forward distance (m).
+    pub mean_distance_m: f64,
+    /// Mean time to recover after the push (s), over the episodes that recovered (push; `null`
+    /// when none did).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_recovery_s: Option<Option<f64>>,
+    /// Mean steps taken.
+    pub mean_steps: f64,
+    /// Mean of the episodes' peak |pitch| (degrees), over episodes with attitude series.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pitch_peak_deg: Option<f64>,
+    /// Mean of the episodes' pitch RMS (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pitch_rms_deg: Option<f64>,
+    /// The policy file's hash.
+    pub policy_hash: String,
+    /// Push episodes that recovered.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recovered: Option<usize>,
+    /// Mean of the episodes' peak |roll| (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_peak_deg: Option<f64>,
+    /// Mean of the episodes' roll RMS (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_rms_deg: Option<f64>,
+    /// The evaluation's base seed.
+    pub seed: u64,
+}
+
+impl EvalSummary {
+    /// The summary of `report`.
+    pub fn of(report: &EvalReport) -> Self {
+        let plan = &report.plan;
+        let (bins, bins_error) = match report.survival_table() {
+            Some(Ok(table)) => (Some(table.bins().to_vec()), None),
+            Some(Err(e)) => (None, Some(e.to_string())),
+            None => (None, None),
+        };
+        let n = report.records.len().max(1) as f64;
+        let mean =
+            |f: &dyn Fn(&EpisodeRecord) -> f64| report.records.iter().map(f).sum::<f64>() / n;
+        let push = plan.experiment == Experiment::Push;
+        // A push episode that ended before the impact has no push to average.
+        let attitudes = || report.records.iter().filter_map(|r| r.attitude.as_ref());
+        let with_att: Vec<&AttitudeMetrics> =
+            attitudes().filter(|m| !m.ended_before_impact).collect();
+        let avg = |f: &dyn Fn(&AttitudeMetrics) -> f64| {
+            (!with_att.is_empty())
+                .then(|| with_att.iter().map(|m| f(m)).sum::<f64>() / with_att.len() as f64)
+        };
+        let recoveries: Vec<f64> = with_att.iter().filter_map(|m| m.recovery_s).collect();
+        let pushed = push && !with_att.is_empty();
+        Self {
+            alive: report.records.iter().filter(|r| r.alive()).count(),
+            bins,
+            bins_error,
+            dead: report.records.iter().filter(|r| !r.alive()).count(),
+            ended_before_impact: push
+                .then(|| attitudes().filter(|m| m.ended_before_impact).count()),
+            episodes: report.records.len(),
+            experiment: plan.experiment.name().to_string(),
+            heights: (plan.experiment == Experiment::Sweep).then(|| {
+                sweep_summary(report)
+                    .into_iter()
+                    .map(|(height_m, episodes, dead, mean_distance_m)| SweepRow {
+                        dead,
+                        episodes,
+                        height_m,
+                        mean_distance_m,
+                    })
+                    .collect()
+            }),
+            max_steps: plan.max_steps,
+            mean_distance_m: mean(&|r| r.result.distance_m),
+            mean_recovery_s: pushed.then(|| {
+                (!recoveries.is_empty())
+                    .then(|| recoveries.iter().sum::<f64>() / recoveries.len() as f64)
+            }),
+            mean_steps: mean(&|r| r.result.steps as f64),
+            pitch_peak_deg: avg(&|m| m.pitch_peak_deg),
+            pitch_rms_deg: avg(&|m| m.pitch_rms_deg),
+            policy_hash: plan.policy_hash.clone(),
+            recovered: pushed.then_some(recoveries.len()),
+            roll_peak_deg: avg(&|m| m.roll_peak_deg),
+            roll_rms_deg: avg(&|m| m.roll_rms_deg),
+            seed: plan.seed,
         }
     }
-    let n = report.records.len().max(1) as f64;
-    let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| report.records.iter().map(f).sum::<f64>() / n;
-    v["mean_distance_m"] = mean(&|r| r.result.distance_m).into();
-    v["mean_steps"] = mean(&|r| r.result.steps as f64).into();
-    v["dead"] = report.records.iter().filter(|r| !r.alive()).count().into();
-    v["alive"] = report.records.iter().filter(|r| r.alive()).count().into();
-    if plan.experiment == Experiment::Sweep {
-        v["heights"] = sweep_summary(report)
-            .into_iter()
-            .map(|(h, n, falls, mean)| {
-                serde_json::json!({"height_m": h, "episodes": n, "dead": falls, "mean_distance_m": mean})
-            })
-            .collect::<Vec<_>>()
-            .into();
-    }
-    // A push episode that ended before the impact has no push to average.
-    let with_att: Vec<&AttitudeMetrics> = report
-        .records
-        .iter()
-        .filter_map(|r| r.attitude.as_ref())
-        .filter(|m| !m.ended_before_impact)
-        .collect();
-    let ended_before_impact = report
-        .records
-        .iter()
-        .filter_map(|r| r.attitude.as_ref())
-        .filter(|m| m.ended_before_impact)
-        .count();
-    if plan.experiment == Experiment::Push {
-        v["ended_before_impact"] = ended_before_impact.into();
-    }
-    if !with_att.is_empty() {
-        let k = with_att.len() as f64;
-        let avg =
-            |f: &dyn Fn(&AttitudeMetrics) -> f64| with_att.iter().map(|m| f(m)).sum::<f64>() / k;
-        v["roll_rms_deg"] = avg(&|m| m.roll_rms_deg).into();
-        v["pitch_rms_deg"] = avg(&|m| m.pitch_rms_deg).into();
-        v["roll_peak_deg"] = avg(&|m| m.roll_peak_deg).into();
-        v["pitch_peak_deg"] = avg(&|m| m.pitch_peak_deg).into();
-        if plan.experiment == Experiment::Push {
-            let rec: Vec<f64> = with_att.iter().filter_map(|m| m.recovery_s).collect();
-            v["recovered"] = rec.len().into();
-            v["mean_recovery_s"] = if rec.is_empty() {
-                serde_json::Value::Null
-            } else {
-                (rec.iter().sum::<f64>() / rec.len() as f64).into()
-            };
-        }
-    }
-    v
 }
 
 /// Writes `episodes.jsonl` and `summary.json` into `dir`.
@@ -559,7 +629,8 @@ pub fn write(report: &EvalReport, dir: &Path) -> Result<(), EvalError> {
     let p = dir.join("episodes.jsonl");
     crate::checkpoint::write_atomic(&p, lines.as_bytes()).map_err(|e| file_err(&p, e))?;
     let s = dir.join("summary.json");
-    let text = serde_json::to_string_pretty(&summary_json(report)).map_err(|e| file_err(&s, e))?;
+    let text =
+        serde_json::to_string_pretty(&EvalSummary::of(report)).map_err(|e| file_err(&s, e))?;
     crate::checkpoint::write_atomic(&s, text.as_bytes()).map_err(|e| file_err(&s, e))?;
     Ok(())
 }

@@ -3,7 +3,7 @@
 //! Every figure function takes a list of `(label, data)` so that one evaluation run draws one
 //! series and a reproduction draws the paper's three policies on one chart.
 
-use crate::eval::{summary_json, EvalError, EvalReport, Experiment, PUSH_TIME_S};
+use crate::eval::{EvalError, EvalReport, EvalSummary, Experiment, PUSH_TIME_S};
 use crate::plot::{self, ReferenceLine, Series, SortedOptions, SortedSeries};
 use crate::table::{self, SurvivalTable};
 use crate::train::CurveRow;
@@ -14,17 +14,6 @@ fn plot_err(e: plot::PlotError) -> EvalError {
         file: "figure".into(),
         message: e.to_string(),
     }
-}
-
-/// The survival table of a binned report (`None` for flat and push).
-pub fn survival_table(report: &EvalReport) -> Option<SurvivalTable> {
-    let edges = report.plan.experiment.bin_edges()?;
-    let eps: Vec<(f64, bool)> = report
-        .records
-        .iter()
-        .map(|r| (r.result.distance_m, r.alive()))
-        .collect();
-    SurvivalTable::survival(&eps, edges).ok()
 }
 
 /// The terminal rendering of an evaluation summary.
@@ -49,7 +38,7 @@ pub fn summary_text_of(runs: &[(&str, &EvalReport)]) -> String {
     );
     let tables: Vec<(&str, SurvivalTable)> = runs
         .iter()
-        .filter_map(|(l, r)| survival_table(r).map(|t| (*l, t)))
+        .filter_map(|(l, r)| r.survival_table()?.ok().map(|t| (*l, t)))
         .collect();
     if exp == Experiment::Sweep {
         out += &sweep_text(runs);
@@ -59,13 +48,10 @@ pub fn summary_text_of(runs: &[(&str, &EvalReport)]) -> String {
             out += &text;
         }
         for (label, r) in runs {
-            let v = summary_json(r);
+            let v = EvalSummary::of(r);
             out += &format!(
                 "{label}: mean distance {:.2} m, mean {:.0} steps; {} dead, {} alive\n",
-                v["mean_distance_m"].as_f64().unwrap_or(f64::NAN),
-                v["mean_steps"].as_f64().unwrap_or(f64::NAN),
-                v["dead"],
-                v["alive"]
+                v.mean_distance_m, v.mean_steps, v.dead, v.alive
             );
         }
     } else {
@@ -94,21 +80,22 @@ pub fn attitude_rows(
     let rows = runs
         .iter()
         .map(|(label, r)| {
-            let v = summary_json(r);
-            let f = |k: &str| v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
+            let v = EvalSummary::of(r);
+            let f = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.2}"));
+            let count = |x: Option<usize>| x.map_or("null".to_string(), |n| n.to_string());
             let mut row = vec![
                 label.to_string(),
-                f("roll_rms_deg"),
-                f("pitch_rms_deg"),
-                f("roll_peak_deg"),
-                f("pitch_peak_deg"),
+                f(v.roll_rms_deg),
+                f(v.pitch_rms_deg),
+                f(v.roll_peak_deg),
+                f(v.pitch_peak_deg),
             ];
             if exp == Experiment::Push {
                 row.extend([
-                    format!("{}/{}", v["recovered"], r.records.len()),
-                    f("mean_recovery_s"),
-                    v["ended_before_impact"].to_string(),
-                    v["dead"].to_string(),
+                    format!("{}/{}", count(v.recovered), r.records.len()),
+                    f(v.mean_recovery_s.flatten()),
+                    count(v.ended_before_impact),
+                    v.dead.to_string(),
                 ]);
             }
             row

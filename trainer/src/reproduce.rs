@@ -4,7 +4,7 @@
 
 use crate::ars::ArsConfig;
 use crate::backend::BackendFactory;
-use crate::eval::{self, EvalInputs, EvalPlan, EvalReport, Experiment};
+use crate::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary, Experiment};
 use crate::pool::{ControllerSetup, PoolError};
 use crate::report;
 use crate::table::{self, SurvivalTable};
@@ -543,7 +543,7 @@ fn experiment_section(exp: Experiment, per_policy: &[(String, EvalReport)]) -> S
             };
             let mut rows = Vec::new();
             for (name, r) in per_policy {
-                if let Some(t) = report::survival_table(r) {
+                if let Some(Ok(t)) = r.survival_table() {
                     let mut row = vec![format!("{name} (ours)")];
                     row.extend(fmt_row(&ours_row(&t)));
                     row.push(format!("{:.2}", mean_distance(r)));
@@ -787,10 +787,9 @@ fn claims_section(
     ]);
     let peak = |n: &str| {
         report_of(reports, Experiment::Push, n)
-            .map(eval::summary_json)
+            .map(EvalSummary::of)
             .map_or(f64::NAN, |v| {
-                v["roll_peak_deg"].as_f64().unwrap_or(f64::NAN)
-                    + v["pitch_peak_deg"].as_f64().unwrap_or(f64::NAN)
+                v.roll_peak_deg.unwrap_or(f64::NAN) + v.pitch_peak_deg.unwrap_or(f64::NAN)
             })
     };
     let (pi, pc, pf, po) = (peak(&imu), peak(&contacts), peak(&force), peak(OPEN_LOOP));
@@ -801,8 +800,8 @@ fn claims_section(
     ]);
     let flat_roll = |n: &str| {
         report_of(reports, Experiment::Flat, n)
-            .map(eval::summary_json)
-            .map_or(f64::NAN, |v| v["roll_rms_deg"].as_f64().unwrap_or(f64::NAN))
+            .map(EvalSummary::of)
+            .map_or(f64::NAN, |v| v.roll_rms_deg.unwrap_or(f64::NAN))
     };
     let (fi, fc, ff) = (flat_roll(&imu), flat_roll(&contacts), flat_roll(&force));
     rows.push(vec![

@@ -8,7 +8,7 @@ use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use std::path::PathBuf;
 use trainer::backend::{make_backend, PoolVia};
-use trainer::eval::{self, EvalInputs, EvalPlan};
+use trainer::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary};
 use trainer::pool::ControllerSetup;
 use trainer::progress::EpisodeProgress;
 
@@ -56,11 +56,27 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
+/// The `--json` line: the summary, with the open loop's under `open_loop`.
+fn summary_json(report: &EvalReport, open_loop: Option<&EvalReport>) -> String {
+    /// The summary with the open loop's beside it.
+    #[derive(serde::Serialize)]
+    struct WithOpenLoop {
+        #[serde(flatten)]
+        summary: EvalSummary,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        open_loop: Option<EvalSummary>,
+    }
+    serde_json::to_string(&WithOpenLoop {
+        summary: EvalSummary::of(report),
+        open_loop: open_loop.map(EvalSummary::of),
+    })
+    .unwrap_or_default()
+}
+
 /// Prints an evaluation's summary: its table, or one JSON object.
 pub fn print_summary(report: &trainer::eval::EvalReport, json: bool) {
-    let v = trainer::eval::summary_json(report);
     if json {
-        println!("{v}");
+        println!("{}", summary_json(report, None));
     } else {
         println!("{}", trainer::report::summary_text(report));
     }
@@ -160,11 +176,7 @@ pub fn run(
         trainer::report::figures(&runs, out)?;
     }
     if args.json {
-        let mut v = trainer::eval::summary_json(&report);
-        if let Some(ol) = &open_loop {
-            v["open_loop"] = trainer::eval::summary_json(ol);
-        }
-        println!("{v}");
+        println!("{}", summary_json(&report, open_loop.as_ref()));
     } else {
         println!("{}", trainer::report::summary_text_of(&runs));
     }
