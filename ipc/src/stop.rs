@@ -8,59 +8,86 @@
 //! and write what it owes). A second SIGINT or SIGTERM exits at once with `128 + signal`
 //! (`_exit`, no cleanup): the way out when a clean stop hangs.
 //!
-//! The handlers are installed without `SA_RESTART`, so a blocking wait returns `EINTR`
-//! (iceoryx2's `ListenerWaitError::InterruptSignal`) and the flag is seen at once. Interrupted
-//! waits are always retried, never fatal: the same `EINTR` arrives after SIGSTOP / SIGCONT
-//! (a debugger, a job-control stop, a paused container) with no handler involved.
+//! The handlers are `signal-hook`'s (installed with `SA_RESTART`): a blocking wait of this
+//! crate is not cut short by the signal, but no wait blocks longer than
+//! [`crate::LIVENESS_INTERVAL`] before it looks again, so the flag is seen within 20 ms. An
+//! interrupted wait (`EINTR`, e.g. after SIGSTOP / SIGCONT from a debugger, job control or a
+//! paused container) is always retried, never fatal.
 
-use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, OnceLock};
 
-/// The signal that requested the stop (0: none).
-static STOP_SIGNAL: AtomicI32 = AtomicI32::new(0);
-
-extern "C" fn on_signal(signal: libc::c_int) {
-    // Only atomics and `_exit`: both async-signal-safe.
-    if STOP_SIGNAL.swap(signal, Ordering::SeqCst) != 0 {
-        // SAFETY: `_exit` is async-signal-safe and never returns.
-        unsafe { libc::_exit(128 + signal) };
-    }
+/// The stop state the handlers write: whether a stop was requested, and by which signal.
+struct StopState {
+    requested: Arc<AtomicBool>,
+    /// The signal (0: none, or a stop requested by [`request_stop`] before any signal).
+    signal: Arc<AtomicUsize>,
 }
 
-/// Installs the SIGINT and SIGTERM handlers (see the module docs). Idempotent.
+fn state() -> &'static StopState {
+    static STATE: OnceLock<StopState> = OnceLock::new();
+    STATE.get_or_init(|| StopState {
+        requested: Arc::new(AtomicBool::new(false)),
+        signal: Arc::new(AtomicUsize::new(0)),
+    })
+}
+
+/// Installs the SIGINT and SIGTERM handlers (see the module docs). Idempotent: installing
+/// twice would make the first signal look like a second one.
 pub fn install_handlers() -> std::io::Result<()> {
-    for signal in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: `sigaction` is plain data, zero is a valid bit pattern for it; the handler
-        // only touches an atomic and calls `_exit`.
-        unsafe {
-            let mut action: libc::sigaction = std::mem::zeroed();
-            action.sa_sigaction = on_signal as *const () as libc::sighandler_t;
-            libc::sigemptyset(&mut action.sa_mask);
-            // No SA_RESTART: blocking waits must return EINTR so the flag is seen.
-            action.sa_flags = 0;
-            if libc::sigaction(signal, &action, std::ptr::null_mut()) != 0 {
-                return Err(std::io::Error::last_os_error());
+    static INSTALLED: OnceLock<Result<(), (std::io::ErrorKind, String)>> = OnceLock::new();
+    INSTALLED
+        .get_or_init(|| {
+            let st = state();
+            for sig in [libc::SIGINT, libc::SIGTERM] {
+                let install = || -> std::io::Result<()> {
+                    // In registration order: a second signal (the flag already set) exits at
+                    // once with 128 + signal; the first records which signal and sets the flag.
+                    signal_hook::flag::register_conditional_shutdown(
+                        sig,
+                        128 + sig,
+                        st.requested.clone(),
+                    )?;
+                    signal_hook::flag::register_usize(sig, st.signal.clone(), sig as usize)?;
+                    signal_hook::flag::register(sig, st.requested.clone())?;
+                    Ok(())
+                };
+                install().map_err(|e| (e.kind(), e.to_string()))?;
             }
-        }
-    }
-    Ok(())
+            Ok(())
+        })
+        .clone()
+        .map_err(|(kind, message)| std::io::Error::new(kind, message))
 }
 
 /// The signal that requested a stop, if one did.
 pub fn stop_signal() -> Option<i32> {
-    match STOP_SIGNAL.load(Ordering::Relaxed) {
-        0 => None,
-        s => Some(s),
+    let st = state();
+    if !st.requested.load(Ordering::SeqCst) {
+        return None;
     }
+    // The handler writes the signal before it sets the flag.
+    Some(match st.signal.load(Ordering::SeqCst) {
+        0 => 1,
+        s => s as i32,
+    })
 }
 
 /// Whether a stop was requested.
 pub fn stop_requested() -> bool {
-    STOP_SIGNAL.load(Ordering::Relaxed) != 0
+    state().requested.load(Ordering::SeqCst)
 }
 
 /// Requests a stop as if `signal` had arrived once (for callers that stop for other reasons).
 pub fn request_stop(signal: i32) {
-    let _ = STOP_SIGNAL.compare_exchange(0, signal.max(1), Ordering::SeqCst, Ordering::SeqCst);
+    let st = state();
+    let _ = st.signal.compare_exchange(
+        0,
+        signal.max(1) as usize,
+        Ordering::SeqCst,
+        Ordering::SeqCst,
+    );
+    st.requested.store(true, Ordering::SeqCst);
 }
 
 /// `SIGINT`, `SIGTERM` or `signal N`, for messages.

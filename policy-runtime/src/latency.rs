@@ -1,23 +1,29 @@
-//! A fixed-size latency histogram for the real-time loop: recording allocates nothing.
+//! Latency histograms: the real-time loop's (recording allocates nothing) and the round-trip
+//! benchmark's, both [`hdrhistogram`] with fixed bounds.
 //!
-//! Log-linear buckets over nanoseconds: values below 64 ns get a bucket each; above, each power
-//! of two is split into 32 sub-buckets, so a percentile is reported within 1/32 (3 %) of the
-//! true value. The maximum is kept exactly.
+//! Values are nanoseconds from 1 ns to 60 s at 3 significant digits, so a percentile is within
+//! 0.1 % of the true value; the minimum, maximum and mean are exact. A value above 60 s is
+//! counted as 60 s (a loop that stalls that long has failed anyway).
 
 use std::time::Duration;
 
-const SUB_BITS: u32 = 5;
-const SUB: usize = 1 << SUB_BITS;
-const LINEAR: u64 = 64;
-const BUCKETS: usize = LINEAR as usize + 64 * SUB;
+use hdrhistogram::Histogram;
 
-/// Counts of latencies.
+/// Largest value kept apart (ns): 60 s.
+const HIGHEST_NS: u64 = 60_000_000_000;
+/// Significant decimal digits of every value.
+const SIGNIFICANT_DIGITS: u8 = 3;
+
+/// A fixed-size latency histogram: all memory is allocated by [`LatencyHistogram::new`],
+/// [`LatencyHistogram::record`] allocates nothing.
 #[derive(Clone)]
 pub struct LatencyHistogram {
-    counts: Box<[u64; BUCKETS]>,
-    total: u64,
-    max_ns: u64,
+    h: Histogram<u64>,
+    /// Exact sum, for the mean (hdrhistogram keeps values to 3 digits only).
     sum_ns: u128,
+    /// Exact extremes (ns).
+    min_ns: u64,
+    max_ns: u64,
 }
 
 impl Default for LatencyHistogram {
@@ -26,76 +32,68 @@ impl Default for LatencyHistogram {
     }
 }
 
-fn bucket_of(ns: u64) -> usize {
-    if ns < LINEAR {
-        return ns as usize;
-    }
-    let e = 63 - ns.leading_zeros(); // ≥ 6
-    let sub = ((ns >> (e - SUB_BITS)) as usize) & (SUB - 1);
-    LINEAR as usize + (e as usize - 6) * SUB + sub
-}
-
-fn upper_bound_of(bucket: usize) -> u64 {
-    if bucket < LINEAR as usize {
-        return bucket as u64;
-    }
-    let b = bucket - LINEAR as usize;
-    let e = (b / SUB) as u32 + 6;
-    let sub = (b % SUB) as u64;
-    ((SUB as u64 + sub + 1) << (e - SUB_BITS)).saturating_sub(1)
-}
-
 impl LatencyHistogram {
-    /// An empty histogram (allocates its buckets once).
+    /// An empty histogram (about 40 KiB).
     pub fn new() -> Self {
         Self {
-            counts: Box::new([0; BUCKETS]),
-            total: 0,
-            max_ns: 0,
+            // The bounds are constants that hdrhistogram accepts: 1 ≤ low, 2·low ≤ high,
+            // digits ≤ 5.
+            h: Histogram::new_with_bounds(1, HIGHEST_NS, SIGNIFICANT_DIGITS)
+                .unwrap_or_else(|e| unreachable!("constant histogram bounds refused: {e}")),
             sum_ns: 0,
+            min_ns: u64::MAX,
+            max_ns: 0,
         }
     }
 
-    /// Records one latency.
+    /// Records one latency. Allocation-free.
     pub fn record(&mut self, d: Duration) {
-        let ns = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
-        self.counts[bucket_of(ns).min(BUCKETS - 1)] += 1;
-        self.total += 1;
-        self.max_ns = self.max_ns.max(ns);
+        self.record_ns(u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+    }
+
+    /// Records one latency in nanoseconds (above 60 s counts as 60 s).
+    pub fn record_ns(&mut self, ns: u64) {
+        let ns = ns.min(HIGHEST_NS);
+        self.h.saturating_record(ns.max(1));
         self.sum_ns += u128::from(ns);
+        self.min_ns = self.min_ns.min(ns);
+        self.max_ns = self.max_ns.max(ns);
     }
 
-    /// Number of values recorded.
+    /// Values recorded.
     pub fn count(&self) -> u64 {
-        self.total
+        self.h.len()
     }
 
-    /// The `q`-quantile (0..=1) in microseconds, as the upper bound of its bucket (the exact
-    /// maximum for q = 1); 0 when empty.
+    /// The `q` quantile (0..=1) in µs, by nearest rank; `q = 1` is the exact maximum, 0 when
+    /// empty.
     pub fn quantile_us(&self, q: f64) -> f64 {
-        if self.total == 0 {
+        if self.h.is_empty() {
             return 0.0;
         }
-        if q >= 1.0 {
-            return self.max_ns as f64 / 1000.0;
-        }
-        let rank = ((q * self.total as f64).ceil() as u64).max(1);
-        let mut seen = 0;
-        for (b, c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen >= rank {
-                return upper_bound_of(b).min(self.max_ns) as f64 / 1000.0;
-            }
-        }
-        self.max_ns as f64 / 1000.0
+        let ns = if q >= 1.0 {
+            self.max_ns
+        } else {
+            self.h.value_at_quantile(q).clamp(self.min_ns, self.max_ns)
+        };
+        ns as f64 / 1000.0
     }
 
-    /// Mean in microseconds.
-    pub fn mean_us(&self) -> f64 {
-        if self.total == 0 {
+    /// The exact minimum in µs (0 when empty).
+    pub fn min_us(&self) -> f64 {
+        if self.h.is_empty() {
             0.0
         } else {
-            self.sum_ns as f64 / self.total as f64 / 1000.0
+            self.min_ns as f64 / 1000.0
+        }
+    }
+
+    /// The exact mean in µs (0 when empty).
+    pub fn mean_us(&self) -> f64 {
+        if self.h.is_empty() {
+            0.0
+        } else {
+            self.sum_ns as f64 / self.h.len() as f64 / 1000.0
         }
     }
 }
@@ -105,27 +103,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn quantiles_within_three_percent() {
+    fn quantiles_within_a_tenth_of_a_percent() {
         let mut h = LatencyHistogram::new();
         for us in 1..=1000u64 {
             h.record(Duration::from_micros(us));
         }
         let p50 = h.quantile_us(0.5);
         let p99 = h.quantile_us(0.99);
-        assert!((p50 - 500.0).abs() / 500.0 < 0.035, "{p50}");
-        assert!((p99 - 990.0).abs() / 990.0 < 0.035, "{p99}");
+        assert!((p50 - 500.0).abs() / 500.0 < 0.002, "{p50}");
+        assert!((p99 - 990.0).abs() / 990.0 < 0.002, "{p99}");
         assert_eq!(h.quantile_us(1.0), 1000.0);
+        assert_eq!(h.min_us(), 1.0);
+        assert_eq!(h.mean_us(), 500.5);
         assert_eq!(h.count(), 1000);
     }
 
     #[test]
-    fn buckets_are_monotonic() {
-        let mut last = 0;
-        for ns in [0u64, 1, 63, 64, 65, 100, 1000, 123_456, 10_000_000_000] {
-            let b = bucket_of(ns);
-            assert!(b >= last);
-            assert!(upper_bound_of(b) >= ns, "{ns}");
-            last = b;
-        }
+    fn out_of_range_values_are_clamped_not_lost() {
+        let mut h = LatencyHistogram::new();
+        h.record(Duration::ZERO);
+        h.record(Duration::from_secs(3600));
+        assert_eq!(h.count(), 2);
+        assert_eq!(h.quantile_us(1.0), 60_000_000.0);
+        assert_eq!(LatencyHistogram::new().quantile_us(0.5), 0.0);
     }
 }

@@ -84,19 +84,18 @@ enum Command {
 
 /// Pins the calling thread's process to `cpu`.
 fn pin(cpu: usize) -> Result<()> {
-    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET write within it; sched_setaffinity reads
-    // `size_of::<cpu_set_t>()` bytes of it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_ZERO(&mut set);
-        libc::CPU_SET(cpu, &mut set);
-        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-            bail!(
-                "--cpu {cpu}: sched_setaffinity failed: {}",
-                std::io::Error::last_os_error()
-            );
-        }
-    }
+    let cores = core_affinity::get_core_ids().unwrap_or_default();
+    let Some(core) = cores.iter().copied().find(|c| c.id == cpu) else {
+        bail!(
+            "--cpu {cpu}: not a core this process may run on (allowed: {:?})",
+            cores.iter().map(|c| c.id).collect::<Vec<_>>()
+        );
+    };
+    anyhow::ensure!(
+        core_affinity::set_for_current(core),
+        "--cpu {cpu}: setting the affinity failed: {}",
+        std::io::Error::last_os_error()
+    );
     Ok(())
 }
 

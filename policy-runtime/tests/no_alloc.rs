@@ -109,3 +109,17 @@ fn socket_baseline_round_trip_allocates_nothing() {
         "the socket baseline allocated {n} times in 1000 steps"
     );
 }
+
+#[test]
+fn latency_histogram_records_without_allocating() {
+    let mut h = policy_runtime::latency::LatencyHistogram::new();
+    ALLOCATIONS.with(|n| n.set(0));
+    COUNTING.with(|c| c.set(true));
+    for k in 0..10_000u64 {
+        h.record(std::time::Duration::from_nanos(k * 997 % 5_000_000));
+    }
+    COUNTING.with(|c| c.set(false));
+    let n = ALLOCATIONS.with(|n| n.get());
+    assert_eq!(n, 0, "recording 10 000 latencies allocated {n} times");
+    assert_eq!(h.count(), 10_000);
+}

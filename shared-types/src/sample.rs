@@ -3,12 +3,15 @@
 //! `#[repr(C)]` plain data (f64 arrays and u32 flags) deriving iceoryx2's `ZeroCopySend`, so the
 //! sim writes it straight into shared memory and the controller reads it in place.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 /// The IMU of paper §IV: roll and pitch from the base orientation, angular velocity in the base
 /// frame and its finite difference over one control step.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 pub struct Imu {
     /// Roll about the base x axis (rad).
@@ -26,7 +29,9 @@ pub struct Imu {
 }
 
 /// What the simulator knows and a real robot would not; for rewards, logs and cross-checks.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 pub struct GroundTruth {
     /// Per-leg force of the ground on the foot from the narrow phase's contact impulses, in the
@@ -45,7 +50,9 @@ pub struct GroundTruth {
 }
 
 /// One control step's sensor sample.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 pub struct SensorSample {
     /// Control steps taken since reset (0 right after reset).

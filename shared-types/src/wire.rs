@@ -22,10 +22,11 @@
 //! [`ActionSample::admit`], [`ObservationOrder::admit`], [`ControlRequest::decode`] and
 //! [`ControlResponse::validate`] refuse bad samples with a [`SampleError`].
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
-use crate::sample::{GroundTruth, Imu, SensorSample};
+use crate::sample::SensorSample;
 use crate::scenario::{BallLaunch, DynamicsRandomization, Scenario, Terrain};
 use crate::NUM_JOINTS;
 
@@ -182,7 +183,7 @@ impl Done {
 }
 
 /// One control step's observation, published by the sim after it stepped (or reset).
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("quadsim::ObservationSample")]
 #[repr(C)]
 pub struct ObservationSample {
@@ -231,7 +232,7 @@ impl ObservationSample {
 }
 
 /// The joint position targets that answer one observation.
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("quadsim::ActionSample")]
 #[repr(C)]
 pub struct ActionSample {
@@ -405,7 +406,7 @@ pub mod scenario_flag {
 /// A [`Scenario`] as plain data. `From<&Scenario>` and `TryFrom<&ScenarioWire>` are lossless
 /// inverses: every `f64` is carried bit for bit, and fields that the tag or flags leave unused
 /// must be zero (bit pattern) so that no wire value maps to the same scenario as another.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("quadsim::ScenarioWire")]
 #[repr(C)]
 pub struct ScenarioWire {
@@ -577,7 +578,7 @@ impl ControlKind {
 }
 
 /// A control request, policy side → sim (iceoryx2 request-response).
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("quadsim::ControlRequest")]
 #[repr(C)]
 pub struct ControlRequest {
@@ -717,7 +718,7 @@ impl ControlErrorCode {
 }
 
 /// The statistics of one episode, as the sim counted them.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("quadsim::EpisodeStatsWire")]
 #[repr(C)]
 pub struct EpisodeStatsWire {
@@ -752,7 +753,7 @@ pub struct EpisodeStatsWire {
 }
 
 /// The answer to a [`ControlRequest`], sim → policy side.
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("quadsim::ControlResponse")]
 #[repr(C)]
 pub struct ControlResponse {
@@ -846,36 +847,26 @@ mod sealed {
 }
 
 /// A wire payload viewed as its bytes, for transports other than iceoryx2 (the Unix socket
-/// baseline of `policy-runtime bench`). Implemented for the four payloads only; their layouts have
-/// no padding, so every byte is initialized and every byte pattern is a valid value.
-pub trait WireBytes: Copy + sealed::Sealed + 'static {
+/// baseline of `policy-runtime bench`). Implemented for the four payloads only. They are
+/// [`Pod`]: `bytemuck`'s derive proves at compile time that their `#[repr(C)]` layouts have no
+/// padding and that every byte pattern is a valid value, so no `unsafe` is needed here.
+pub trait WireBytes: Pod + sealed::Sealed {
     /// Type name used in errors.
     const NAME: &'static str;
 
     /// The payload's bytes (native endianness: both ends run on one machine).
     fn as_bytes(&self) -> &[u8] {
-        // SAFETY: `Self` is one of the `#[repr(C)]` payloads below, whose sizes are asserted at
-        // compile time to equal the sum of their fields' sizes: there is no padding, so all
-        // `size_of::<Self>()` bytes are initialized.
-        unsafe {
-            core::slice::from_raw_parts((self as *const Self).cast::<u8>(), size_of::<Self>())
-        }
+        bytemuck::bytes_of(self)
     }
 
-    /// Reads a payload from exactly `size_of::<Self>()` bytes. No validation beyond the length:
-    /// call the payload's own validation afterwards.
+    /// Reads a payload from exactly `size_of::<Self>()` bytes, at any alignment. No validation
+    /// beyond the length: call the payload's own validation afterwards.
     fn from_bytes(bytes: &[u8]) -> Result<Self, SampleError> {
-        if bytes.len() != size_of::<Self>() {
-            return Err(SampleError::Size {
-                what: Self::NAME,
-                got: bytes.len(),
-                want: size_of::<Self>(),
-            });
-        }
-        // SAFETY: the length is checked; the payloads consist of `u32`, `u64` and `f64` (and
-        // arrays and structs of them) only, for which every bit pattern is valid; the read is
-        // unaligned, so the buffer needs no alignment.
-        Ok(unsafe { core::ptr::read_unaligned(bytes.as_ptr().cast::<Self>()) })
+        bytemuck::try_pod_read_unaligned(bytes).map_err(|_| SampleError::Size {
+            what: Self::NAME,
+            got: bytes.len(),
+            want: size_of::<Self>(),
+        })
     }
 }
 
@@ -894,33 +885,6 @@ wire_bytes!(
     ControlRequest,
     ControlResponse
 );
-
-// No padding anywhere: each size is the sum of the field sizes.
-const F64: usize = size_of::<f64>();
-const U32: usize = size_of::<u32>();
-const U64: usize = size_of::<u64>();
-const _: () = assert!(size_of::<Imu>() == 9 * F64);
-const _: () = assert!(size_of::<GroundTruth>() == (12 + 3 + 4 + 3 + 3 + 1) * F64);
-const _: () = assert!(
-    size_of::<SensorSample>()
-        == U64
-            + F64
-            + size_of::<Imu>()
-            + 12 * F64
-            + 12 * F64
-            + 4 * U32
-            + F64
-            + 2 * U32
-            + size_of::<GroundTruth>()
-);
-const _: () =
-    assert!(size_of::<ObservationSample>() == 2 * U32 + 2 * U64 + size_of::<SensorSample>());
-const _: () = assert!(size_of::<ActionSample>() == 2 * U32 + 2 * U64 + NUM_JOINTS * F64);
-const _: () = assert!(size_of::<ScenarioWire>() == 2 * U32 + 10 * F64);
-const _: () = assert!(size_of::<ControlRequest>() == 2 * U32 + 2 * U64 + size_of::<ScenarioWire>());
-const _: () = assert!(size_of::<EpisodeStatsWire>() == 7 * U64 + 2 * U32 + 6 * F64);
-const _: () =
-    assert!(size_of::<ControlResponse>() == 4 * U32 + U64 + size_of::<EpisodeStatsWire>());
 
 #[cfg(test)]
 mod tests {

@@ -84,8 +84,9 @@ pub const CHECKPOINT: Kind = Kind {
     max_bytes: 256 << 20,
 };
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename over
-/// the target, fsync of the folder. A crash leaves either the old file or the new one.
+/// Writes `bytes` to `path` atomically: a uniquely named temporary file in the same folder
+/// (`tempfile`: two writers of one path never share it), fsync, rename over the target, fsync
+/// of the folder. A crash leaves either the old file or the new one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
     let io = |action| {
         move |source| ContainerError::Io {
@@ -96,13 +97,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
     };
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = dir.join(format!(".{name}.tmp"));
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(io("create temporary file"))?;
-        f.write_all(bytes).map_err(io("write"))?;
-        f.sync_all().map_err(io("fsync"))?;
-    }
-    std::fs::rename(&tmp, path).map_err(io("rename into place"))?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        // The mode a plain `File::create` gives (tempfile's default is 0600): run folders are
+        // read by other tools and users, as before.
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644))
+        .tempfile_in(dir)
+        .map_err(io("create temporary file"))?;
+    tmp.write_all(bytes).map_err(io("write"))?;
+    tmp.as_file().sync_all().map_err(io("fsync"))?;
+    tmp.persist(path)
+        .map_err(|e| io("rename into place")(e.error))?;
     if let Ok(d) = std::fs::File::open(dir) {
         // Persist the rename; not all filesystems support fsync on a directory.
         let _ = d.sync_all();

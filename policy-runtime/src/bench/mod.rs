@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 
 use thiserror::Error;
 
+use crate::latency::LatencyHistogram;
 use quadsim_ipc::{CreateError, PolicySide, PublishError, SimSide, WaitError, WaitMode};
 use shared_types::sample::SensorSample;
 use shared_types::wire::{ActionSample, Done, ObservationSample, SampleError};
@@ -106,7 +107,7 @@ impl BenchConfig {
     }
 }
 
-/// Round-trip latency percentiles (nearest rank), in microseconds.
+/// Round-trip latency percentiles, in microseconds.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LatencySummary {
     /// Transport measured.
@@ -128,27 +129,25 @@ pub struct LatencySummary {
 }
 
 impl LatencySummary {
-    /// Summarizes round-trip times in nanoseconds (sorts them in place). `None` when empty.
-    pub fn from_nanos(transport: Transport, samples_ns: &mut [u64]) -> Option<Self> {
+    /// Summarizes round-trip times in nanoseconds (percentiles from a
+    /// [`LatencyHistogram`]: within 0.1 %; minimum, mean and maximum exact). `None` when empty.
+    pub fn from_nanos(transport: Transport, samples_ns: &[u64]) -> Option<Self> {
         if samples_ns.is_empty() {
             return None;
         }
-        samples_ns.sort_unstable();
-        let n = samples_ns.len();
-        let rank = |q: f64| {
-            let r = (q * n as f64).ceil() as usize;
-            samples_ns[r.clamp(1, n) - 1] as f64 / 1000.0
-        };
-        let sum: u128 = samples_ns.iter().map(|&v| u128::from(v)).sum();
+        let mut h = LatencyHistogram::new();
+        for &ns in samples_ns {
+            h.record_ns(ns);
+        }
         Some(Self {
             transport,
-            round_trips: n,
-            min_us: samples_ns[0] as f64 / 1000.0,
-            mean_us: sum as f64 / n as f64 / 1000.0,
-            p50_us: rank(0.5),
-            p99_us: rank(0.99),
-            p999_us: rank(0.999),
-            max_us: samples_ns[n - 1] as f64 / 1000.0,
+            round_trips: samples_ns.len(),
+            min_us: h.min_us(),
+            mean_us: h.mean_us(),
+            p50_us: h.quantile_us(0.5),
+            p99_us: h.quantile_us(0.99),
+            p999_us: h.quantile_us(0.999),
+            max_us: h.quantile_us(1.0),
         })
     }
 }
@@ -298,7 +297,7 @@ pub fn measure_with_peer(
             })
         }
     }
-    LatencySummary::from_nanos(transport, &mut samples).ok_or(BenchError::Empty)
+    LatencySummary::from_nanos(transport, &samples).ok_or(BenchError::Empty)
 }
 
 /// The echo side: answers each observation with an action of the same `(episode, step)` whose
@@ -360,16 +359,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn percentiles_use_nearest_rank() {
+    fn percentiles_are_nearest_rank_within_a_tenth_of_a_percent() {
         let mut v: Vec<u64> = (1..=1000).map(|i| i * 1000).collect();
         v.reverse();
-        let s = LatencySummary::from_nanos(Transport::Uds, &mut v).expect("non-empty");
+        let s = LatencySummary::from_nanos(Transport::Uds, &v).expect("non-empty");
+        let near = |got: f64, want: f64| (got - want).abs() <= want * 1e-3;
         assert_eq!(s.min_us, 1.0);
-        assert_eq!(s.p50_us, 500.0);
-        assert_eq!(s.p99_us, 990.0);
-        assert_eq!(s.p999_us, 999.0);
+        assert!(near(s.p50_us, 500.0), "{}", s.p50_us);
+        assert!(near(s.p99_us, 990.0), "{}", s.p99_us);
+        assert!(near(s.p999_us, 999.0), "{}", s.p999_us);
         assert_eq!(s.max_us, 1000.0);
         assert!((s.mean_us - 500.5).abs() < 1e-9);
-        assert!(LatencySummary::from_nanos(Transport::Uds, &mut []).is_none());
+        assert!(LatencySummary::from_nanos(Transport::Uds, &[]).is_none());
     }
 }
