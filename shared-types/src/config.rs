@@ -324,19 +324,30 @@ pub enum ConfigError {
     /// The file could not be read.
     #[error("{file}: cannot read the file")]
     Io {
+        /// The file.
         file: String,
         #[source]
+        /// The underlying error.
         source: std::io::Error,
     },
     /// The JSON is malformed, has an unknown field or a value of the wrong type.
     #[error("{file}: {message}")]
-    Parse { file: String, message: String },
+    Parse {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A value is out of its valid range.
     #[error("{file}: field '{field}' = {value}: {reason}")]
     Invalid {
+        /// The file.
         file: String,
+        /// The field.
         field: &'static str,
+        /// The value found.
         value: String,
+        /// Why it is refused.
         reason: &'static str,
     },
 }

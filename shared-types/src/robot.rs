@@ -65,13 +65,29 @@ impl LegId {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Shape {
     /// A box with these half extents (m).
-    Cuboid { half_extents: Vector3<f64> },
+    Cuboid {
+        /// Half side lengths along the local x, y, z axes (m).
+        half_extents: Vector3<f64>,
+    },
     /// A sphere (m).
-    Sphere { radius: f64 },
+    Sphere {
+        /// Radius (m).
+        radius: f64,
+    },
     /// A cylinder along its local z axis, as URDF defines it (m).
-    Cylinder { radius: f64, length: f64 },
+    Cylinder {
+        /// Radius (m).
+        radius: f64,
+        /// Length along the local z axis (m).
+        length: f64,
+    },
     /// A capsule along its local z axis; `length` is that of the cylindrical part (m).
-    Capsule { radius: f64, length: f64 },
+    Capsule {
+        /// Radius (m).
+        radius: f64,
+        /// Length along the local z axis (m).
+        length: f64,
+    },
 }
 
 /// One `<collision>` element.
@@ -103,10 +119,15 @@ pub struct LinkDesc {
 pub enum JointKind {
     /// A hinge about `axis_f_joint` with position limits (rad), effort (N·m) and speed (rad/s).
     Revolute {
+        /// Rotation axis in the joint frame (unit vector).
         axis_f_joint: UnitVector3<f64>,
+        /// Lower position limit (rad).
         lower_rad: f64,
+        /// Upper position limit (rad).
         upper_rad: f64,
+        /// Effort limit (N·m).
         effort_nm: f64,
+        /// Velocity limit (rad/s).
         velocity_rad_s: f64,
     },
     /// A rigid connection (the foot sensor joint).
@@ -163,60 +184,94 @@ pub enum UrdfError {
     /// The file could not be read.
     #[error("{file}: cannot read the file")]
     Io {
+        /// The file.
         file: String,
         #[source]
+        /// The underlying error.
         source: std::io::Error,
     },
     /// The XML did not parse as URDF.
     #[error("{file}: not a valid URDF document: {message}")]
-    Parse { file: String, message: String },
+    Parse {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Two elements of one kind share a name.
     #[error("{file}: {element} '{name}' is defined twice")]
     DuplicateName {
+        /// The file.
         file: String,
+        /// The URDF element (link or joint name).
         element: &'static str,
+        /// Its name.
         name: String,
     },
     /// A joint names a link that does not exist.
     #[error("{file}: joint '{joint}': {role} link '{link}' is not defined")]
     UnknownLink {
+        /// The file.
         file: String,
+        /// The joint.
         joint: String,
+        /// Which link of the joint (`parent` or `child`).
         role: &'static str,
+        /// The link named.
         link: String,
     },
     /// A number is NaN or infinite where a finite value is needed.
     #[error("{file}: {element}: field '{field}' is not finite ({value})")]
     NonFinite {
+        /// The file.
         file: String,
+        /// The URDF element (link or joint name).
         element: String,
+        /// The field.
         field: &'static str,
+        /// The value found.
         value: f64,
     },
     /// A value is out of the range that makes physical sense.
     #[error("{file}: {element}: field '{field}' = {value} {reason}")]
     OutOfRange {
+        /// The file.
         file: String,
+        /// The URDF element (link or joint name).
         element: String,
+        /// The field.
         field: &'static str,
+        /// The value found.
         value: f64,
+        /// Why it is refused.
         reason: &'static str,
     },
     /// Something the physics cannot represent (a mesh, a prismatic joint...).
     #[error("{file}: {element}: {what} is not supported by quadsim")]
     Unsupported {
+        /// The file.
         file: String,
+        /// The URDF element (link or joint name).
         element: String,
+        /// What is missing or differs.
         what: String,
     },
     /// The link tree is not a tree with one root.
     #[error("{file}: {message}")]
-    Tree { file: String, message: String },
+    Tree {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A leg chain is not hip → upper → lower (revolute) → foot (fixed).
     #[error("{file}: leg starting at joint '{joint}': {message}")]
     Leg {
+        /// The file.
         file: String,
+        /// The joint.
         joint: String,
+        /// What is wrong.
         message: String,
     },
 }

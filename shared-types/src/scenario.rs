@@ -13,15 +13,24 @@ pub enum Terrain {
     Flat,
     /// A plane through the origin rising along +x by `slope_rad` (the robot faces uphill, so
     /// standing on it the GRF resultant leans forward by `slope_rad` in the base frame).
-    Incline { slope_rad: f64 },
+    Incline {
+        /// Rise angle along +x (rad).
+        slope_rad: f64,
+    },
     /// A seeded random heightfield with heights in [0, `max_height_m`], flat around the start
     /// (paper: 0.104 m for training, 0.128 m for adaptability).
-    Rough { max_height_m: f64 },
+    Rough {
+        /// Highest terrain point above z = 0 (m).
+        max_height_m: f64,
+    },
     /// The slope course of Table IV: flat 0–1 m, 8° up to 1.5 m, 8° down to 2 m, flat after.
     Slope,
     /// Ref. [9]'s rough terrain: a seeded heightfield of 2 × 2-vertex blocks at 0.07 m spacing,
     /// heights uniform in [0, `max_height_m`): 0.07 m plateaus with steep slopes between.
-    Blocks { max_height_m: f64 },
+    Blocks {
+        /// Highest terrain point above z = 0 (m).
+        max_height_m: f64,
+    },
 }
 
 /// A ball launched at the robot's base (paper §V-D: 0.5 kg at 3.5 m/s along +y).

@@ -20,10 +20,18 @@ pub enum CallgrindError {
     NoValgrind(#[source] std::io::Error),
     /// The child under valgrind failed.
     #[error("`{command}` failed: {stderr}")]
-    Child { command: String, stderr: String },
+    Child {
+        /// The command line that ran.
+        command: String,
+        /// What it wrote to stderr.
+        stderr: String,
+    },
     /// valgrind's summary line was missing.
     #[error("no 'Collected : N' line in callgrind's output of `{command}`")]
-    NoCount { command: String },
+    NoCount {
+        /// The command line that ran.
+        command: String,
+    },
     /// The step counts cannot be subtracted.
     #[error("--callgrind-steps {0},{1}: the second count must be larger than the first")]
     BadSteps(u64, u64),

@@ -55,8 +55,11 @@ pub enum StepError {
     /// A joint target is NaN or infinite.
     #[error("joint target {index} ({joint}) is not finite: {value}")]
     NonFiniteTarget {
+        /// Joint index (0–11).
         index: usize,
+        /// The joint.
         joint: String,
+        /// The value found.
         value: f64,
     },
 }

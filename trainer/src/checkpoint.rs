@@ -21,46 +21,82 @@ pub enum ContainerError {
     /// An I/O error on the file.
     #[error("{file}: {action}: {source}")]
     Io {
+        /// The file.
         file: PathBuf,
+        /// What was being done (`read`, `write`, `rename into place`, …).
         action: &'static str,
         #[source]
+        /// The underlying error.
         source: std::io::Error,
     },
     /// The file is not of this kind.
     #[error("{file}: not a quadsim {kind} file (magic bytes differ)")]
-    Foreign { file: PathBuf, kind: &'static str },
+    Foreign {
+        /// The file.
+        file: PathBuf,
+        /// The container kind expected.
+        kind: &'static str,
+    },
     /// Another format version.
     #[error("{file}: {kind} format version {got}, this build reads version {want}")]
     Version {
+        /// The file.
         file: PathBuf,
+        /// The container kind expected.
         kind: &'static str,
+        /// What the file has.
         got: u32,
+        /// What this build expects.
         want: u32,
     },
     /// Shorter than its header says.
     #[error("{file}: truncated: {got} bytes, the header promises {want}")]
-    Truncated { file: PathBuf, got: u64, want: u64 },
+    Truncated {
+        /// The file.
+        file: PathBuf,
+        /// What the file has.
+        got: u64,
+        /// What this build expects.
+        want: u64,
+    },
     /// Bytes after the payload the header describes.
     #[error("{file}: {extra} trailing bytes after the {want}-byte {kind} the header describes: the file was appended to or corrupted")]
     Trailing {
+        /// The file.
         file: PathBuf,
+        /// The container kind expected.
         kind: &'static str,
+        /// Bytes after the payload.
         extra: u64,
+        /// What this build expects.
         want: u64,
     },
     /// The payload's checksum does not match.
     #[error("{file}: checksum mismatch (stored {stored:016x}, computed {computed:016x}): the file was altered or corrupted")]
     Checksum {
+        /// The file.
         file: PathBuf,
+        /// The payload hash stored in the header.
         stored: u64,
+        /// The hash of the payload as read.
         computed: u64,
     },
     /// The payload does not decode.
     #[error("{file}: payload does not decode: {message}")]
-    Decode { file: PathBuf, message: String },
+    Decode {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// The value does not encode.
     #[error("{file}: cannot encode: {message}")]
-    Encode { file: PathBuf, message: String },
+    Encode {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// The kind of a container: its magic, version and name for messages.

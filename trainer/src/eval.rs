@@ -272,10 +272,20 @@ pub enum EvalError {
     Pool(#[from] PoolError),
     /// A file could not be written or read.
     #[error("{file}: {message}")]
-    File { file: String, message: String },
+    File {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Shards that do not belong together.
     #[error("{file}: {message}")]
-    Merge { file: String, message: String },
+    Merge {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 fn file_err(file: &Path, e: impl std::fmt::Display) -> EvalError {

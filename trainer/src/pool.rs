@@ -87,20 +87,29 @@ pub enum PoolError {
     /// A rollout failed in a way a retry cannot fix.
     #[error("rollout {task}: {source}")]
     Rollout {
+        /// The task's index in its batch.
         task: usize,
         #[source]
+        /// The underlying error.
         source: RolloutError,
     },
     /// A task's θ does not fit the policy.
     #[error("rollout {task}: {source}")]
     Policy {
+        /// The task's index in its batch.
         task: usize,
         #[source]
+        /// The underlying error.
         source: PolicyError,
     },
     /// A worker could not be set up.
     #[error("worker {worker}: {message}")]
-    Worker { worker: usize, message: String },
+    Worker {
+        /// The worker's index.
+        worker: usize,
+        /// What is wrong.
+        message: String,
+    },
     /// No workers were asked for.
     #[error("--workers 0: at least 1 worker is needed")]
     NoWorkers,

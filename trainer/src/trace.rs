@@ -77,15 +77,20 @@ pub enum ReplayError {
     /// The policy or robot stored in it does not load.
     #[error("{file}: stored {what} does not load: {message}")]
     Inputs {
+        /// The file.
         file: String,
+        /// What is missing or differs.
         what: &'static str,
+        /// What is wrong.
         message: String,
     },
     /// The re-run failed.
     #[error("{file}: re-run failed: {source}")]
     Rollout {
+        /// The file.
         file: String,
         #[source]
+        /// The underlying error.
         source: RolloutError,
     },
 }

@@ -105,13 +105,23 @@ pub enum TrainError {
     Config(#[from] ars::ArsConfigError),
     /// The run folder is in the way or unusable.
     #[error("{path}: {message}")]
-    Folder { path: PathBuf, message: String },
+    Folder {
+        /// The run folder.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A checkpoint could not be read or written.
     #[error(transparent)]
     Checkpoint(#[from] ContainerError),
     /// The checkpoint belongs to another plan.
     #[error("{path}: the checkpoint was made with other settings ({what}); resume with the same settings or use another --out")]
-    Mismatch { path: PathBuf, what: String },
+    Mismatch {
+        /// The run folder.
+        path: PathBuf,
+        /// What is missing or differs.
+        what: String,
+    },
     /// The workers failed.
     #[error(transparent)]
     Pool(#[from] PoolError),
