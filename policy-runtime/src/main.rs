@@ -4,8 +4,9 @@
 //!   actions; on exit (SIGINT/SIGTERM, or the sim-server going away) prints the loop's latency
 //!   histogram, jitter and deadline misses.
 //! - `bench`: round trip of one observation out and one action back between two processes, over
-//!   iceoryx2 (event-driven and spinning) and a Unix socket baseline, in the same run; and the
-//!   rollout rate in process and over IPC, measured through the `trainer` binary.
+//!   iceoryx2 (event-driven and spinning) and a Unix socket baseline, in the same run, and the
+//!   controller's cost per step. Rollout rates are the trainer's to measure (`trainer bench`,
+//!   `trainer rollout --json`): this binary never starts the trainer, only the trainer starts it.
 
 use anyhow::{bail, Context, Result};
 use clap::Subcommand;
@@ -63,9 +64,6 @@ enum Command {
         /// Round trips per transport.
         #[arg(long, default_value_t = 20_000)]
         iterations: usize,
-        /// Control steps of each rollout measurement.
-        #[arg(long, default_value_t = 3000)]
-        rollout_steps: u64,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -146,11 +144,7 @@ fn main() -> Result<()> {
             )?;
             report.print(json);
         }
-        Command::Bench {
-            iterations,
-            rollout_steps,
-            json,
-        } => bench(iterations, rollout_steps, json)?,
+        Command::Bench { iterations, json } => bench(iterations, json)?,
         Command::Echo {
             transport,
             instance,
@@ -360,44 +354,13 @@ fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySu
     Ok(summary)
 }
 
-/// Rollout steps per second through `trainer rollout --via V --json`.
-fn rollout_rate(via: &str, steps: u64) -> Result<f64> {
-    let exe = std::env::current_exe()?;
-    let trainer = exe.with_file_name("trainer");
-    let out = std::process::Command::new(&trainer)
-        .args([
-            "rollout",
-            "--via",
-            via,
-            "--steps",
-            &steps.to_string(),
-            "--json",
-        ])
-        .output()
-        .with_context(|| format!("running {}", trainer.display()))?;
-    if !out.status.success() {
-        bail!(
-            "trainer rollout --via {via} failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
-    v["steps_per_s"]
-        .as_f64()
-        .context("trainer rollout printed no steps_per_s")
-}
-
-fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
+fn bench(iterations: usize, json: bool) -> Result<()> {
     quadsim_ipc::quiet_logging();
     let event = measure("event", iterations, false)?;
     let uds = measure("uds", iterations, false)?;
     // Spinning last, pinned: the two processes on different cores (this one stays pinned).
-    let inproc = rollout_rate("inproc", rollout_steps)?;
-    let ipc = rollout_rate("ipc", rollout_steps)?;
     let spin = measure("spin", iterations, true)?;
     let controller_ns = policy_runtime::bench_steps(200_000)?;
-    // Share of one in-process control step (sim + controller) spent in the controller.
-    let controller_share = controller_ns * 1e-9 * inproc;
     let obj = |s: &LatencySummary| serde_json::json!({"p50_us": s.p50_us, "p99_us": s.p99_us, "p999_us": s.p999_us, "max_us": s.max_us});
     if json {
         println!(
@@ -407,11 +370,7 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
                 "iceoryx2_event": obj(&event),
                 "iceoryx2_spin": obj(&spin),
                 "uds": obj(&uds),
-                "rollout_inproc_steps_per_s": inproc,
-                "rollout_ipc_steps_per_s": ipc,
-                "ipc_over_inproc": ipc / inproc,
                 "controller_ns_per_step": controller_ns,
-                "controller_share_of_step": controller_share,
             })
         );
     } else {
@@ -435,16 +394,9 @@ fn bench(iterations: usize, rollout_steps: u64, json: bool) -> Result<()> {
             event.p99_us / uds.p99_us,
             spin.p99_us / uds.p99_us
         );
-        println!("rollout ({rollout_steps} steps, open-loop gait, flat):");
-        println!("  in process     {inproc:>8.0} steps/s");
         println!(
-            "  over iceoryx2  {ipc:>8.0} steps/s  = {:.1} % of in process",
-            100.0 * ipc / inproc
-        );
-        println!(
-            "controller step (imu-force, nonzero θ): {:.2} µs = {:.2} % of an in-process control step",
-            controller_ns / 1000.0,
-            100.0 * controller_share
+            "controller step (imu-force, nonzero θ): {:.2} µs",
+            controller_ns / 1000.0
         );
     }
     Ok(())
