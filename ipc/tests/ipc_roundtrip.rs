@@ -7,8 +7,8 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use common::{
-    assert_clean, instance, leftovers, run_policy_lockstep, run_sim_lockstep, shm_files, ChildProc,
-    CHILD_INSTANCE, CHILD_ROLE, T,
+    assert_clean, child_role, instance, leftovers, run_policy_lockstep, run_sim_lockstep,
+    shm_files, ChildProc, T,
 };
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
 use quadsim_ipc::{
@@ -21,14 +21,13 @@ use shared_types::wire::{
     EpisodeStatsWire, SampleError, LAYOUT_VERSION,
 };
 
-/// Child roles, run when this test binary is re-executed with [`CHILD_ROLE`] set; a no-op
+/// Child roles, run when this test binary is re-executed with `QUADSIM_IPC_TEST_ROLE` set; a no-op
 /// otherwise.
 #[test]
 fn child_process_entry() {
-    let Ok(role) = std::env::var(CHILD_ROLE) else {
+    let Some((role, instance)) = child_role() else {
         return;
     };
-    let instance = std::env::var(CHILD_INSTANCE).expect("instance name");
     match role.as_str() {
         "policy-lockstep" => {
             let mut policy = PolicySide::create(&instance).expect("policy side");

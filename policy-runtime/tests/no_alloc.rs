@@ -8,48 +8,14 @@ use shared_types::observation::ObservationSpace;
 use shared_types::sample::SensorSample;
 use shared_types::wire::{ActionSample, Done, ObservationSample};
 use shared_types::{RobotDescription, RobotKinematics};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct CountingAllocator;
+#[path = "../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
 
-thread_local! {
-    // Only the measuring thread counts, into its own counter, so neither the test harness's
-    // threads nor the other test (run in parallel) can interfere.
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    // `try_with`: the thread-locals may be gone while a thread exits.
-    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-    }
-}
-
-// SAFETY: every method forwards to the system allocator with the caller's arguments; the
-// bookkeeping touches const-initialized thread-locals only, which never allocate.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use counting_alloc::{allocations, Counting};
 
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: Counting = Counting;
 
 #[test]
 fn controller_step_allocates_nothing() {
@@ -66,21 +32,18 @@ fn controller_step_allocates_nothing() {
         let mut sample = SensorSample::default();
         let mut checksum = 0.0;
 
-        ALLOCATIONS.with(|n| n.set(0));
-        COUNTING.with(|c| c.set(true));
-        for k in 0..1000u64 {
-            sample.step = k;
-            sample.time_s = k as f64 * 0.01;
-            sample.imu.roll_rad = 0.001 * (k % 13) as f64;
-            sample.imu.omega_f_base[2] = 0.01 * (k % 5) as f64;
-            sample.grf_f_base[(k % 4) as usize][2] = (k % 9) as f64;
-            sample.contact[(k % 4) as usize] ^= 1;
-            let q = controller.step(&sample).unwrap();
-            checksum += q[0];
-        }
-        COUNTING.with(|c| c.set(false));
-
-        let n = ALLOCATIONS.with(|n| n.get());
+        let n = allocations(|| {
+            for k in 0..1000u64 {
+                sample.step = k;
+                sample.time_s = k as f64 * 0.01;
+                sample.imu.roll_rad = 0.001 * (k % 13) as f64;
+                sample.imu.omega_f_base[2] = 0.01 * (k % 5) as f64;
+                sample.grf_f_base[(k % 4) as usize][2] = (k % 9) as f64;
+                sample.contact[(k % 4) as usize] ^= 1;
+                let q = controller.step(&sample).unwrap();
+                checksum += q[0];
+            }
+        });
         assert_eq!(n, 0, "{space}: {n} allocations in 1000 steps");
         assert!(checksum.is_finite());
         assert_eq!(controller.counters().steps, 1000);
@@ -90,9 +53,7 @@ fn controller_step_allocates_nothing() {
 #[test]
 fn socket_baseline_round_trip_allocates_nothing() {
     let (mut a, mut b) = UdsChannel::pair().expect("socket pair");
-    ALLOCATIONS.with(|n| n.set(0));
-    COUNTING.with(|c| c.set(true));
-    {
+    let n = allocations(|| {
         for step in 0..1000 {
             a.send(&ObservationSample::new(
                 1,
@@ -106,9 +67,7 @@ fn socket_baseline_round_trip_allocates_nothing() {
                 .expect("send");
             let _: ActionSample = a.recv().expect("recv");
         }
-    }
-    COUNTING.with(|c| c.set(false));
-    let n = ALLOCATIONS.with(|n| n.get());
+    });
     assert_eq!(
         n, 0,
         "the socket baseline allocated {n} times in 1000 steps"
@@ -118,13 +77,11 @@ fn socket_baseline_round_trip_allocates_nothing() {
 #[test]
 fn latency_histogram_records_without_allocating() {
     let mut h = policy_runtime::latency::LatencyHistogram::new();
-    ALLOCATIONS.with(|n| n.set(0));
-    COUNTING.with(|c| c.set(true));
-    for k in 0..10_000u64 {
-        h.record(std::time::Duration::from_nanos(k * 997 % 5_000_000));
-    }
-    COUNTING.with(|c| c.set(false));
-    let n = ALLOCATIONS.with(|n| n.get());
+    let n = allocations(|| {
+        for k in 0..10_000u64 {
+            h.record(std::time::Duration::from_nanos(k * 997 % 5_000_000));
+        }
+    });
     assert_eq!(n, 0, "recording 10 000 latencies allocated {n} times");
     assert_eq!(h.count(), 10_000);
 }

@@ -6,17 +6,16 @@ mod common;
 
 use std::time::Duration;
 
-use common::{assert_clean, instance, ChildProc, CHILD_INSTANCE, CHILD_ROLE, T};
+use common::{assert_clean, child_role, instance, ChildProc, T};
 use policy_runtime::bench::{self, Endpoint, Transport};
 
-/// Child roles, run when this test binary is re-executed with [`CHILD_ROLE`] set; a no-op
+/// Child roles, run when this test binary is re-executed with `QUADSIM_IPC_TEST_ROLE` set; a no-op
 /// otherwise.
 #[test]
 fn child_process_entry() {
-    let Ok(role) = std::env::var(CHILD_ROLE) else {
+    let Some((role, instance)) = child_role() else {
         return;
     };
-    let instance = std::env::var(CHILD_INSTANCE).expect("instance name");
     match role.as_str() {
         "echo-event" | "echo-spin" | "echo-uds" => {
             let transport = match role.as_str() {

@@ -15,6 +15,14 @@ pub const CHILD_ROLE: &str = "QUADSIM_IPC_TEST_ROLE";
 /// Environment variable carrying the child's instance name.
 pub const CHILD_INSTANCE: &str = "QUADSIM_IPC_TEST_INSTANCE";
 
+/// The role and instance name of this test binary when it was re-executed as a child
+/// ([`ChildProc::spawn`]); `None` in a normal test run.
+pub fn child_role() -> Option<(String, String)> {
+    let role = std::env::var(CHILD_ROLE).ok()?;
+    let instance = std::env::var(CHILD_INSTANCE).expect("instance name");
+    Some((role, instance))
+}
+
 pub const T: Duration = Duration::from_secs(10);
 
 /// A unique instance name for a test: `<tag>-<pid>`.
