@@ -45,14 +45,23 @@ fn check_flat(cfg: SimConfig) {
     let r = stand_on(cfg, 0.0);
     let w = r.weight_n;
     let [fx, fy, fz] = r.total_n;
-    assert!((fz - w).abs() <= 0.02 * w, "Fz {fz} vs W {w}");
+    // The foot-joint reading is 0.69 % under the weight with either layout (README: 28.399 N
+    // of 28.596 N); 1 % holds that and fails a reading twice as far off.
+    assert!((fz - w).abs() <= 0.01 * w, "Fz {fz} vs W {w}");
+    // The contact impulses (the truth) carry the weight to 0.01 % (28.595 N of 28.596 N).
+    assert!(
+        (r.contact_total_n[2] - w).abs() <= 1e-3 * w,
+        "contact Fz {} vs W {w}",
+        r.contact_total_n[2]
+    );
     assert!(
         fx.abs() <= 0.02 * w && fy.abs() <= 0.02 * w,
         "Fx {fx} Fy {fy}"
     );
     // Every foot carries load, and it stands still.
     assert!(r.feet_n.iter().all(|f| f[2] > 3.0), "{:?}", r.feet_n);
-    assert!(r.creep_last_s_m < 1e-3, "creep {} m/s", r.creep_last_s_m);
+    // Measured 0.24 mm/s (default) and 0.25 mm/s (v1) in the last second of 3 s.
+    assert!(r.creep_last_s_m < 0.5e-3, "creep {} m/s", r.creep_last_s_m);
     // It stands at its height (0.186 m measured with either layout).
     assert!(
         (r.base_height_m - 0.186).abs() < 0.002,
@@ -80,6 +89,14 @@ fn check_incline(cfg: SimConfig) {
         r.resultant_n
     );
     assert!((r.angle_deg - 5.0).abs() <= 0.3, "theta {}", r.angle_deg);
+    // It stands on the incline rather than sliding down it: measured 0.09 mm/s (default) and
+    // 0.06 mm/s (v1) over the last second; a robot sliding at constant speed, which the force
+    // balance alone cannot tell apart, moves millimetres per second or more.
+    assert!(
+        r.creep_last_s_m < 0.5e-3,
+        "creep on 5°: {} m/s",
+        r.creep_last_s_m
+    );
 }
 
 #[test]
