@@ -82,16 +82,11 @@ enum Command {
 
 /// Pins the calling thread's process to `cpu`.
 fn pin(cpu: usize) -> Result<()> {
-    let cores = core_affinity::get_core_ids().unwrap_or_default();
-    let Some(core) = cores.iter().copied().find(|c| c.id == cpu) else {
-        bail!(
-            "--cpu {cpu}: not a core this process may run on (allowed: {:?})",
-            cores.iter().map(|c| c.id).collect::<Vec<_>>()
-        );
-    };
+    // Any core of the machine, not only those of the inherited mask: `bench` pins itself to
+    // core 0 and then starts its echo peer, which must be able to move to core 1.
     anyhow::ensure!(
-        core_affinity::set_for_current(core),
-        "--cpu {cpu}: setting the affinity failed: {}",
+        core_affinity::set_for_current(core_affinity::CoreId { id: cpu }),
+        "--cpu {cpu}: cannot run on that core: {}",
         std::io::Error::last_os_error()
     );
     Ok(())

@@ -37,6 +37,54 @@ use std::time::{Duration, Instant};
 /// at 100 Hz): a policy that has gone quiet must not leave the robot on its last target.
 pub const SAFE_STANCE_AFTER_MISSES: u64 = 25;
 
+/// The targets the servos get in a realtime episode: the last action received, held through
+/// deadline misses, until [`SAFE_STANCE_AFTER_MISSES`] misses in a row switch them to the
+/// standing pose; the next action that arrives takes over again.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeldTarget {
+    stand: [f64; NUM_JOINTS],
+    held: [f64; NUM_JOINTS],
+    misses_in_a_row: u64,
+}
+
+impl HeldTarget {
+    /// Starts on the standing pose `stand` (rad).
+    pub fn new(stand: [f64; NUM_JOINTS]) -> Self {
+        Self {
+            stand,
+            held: stand,
+            misses_in_a_row: 0,
+        }
+    }
+
+    /// An action arrived in time: its targets (rad) are held from now on.
+    pub fn action(&mut self, q_target: [f64; NUM_JOINTS]) {
+        self.held = q_target;
+        self.misses_in_a_row = 0;
+    }
+
+    /// A deadline passed without an action; returns whether this miss switched the servos to
+    /// the standing pose.
+    pub fn miss(&mut self) -> bool {
+        self.misses_in_a_row += 1;
+        let switch = self.misses_in_a_row == SAFE_STANCE_AFTER_MISSES;
+        if switch {
+            self.held = self.stand;
+        }
+        switch
+    }
+
+    /// The targets for this step (rad).
+    pub fn target(&self) -> &[f64; NUM_JOINTS] {
+        &self.held
+    }
+
+    /// Misses since the last action.
+    pub fn misses_in_a_row(&self) -> u64 {
+        self.misses_in_a_row
+    }
+}
+
 /// How the service paces episodes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Pacing {
@@ -490,9 +538,7 @@ impl Service<'_> {
         log: &mut impl FnMut(&str),
     ) -> Result<EpisodeExit, ServeError> {
         let period = Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
-        let stand = self.sim.stand_targets();
-        let mut held = stand;
-        let mut misses_in_a_row = 0u64;
+        let mut held = HeldTarget::new(self.sim.stand_targets());
         let mut next = Instant::now() + period;
         let mut step = 0u64;
         loop {
@@ -501,10 +547,7 @@ impl Service<'_> {
                 .side
                 .wait_action(self.episode, step, budget, self.opts.wait)
             {
-                Ok(action) => {
-                    held = action.q_target;
-                    misses_in_a_row = 0;
-                }
+                Ok(action) => held.action(action.q_target),
                 Err(WaitError::Refused { .. }) => continue,
                 Err(WaitError::Stopped { signal, .. }) => return Ok(EpisodeExit::Stopped(signal)),
                 Err(WaitError::ControlPending { .. }) => {
@@ -516,13 +559,12 @@ impl Service<'_> {
                 Err(WaitError::Timeout { .. } | WaitError::PeerGone { .. }) => {
                     self.stats.deadline_misses += 1;
                     self.summary.deadline_misses += 1;
-                    misses_in_a_row += 1;
-                    if misses_in_a_row == SAFE_STANCE_AFTER_MISSES {
+                    if held.miss() {
                         log(&format!(
-                            "episode {}: {misses_in_a_row} deadline misses in a row, holding the standing pose",
-                            self.episode
+                            "episode {}: {} deadline misses in a row, holding the standing pose",
+                            self.episode,
+                            held.misses_in_a_row()
                         ));
-                        held = stand;
                     }
                 }
                 Err(e) => return Err(e.into()),
@@ -532,10 +574,46 @@ impl Service<'_> {
                 std::thread::sleep(next - now);
             }
             next += period;
-            if self.advance(&held, horizon)?.is_some() {
+            if self.advance(held.target(), horizon)?.is_some() {
                 return Ok(EpisodeExit::Ended);
             }
             step += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A late policy's last action is held; a dead one's robot gets the standing pose after
+    /// `SAFE_STANCE_AFTER_MISSES` misses in a row; a policy that comes back takes over.
+    #[test]
+    fn late_actions_are_held_and_a_silent_policy_gets_the_standing_pose() {
+        let stand = [0.1; NUM_JOINTS];
+        let action = [0.3; NUM_JOINTS];
+        let mut h = HeldTarget::new(stand);
+        assert_eq!(h.target(), &stand);
+        h.action(action);
+        for _ in 1..SAFE_STANCE_AFTER_MISSES {
+            assert!(!h.miss());
+            assert_eq!(h.target(), &action, "a late policy's action is held");
+        }
+        assert!(h.miss(), "the 25th miss in a row switches");
+        assert_eq!(h.target(), &stand);
+        assert!(!h.miss(), "it switches once");
+        assert_eq!(h.target(), &stand);
+        let back = [0.2; NUM_JOINTS];
+        h.action(back);
+        assert_eq!(h.target(), &back);
+        assert_eq!(h.misses_in_a_row(), 0);
+        // Misses that are not in a row never switch.
+        for _ in 0..3 * SAFE_STANCE_AFTER_MISSES {
+            assert!(!h.miss() || h.misses_in_a_row() == SAFE_STANCE_AFTER_MISSES);
+            if h.misses_in_a_row() == SAFE_STANCE_AFTER_MISSES - 1 {
+                h.action(back);
+            }
+        }
+        assert_eq!(h.target(), &back);
     }
 }
