@@ -122,12 +122,7 @@ fn main() -> Result<()> {
             let cfg = cli.common.sim_config().context("loading the config")?;
             let file = PolicyFile::from_spec(&policy, obs)?;
             let kin = RobotKinematics::from_description(&desc);
-            let mut controller = Controller::new(
-                &kin,
-                file.to_policy(&policy)?,
-                file.gait.clone(),
-                cfg.control_dt_s,
-            )?;
+            let mut controller = file.controller(&policy, &kin, cfg.control_dt_s)?;
             let mode = wait;
             quadsim_ipc::quiet_logging();
             let report = run(

@@ -18,9 +18,11 @@
 //! fields are refused at every level. Floats are written in shortest round-trip form and parsed
 //! with serde_json's `float_roundtrip`, so save → load gives the same bits.
 
+use crate::controller::Controller;
 use crate::gait::GaitConfig;
 use crate::policy::{ActionScaling, LinearPolicy, Normalizer, Policy, PolicyError, NUM_ACTIONS};
 use serde::{Deserialize, Serialize};
+use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use std::path::Path;
 
@@ -191,6 +193,26 @@ impl PolicyFile {
             }
             _ => Ok(file),
         }
+    }
+
+    /// The controller that runs this policy for a robot of `kinematics` at `control_dt_s` (s):
+    /// its θ, normalizer, action scaling and gait. `file` names the policy in errors.
+    pub fn controller(
+        &self,
+        file: &str,
+        kinematics: &RobotKinematics,
+        control_dt_s: f64,
+    ) -> Result<Controller, PolicyFileError> {
+        Controller::new(
+            kinematics,
+            self.to_policy(file)?,
+            self.gait.clone(),
+            control_dt_s,
+        )
+        .map_err(|e| PolicyFileError::Invalid {
+            file: file.to_string(),
+            message: e.to_string(),
+        })
     }
 
     /// Reads and validates a policy file.

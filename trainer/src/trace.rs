@@ -129,15 +129,9 @@ pub fn rebuild(header: &TraceHeader, file: &str) -> Result<(Sim, Controller), Re
     let policy = PolicyFile::from_json_str(&header.policy_json, file)
         .map_err(|e| inputs("policy", e.to_string()))?;
     let kin = RobotKinematics::from_description(&robot);
-    let controller = Controller::new(
-        &kin,
-        policy
-            .to_policy(file)
-            .map_err(|e| inputs("policy", e.to_string()))?,
-        policy.gait.clone(),
-        header.sim.control_dt_s,
-    )
-    .map_err(|e| inputs("policy", e.to_string()))?;
+    let controller = policy
+        .controller(file, &kin, header.sim.control_dt_s)
+        .map_err(|e| inputs("policy", e.to_string()))?;
     let sim =
         Sim::new(robot, header.sim.clone()).map_err(|e| inputs("sim config", e.to_string()))?;
     Ok((sim, controller))

@@ -2,7 +2,7 @@
 //! process; all three give the same state hash.
 
 use anyhow::{bail, Context, Result};
-use policy_runtime::{Controller, PolicyFile};
+use policy_runtime::PolicyFile;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::kinematics::RobotKinematics;
@@ -90,12 +90,7 @@ pub fn run(
         stop_at_distance_m: None,
     };
     let kin = RobotKinematics::from_description(&desc);
-    let mut controller = Controller::new(
-        &kin,
-        file.to_policy(&policy)?,
-        file.gait.clone(),
-        cfg.control_dt_s,
-    )?;
+    let mut controller = file.controller(&policy, &kin, cfg.control_dt_s)?;
     // Each path times its episode alone (reset to end): process start-up is not a step.
     let (r, wall_s) = match via {
         Via::Inproc => {
