@@ -300,3 +300,51 @@ fn bad_actions_are_refused_and_counted_by_a_real_server() {
     assert_eq!(s.stats.refused_samples, 3, "{:?}", s.stats);
     let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(5));
 }
+
+/// Realtime episodes are paced by the wall clock: never faster than `--rate-hz`, whatever the
+/// policy's speed (a loop that stepped as soon as an action arrived would run at thousands of
+/// steps per second here). The upper bound holds under any load, which only slows the loop; the
+/// lower bound (a quarter of the rate) leaves room for a loaded 2-core machine.
+#[test]
+fn realtime_episodes_are_paced_at_the_rate() {
+    let name = instance("pacing");
+    let _server = Proc::spawn_quiet(
+        "sim-server",
+        &[
+            "serve",
+            "--instance",
+            &*name,
+            "--mode",
+            "realtime",
+            "--rate-hz",
+            "50",
+        ],
+    );
+    let _policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
+    let mut client = ControlClient::create(&name).unwrap();
+    client.wait_for_server(Duration::from_secs(20)).unwrap();
+    client
+        .request(
+            &ControlRequest::reset(1, &Scenario::flat(), 0),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    wait_until("first steps", Duration::from_secs(10), || {
+        stats(&mut client).stats.steps > 5
+    });
+    let (steps0, t0) = (stats(&mut client).stats.steps, Instant::now());
+    std::thread::sleep(Duration::from_millis(1000));
+    let steps1 = stats(&mut client).stats.steps;
+    let elapsed = t0.elapsed().as_secs_f64();
+    let ran = (steps1 - steps0) as f64;
+    // The two stats requests bracket the interval: allow one period at each end.
+    assert!(
+        ran <= 50.0 * elapsed + 2.0,
+        "{ran} steps in {elapsed:.3} s at 50 Hz: faster than the wall clock"
+    );
+    assert!(
+        ran >= 0.25 * 50.0 * elapsed,
+        "{ran} steps in {elapsed:.3} s at 50 Hz"
+    );
+    let _ = client.request(&ControlRequest::shutdown(), Duration::from_secs(5));
+}

@@ -12,7 +12,7 @@ enum Command {
     /// Run one episode of a policy and print what it did.
     Rollout(cli::rollout::RolloutArgs),
     /// Train a policy with ARS (paper §IV). With no arguments: the imu-contacts policy on the
-    /// 0.104 m heightfield, a short run (about 5 minutes on 2 cores).
+    /// 0.104 m heightfield, a short run (about 2 minutes on 2 cores).
     Train(cli::train::TrainArgs),
     /// Run one of the paper's evaluations (§V) and print its table.
     Eval(cli::eval::EvalArgs),

@@ -30,7 +30,7 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Control steps per training episode (paper: 5000 = 50 s; the default 2000 keeps the
-    /// README's main job near 5 minutes).
+    /// README's main job near 2 minutes on 2 cores).
     #[arg(long, default_value_t = 2000)]
     pub episode_steps: u64,
     /// Perturbation directions per iteration (paper: 16).
