@@ -326,8 +326,8 @@ pub enum ConfigError {
     Io {
         /// The file.
         file: String,
-        #[source]
         /// The underlying error.
+        #[source]
         source: std::io::Error,
     },
     /// The JSON is malformed, has an unknown field or a value of the wrong type.

@@ -186,8 +186,8 @@ pub enum UrdfError {
     Io {
         /// The file.
         file: String,
-        #[source]
         /// The underlying error.
+        #[source]
         source: std::io::Error,
     },
     /// The XML did not parse as URDF.

@@ -150,15 +150,16 @@ fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
     let _ = client.request(&ControlRequest::shutdown(), Duration::from_secs(5));
 }
 
-#[test]
-fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
-    let name = instance("realtime");
-    let _server = Proc::spawn_quiet(
-        "sim-server",
-        &["serve", "--instance", &*name, "--mode", "realtime"],
-    );
-    let mut policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
-    let mut client = ControlClient::create(&name).unwrap();
+/// A realtime sim-server (at `rate_hz`, or its default) with a policy-runtime attached, and an
+/// endless episode on flat ground started and running (more than `steps` steps taken).
+fn realtime_episode(name: &str, rate_hz: Option<&str>, steps: u64) -> (Proc, Proc, ControlClient) {
+    let mut args = vec!["serve", "--instance", name, "--mode", "realtime"];
+    if let Some(r) = rate_hz {
+        args.extend(["--rate-hz", r]);
+    }
+    let server = Proc::spawn_quiet("sim-server", &args);
+    let policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", name]);
+    let mut client = ControlClient::create(name).unwrap();
     client.wait_for_server(Duration::from_secs(20)).unwrap();
     client
         .request(
@@ -167,8 +168,15 @@ fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
         )
         .unwrap();
     wait_until("steps", Duration::from_secs(10), || {
-        stats(&mut client).stats.steps > 50
+        stats(&mut client).stats.steps > steps
     });
+    (server, policy, client)
+}
+
+#[test]
+fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
+    let name = instance("realtime");
+    let (_server, mut policy, mut client) = realtime_episode(&name, None, 50);
     policy.kill9();
     std::thread::sleep(Duration::from_millis(1500));
     let s = stats(&mut client).stats;
@@ -308,30 +316,7 @@ fn bad_actions_are_refused_and_counted_by_a_real_server() {
 #[test]
 fn realtime_episodes_are_paced_at_the_rate() {
     let name = instance("pacing");
-    let _server = Proc::spawn_quiet(
-        "sim-server",
-        &[
-            "serve",
-            "--instance",
-            &*name,
-            "--mode",
-            "realtime",
-            "--rate-hz",
-            "50",
-        ],
-    );
-    let _policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
-    let mut client = ControlClient::create(&name).unwrap();
-    client.wait_for_server(Duration::from_secs(20)).unwrap();
-    client
-        .request(
-            &ControlRequest::reset(1, &Scenario::flat(), 0),
-            Duration::from_secs(20),
-        )
-        .unwrap();
-    wait_until("first steps", Duration::from_secs(10), || {
-        stats(&mut client).stats.steps > 5
-    });
+    let (_server, _policy, mut client) = realtime_episode(&name, Some("50"), 5);
     let (steps0, t0) = (stats(&mut client).stats.steps, Instant::now());
     std::thread::sleep(Duration::from_millis(1000));
     let steps1 = stats(&mut client).stats.steps;

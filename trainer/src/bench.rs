@@ -7,24 +7,24 @@
 //! the ratios (IPC over in-process at equal workers, 1 over 2 workers) are taken within a
 //! repeat and reported as median and spread. Starting the workers is not timed.
 
-pub use crate::backend::PoolVia as Backend;
+use crate::backend::PoolVia;
 use crate::pool::{PoolError, RolloutBackend, RolloutTask};
 use serde::Serialize;
 use sim_server::bench::Spread;
 
 /// The configurations of one repeat, in run order.
-pub const CONFIGURATIONS: [(Backend, usize); 4] = [
-    (Backend::Ipc, 1),
-    (Backend::Inproc, 1),
-    (Backend::Ipc, 2),
-    (Backend::Inproc, 2),
+pub const CONFIGURATIONS: [(PoolVia, usize); 4] = [
+    (PoolVia::Ipc, 1),
+    (PoolVia::Inproc, 1),
+    (PoolVia::Ipc, 2),
+    (PoolVia::Inproc, 2),
 ];
 
 /// Wall times of one configuration.
 #[derive(Clone, Debug, Serialize)]
 pub struct Timed {
     /// Where the rollouts ran.
-    pub backend: Backend,
+    pub backend: PoolVia,
     /// Workers.
     pub workers: usize,
     /// Seconds for the whole batch, per repeat.
@@ -54,7 +54,7 @@ pub struct BenchReport {
 
 impl BenchReport {
     /// One configuration's timing.
-    pub fn get(&self, backend: Backend, workers: usize) -> Option<&Timed> {
+    pub fn get(&self, backend: PoolVia, workers: usize) -> Option<&Timed> {
         self.timed
             .iter()
             .find(|t| t.backend == backend && t.workers == workers)
@@ -65,10 +65,10 @@ impl BenchReport {
 pub fn run(
     tasks: &[RolloutTask],
     repeats: usize,
-    backends: &[Backend],
-    make: &mut dyn FnMut(Backend, usize) -> Result<Box<dyn RolloutBackend>, PoolError>,
+    backends: &[PoolVia],
+    make: &mut dyn FnMut(PoolVia, usize) -> Result<Box<dyn RolloutBackend>, PoolError>,
 ) -> Result<BenchReport, PoolError> {
-    let configs: Vec<(Backend, usize)> = CONFIGURATIONS
+    let configs: Vec<(PoolVia, usize)> = CONFIGURATIONS
         .into_iter()
         .filter(|(b, _)| backends.contains(b))
         .collect();
@@ -84,15 +84,15 @@ pub fn run(
             steps[c] = outcomes.iter().map(|o| o.result.steps).sum();
         }
     }
-    let index = |b: Backend, w: usize| configs.iter().position(|&x| x == (b, w));
+    let index = |b: PoolVia, w: usize| configs.iter().position(|&x| x == (b, w));
     let ratio = |num: Option<usize>, den: Option<usize>| match (num, den) {
         (Some(n), Some(d)) => {
             Spread::of(wall[n].iter().zip(&wall[d]).map(|(a, b)| a / b).collect())
         }
         _ => Spread::of(Vec::new()),
     };
-    let (ipc1, ipc2) = (index(Backend::Ipc, 1), index(Backend::Ipc, 2));
-    let (in1, in2) = (index(Backend::Inproc, 1), index(Backend::Inproc, 2));
+    let (ipc1, ipc2) = (index(PoolVia::Ipc, 1), index(PoolVia::Ipc, 2));
+    let (in1, in2) = (index(PoolVia::Inproc, 1), index(PoolVia::Inproc, 2));
     let report = BenchReport {
         rollouts: tasks.len(),
         scaling_ipc: ratio(ipc1, ipc2),
@@ -129,8 +129,8 @@ impl BenchReport {
         for t in &self.timed {
             let s = &t.iteration_s;
             let name = match t.backend {
-                Backend::Ipc => "ipc",
-                Backend::Inproc => "in-process",
+                PoolVia::Ipc => "ipc",
+                PoolVia::Inproc => "in-process",
             };
             out += &format!(
                 "  {name:<10} {} worker{}: {:>7.2} s  {:>8.0} steps/s  (median of {}; {:.2}–{:.2} s)\n",

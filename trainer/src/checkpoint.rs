@@ -25,8 +25,8 @@ pub enum ContainerError {
         file: PathBuf,
         /// What was being done (`read`, `write`, `rename into place`, …).
         action: &'static str,
-        #[source]
         /// The underlying error.
+        #[source]
         source: std::io::Error,
     },
     /// The file is not of this kind.

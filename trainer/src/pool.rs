@@ -89,8 +89,8 @@ pub enum PoolError {
     Rollout {
         /// The task's index in its batch.
         task: usize,
-        #[source]
         /// The underlying error.
+        #[source]
         source: RolloutError,
     },
     /// A task's θ does not fit the policy.
@@ -98,8 +98,8 @@ pub enum PoolError {
     Policy {
         /// The task's index in its batch.
         task: usize,
-        #[source]
         /// The underlying error.
+        #[source]
         source: PolicyError,
     },
     /// A worker could not be set up.

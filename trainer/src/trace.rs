@@ -89,8 +89,8 @@ pub enum ReplayError {
     Rollout {
         /// The file.
         file: String,
-        #[source]
         /// The underlying error.
+        #[source]
         source: RolloutError,
     },
 }

@@ -7,7 +7,8 @@ use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
 use trainer::ars::ArsConfig;
 use trainer::backend::make_backend;
-use trainer::bench::{self, Backend};
+use trainer::backend::PoolVia;
+use trainer::bench;
 use trainer::pool::ControllerSetup;
 use trainer::train::{self, TrainPlan, TrainState};
 
@@ -73,12 +74,12 @@ pub fn run(
         obs: plan.ars.obs,
         gait: plan.gait.clone(),
     };
-    let backends: &[Backend] = match o.via {
-        BenchVia::Ipc => &[Backend::Ipc],
-        BenchVia::Inproc => &[Backend::Inproc],
-        BenchVia::Both => &[Backend::Ipc, Backend::Inproc],
+    let backends: &[PoolVia] = match o.via {
+        BenchVia::Ipc => &[PoolVia::Ipc],
+        BenchVia::Inproc => &[PoolVia::Inproc],
+        BenchVia::Both => &[PoolVia::Ipc, PoolVia::Inproc],
     };
-    let mut make = |backend: Backend, workers: usize| {
+    let mut make = |backend: PoolVia, workers: usize| {
         let mut args = common.child_args();
         args.extend(["--wait".into(), o.sim_wait.to_string().into()]);
         make_backend(backend, &setup, workers, args, None)
@@ -87,7 +88,7 @@ pub fn run(
     if o.json {
         let mut v = serde_json::to_value(&r)?;
         // The keys of the IPC-only bench before issue 10, kept for scripts.
-        if let (Some(a), Some(b)) = (r.get(Backend::Ipc, 1), r.get(Backend::Ipc, 2)) {
+        if let (Some(a), Some(b)) = (r.get(PoolVia::Ipc, 1), r.get(PoolVia::Ipc, 2)) {
             v["iteration_s_1_worker"] = a.iteration_s.median.into();
             v["iteration_s_2_workers"] = b.iteration_s.median.into();
             v["steps_per_s_1_worker"] = a.steps_per_s.into();
