@@ -6,6 +6,8 @@
 //! - [`policy`]: the linear policy `a = θ · normalize(o)`, the normalizer, the action scaling.
 //! - [`policy_file`]: the JSON policy file (θ, normalizer, gait, scaling, provenance).
 //! - [`controller`]: sensor sample → 12 joint targets, every control step, allocation-free.
+//! - [`endpoint`]: the controller as the policy endpoint of the one episode loop
+//!   ([`shared_types::episode::run_episode`]).
 //! - [`latency`]: the real-time loop's allocation-free latency histogram.
 //! - [`bench`](mod@bench): round-trip latency over iceoryx2 and the Unix-socket baseline
 //!   (`policy-runtime bench`).
@@ -14,6 +16,7 @@
 
 pub mod bench;
 pub mod controller;
+pub mod endpoint;
 pub mod gait;
 pub mod ik;
 pub mod latency;

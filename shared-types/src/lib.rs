@@ -7,6 +7,8 @@
 //! - [`config`]: the simulation configuration (serde, unknown fields refused).
 //! - [`scenario`]: what an episode's world is (terrain, disturbances, randomized dynamics).
 //! - [`sample`]: one control step's sensor reading as the controller sees it.
+//! - [`episode`]: what an episode is and ends as, the sim's and the policy's endpoints, and the
+//!   one episode loop ([`episode::run_episode`]) every path runs.
 //! - [`hash`]: the bit-exact state hash used by every determinism check.
 //! - [`seed`]: how every random stream is derived from a base seed and an index path.
 //! - [`observation`]: the policy's three observation spaces (paper §IV).
@@ -18,6 +20,7 @@
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod config;
+pub mod episode;
 pub mod hash;
 pub mod kinematics;
 pub mod observation;

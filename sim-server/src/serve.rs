@@ -15,6 +15,10 @@
 //! A `stats` request during an episode is answered without disturbing it; a `reset` or
 //! `shutdown` aborts the running episode.
 //!
+//! Every episode is one run of the one episode loop ([`run_episode`]) with the [`Sim`] as
+//! the sim endpoint and the policy side over iceoryx2 (`RemotePolicy`) as the policy
+//! endpoint: the trainer's `--via inproc` runs the same loop with the controller in its place.
+//!
 //! **Self-driving** ([`ServeOptions::drive`]): the service starts its own episodes — episode
 //! `i` on the given terrain with seed `seed + i` — each as soon as a policy side is attached,
 //! logs one line per episode and returns after the last. That is how `sim-server serve` and a
@@ -27,6 +31,11 @@
 
 use crate::sim::Sim;
 use quadsim_ipc::{stop, ControlCall, CreateError, RespondError, SimSide, WaitError, WaitMode};
+use shared_types::episode::{
+    run_episode, EpisodeError, EpisodeResult, EpisodeSpec, EpisodeTracker, EpisodeView,
+    PolicyEndpoint,
+};
+use shared_types::sample::SensorSample;
 use shared_types::wire::{
     Control, ControlErrorCode, ControlKind, ControlResponse, Done, EpisodeStatsWire,
 };
@@ -158,11 +167,11 @@ pub struct ServeSummary {
     pub stopped_by: Option<i32>,
 }
 
-/// How an episode loop ended.
+/// How a served episode ended, for the main loop.
 // One value per episode, not per step, and moved once: boxing the call would buy nothing.
 #[allow(clippy::large_enum_variant)]
 enum EpisodeExit {
-    /// The episode ended (horizon, fall, peer lost).
+    /// The episode ended (horizon, fall, peer lost, refused scenario).
     Ended,
     /// A control request other than `stats` arrived: the main loop handles it.
     Call(ControlCall),
@@ -170,11 +179,50 @@ enum EpisodeExit {
     Stopped(i32),
 }
 
-struct Service<'a> {
-    sim: &'a mut Sim,
+/// Why the policy endpoint ended an episode before the sim did.
+#[derive(thiserror::Error)]
+enum Cut {
+    /// The policy side is gone or silent; `attached` says whether it was there for this
+    /// episode (and so waits for a final observation).
+    #[error("the policy side was lost")]
+    PeerLost { attached: bool },
+    /// A stop signal arrived.
+    #[error("stopped by {}", stop::signal_name(*signal))]
+    Stopped { signal: i32, attached: bool },
+    /// A control request other than `stats` arrived (boxed: it is rare, and the per-step
+    /// result stays small).
+    #[error("a control request arrived")]
+    Call(Box<ControlCall>),
+    /// The service itself failed.
+    #[error(transparent)]
+    Serve(#[from] ServeError),
+}
+
+impl std::fmt::Debug for Cut {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Cut::PeerLost { attached } => write!(f, "PeerLost {{ attached: {attached} }}"),
+            Cut::Stopped { signal, attached } => {
+                write!(f, "Stopped {{ signal: {signal}, attached: {attached} }}")
+            }
+            Cut::Call(c) => write!(f, "Call({:?})", c.request()),
+            Cut::Serve(e) => write!(f, "Serve({e:?})"),
+        }
+    }
+}
+
+/// The policy side of this instance over iceoryx2: the policy endpoint of the sim-server's
+/// episode loop. Each [`PolicyEndpoint::act`] publishes the sample as an observation and waits
+/// for the action of its `(episode, step)`, lockstep or on the realtime clock; `stats`
+/// requests that arrive meanwhile are answered in place.
+struct RemotePolicy<'a> {
     side: SimSide,
     opts: &'a ServeOptions,
+    log: &'a mut dyn FnMut(&str),
+    /// The reset request to answer once the sim is reset (none when self-driving).
+    reset_call: Option<ControlCall>,
     episode: u64,
+    /// The current or last episode's statistics, as of its last sample.
     stats: EpisodeStatsWire,
     started: Instant,
     summary: ServeSummary,
@@ -182,6 +230,224 @@ struct Service<'a> {
     counters_at_start: quadsim_ipc::Counters,
     /// Base x at the episode's start (for the self-driving log line).
     start_x: f64,
+    /// Realtime: the targets the servos get, and the end of the current period.
+    held: HeldTarget,
+    next_tick: Instant,
+}
+
+impl RemotePolicy<'_> {
+    fn log(&mut self, line: &str) {
+        (self.log)(line);
+    }
+
+    /// The statistics as a `stats` answer gives them, with the sim's `state_hash` now.
+    fn stats_now(&self, state_hash: u64) -> EpisodeStatsWire {
+        let c = self.side.counters();
+        let mut st = self.stats;
+        st.refused_samples = c.refused_samples - self.counters_at_start.refused_samples;
+        st.stale_samples = c.stale_samples - self.counters_at_start.stale_samples;
+        st.wall_time_s = if self.episode > 0 {
+            self.started.elapsed().as_secs_f64()
+        } else {
+            0.0
+        };
+        st.state_hash = state_hash;
+        st
+    }
+
+    /// Takes the episode's totals from the loop's tracker (keeping this side's counts).
+    fn snapshot(&mut self, tracker: &EpisodeTracker) {
+        self.stats = EpisodeStatsWire {
+            episode: self.episode,
+            deadline_misses: self.stats.deadline_misses,
+            ..tracker.stats()
+        };
+    }
+
+    /// Publishes `sensor` as the observation of this episode with `done`.
+    fn publish(&mut self, sensor: &SensorSample, done: Done) -> Result<(), ServeError> {
+        let episode = self.episode;
+        self.side.publish_observation(|o| {
+            o.episode = episode;
+            o.step = sensor.step;
+            o.done = done.code();
+            o.sensor = *sensor;
+        })?;
+        Ok(())
+    }
+
+    /// Marks the episode ended with `done` and tells the policy side with a final observation
+    /// of `sensor`.
+    fn end_for_peer(&mut self, sensor: &SensorSample, done: Done) -> Result<(), ServeError> {
+        self.stats.done = done.code();
+        self.publish(sensor, done)
+    }
+
+    /// Answers control calls that arrived mid-episode: `stats` is served in place (the episode
+    /// goes on); anything else ends the episode and is handed back.
+    fn interrupt(&mut self, sim: &Sim) -> Result<(), Cut> {
+        while let Some(call) = self.side.poll_control().map_err(ServeError::from)? {
+            if matches!(call.decode(), Ok(Control::Stats)) {
+                let st = self.stats_now(sim.state_hash());
+                let r = ControlResponse::ok(ControlKind::Stats, self.episode, st);
+                self.side.respond(call, &r).map_err(ServeError::from)?;
+            } else {
+                self.stats.done = Done::Aborted.code();
+                return Err(Cut::Call(Box::new(call)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Lockstep: the action of exactly `step`, however long it takes up to the peer timeout.
+    fn lockstep(&mut self, step: u64, sim: &Sim) -> Result<[f64; NUM_JOINTS], Cut> {
+        loop {
+            match self
+                .side
+                .wait_action(self.episode, step, self.opts.peer_timeout, self.opts.wait)
+            {
+                Ok(action) => return Ok(action.q_target),
+                Err(WaitError::Stopped { signal, .. }) => {
+                    return Err(Cut::Stopped {
+                        signal,
+                        attached: true,
+                    })
+                }
+                Err(WaitError::Refused { source, .. }) => {
+                    let line = format!(
+                        "episode {} step {step}: refused action: {source}",
+                        self.episode
+                    );
+                    self.log(&line);
+                }
+                Err(WaitError::ControlPending { .. }) => self.interrupt(sim)?,
+                Err(e @ (WaitError::Timeout { .. } | WaitError::PeerGone { .. })) => {
+                    let line = format!("episode {} step {step}: peer lost: {e}", self.episode);
+                    self.log(&line);
+                    self.summary.peer_lost += 1;
+                    return Err(Cut::PeerLost { attached: true });
+                }
+                Err(e) => return Err(ServeError::from(e).into()),
+            }
+        }
+    }
+
+    /// Realtime: whatever action arrived by the end of this period (or the held one), then
+    /// sleeps to the period's end.
+    fn realtime(&mut self, step: u64, sim: &Sim) -> Result<[f64; NUM_JOINTS], Cut> {
+        loop {
+            let budget = self.next_tick.saturating_duration_since(Instant::now());
+            match self
+                .side
+                .wait_action(self.episode, step, budget, self.opts.wait)
+            {
+                Ok(action) => {
+                    self.held.action(action.q_target);
+                    break;
+                }
+                Err(WaitError::Refused { .. }) => continue,
+                Err(WaitError::Stopped { signal, .. }) => {
+                    return Err(Cut::Stopped {
+                        signal,
+                        attached: true,
+                    })
+                }
+                Err(WaitError::ControlPending { .. }) => self.interrupt(sim)?,
+                Err(WaitError::Timeout { .. } | WaitError::PeerGone { .. }) => {
+                    self.stats.deadline_misses += 1;
+                    self.summary.deadline_misses += 1;
+                    if self.held.miss() {
+                        let line = format!(
+                            "episode {}: {} deadline misses in a row, holding the standing pose",
+                            self.episode,
+                            self.held.misses_in_a_row()
+                        );
+                        self.log(&line);
+                    }
+                    break;
+                }
+                Err(e) => return Err(ServeError::from(e).into()),
+            }
+        }
+        let now = Instant::now();
+        if now < self.next_tick {
+            std::thread::sleep(self.next_tick - now);
+        }
+        self.next_tick += Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
+        Ok(*self.held.target())
+    }
+}
+
+impl PolicyEndpoint<Sim> for RemotePolicy<'_> {
+    type Error = Cut;
+
+    /// Counts the episode, answers its reset request and waits for the policy side: the
+    /// step-0 observation reaches only subscribers that exist when it is sent.
+    fn begin(&mut self, episode: &EpisodeView<'_, Sim>) -> Result<(), Cut> {
+        self.episode += 1;
+        self.summary.episodes += 1;
+        self.started = Instant::now();
+        self.counters_at_start = self.side.counters();
+        let first = episode.tracker.last();
+        self.start_x = first.truth.base_pos_f_world[0];
+        self.stats = EpisodeStatsWire::default();
+        self.snapshot(episode.tracker);
+        if let Some(call) = self.reset_call.take() {
+            let st = self.stats_now(episode.sim.state_hash());
+            let r = ControlResponse::ok(ControlKind::Reset, self.episode, st);
+            self.side.respond(call, &r).map_err(ServeError::from)?;
+        }
+        match self.side.wait_policy(self.opts.peer_timeout) {
+            Ok(()) => {}
+            Err(WaitError::Stopped { signal, .. }) => {
+                self.stats.done = Done::Aborted.code();
+                return Err(Cut::Stopped {
+                    signal,
+                    attached: false,
+                });
+            }
+            Err(e) => {
+                let line = format!("episode {}: no policy side: {e}", self.episode);
+                self.log(&line);
+                self.stats.done = Done::PeerLost.code();
+                self.summary.peer_lost += 1;
+                return Err(Cut::PeerLost { attached: false });
+            }
+        }
+        let period = Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
+        self.held = HeldTarget::new(episode.sim.stand_targets());
+        self.next_tick = Instant::now() + period;
+        Ok(())
+    }
+
+    fn act(
+        &mut self,
+        sample: &SensorSample,
+        episode: &EpisodeView<'_, Sim>,
+    ) -> Result<[f64; NUM_JOINTS], Cut> {
+        self.snapshot(episode.tracker);
+        self.publish(sample, Done::Running)?;
+        match self.opts.pacing {
+            Pacing::Lockstep => self.lockstep(sample.step, episode.sim),
+            Pacing::Realtime => self.realtime(sample.step, episode.sim),
+        }
+    }
+
+    /// Tells the policy side how the episode ended, with its last observation.
+    fn finish(
+        &mut self,
+        episode: &EpisodeView<'_, Sim>,
+        result: &EpisodeResult,
+    ) -> Result<(), Cut> {
+        self.snapshot(episode.tracker);
+        self.publish(episode.tracker.last(), result.end.done())?;
+        Ok(())
+    }
+}
+
+struct Service<'a> {
+    sim: &'a mut Sim,
+    remote: RemotePolicy<'a>,
 }
 
 /// Runs the service until a shutdown request, a stop signal, or (self-driving) the last
@@ -192,85 +458,98 @@ pub fn serve(
     mut log: impl FnMut(&str),
 ) -> Result<ServeSummary, ServeError> {
     let side = SimSide::create(&opts.instance)?;
+    let stand = sim.stand_targets();
     let mut s = Service {
         sim,
-        side,
-        opts,
-        episode: 0,
-        stats: EpisodeStatsWire::default(),
-        started: Instant::now(),
-        summary: ServeSummary::default(),
-        counters_at_start: Default::default(),
-        start_x: 0.0,
+        remote: RemotePolicy {
+            side,
+            opts,
+            log: &mut log,
+            reset_call: None,
+            episode: 0,
+            stats: EpisodeStatsWire::default(),
+            started: Instant::now(),
+            summary: ServeSummary::default(),
+            counters_at_start: Default::default(),
+            start_x: 0.0,
+            held: HeldTarget::new(stand),
+            next_tick: Instant::now(),
+        },
     };
-    log(&format!(
+    let line = format!(
         "serving instance '{}' ({:?}, pid {})",
         opts.instance,
         opts.pacing,
         std::process::id()
-    ));
+    );
+    s.remote.log(&line);
     let mut pending: Option<ControlCall> = None;
     let mut driven = 0u64;
     loop {
         if let Some(signal) = stop::stop_signal() {
-            s.summary.stopped_by = Some(signal);
-            return Ok(s.summary);
+            s.remote.summary.stopped_by = Some(signal);
+            return Ok(s.remote.summary);
         }
         let call = match pending.take() {
             Some(c) => c,
             None => {
                 if let Some(d) = &opts.drive {
                     if driven >= d.episodes {
-                        log(&format!("{driven} episodes driven; done"));
-                        return Ok(s.summary);
+                        s.remote.log(&format!("{driven} episodes driven; done"));
+                        return Ok(s.remote.summary);
                     }
                     // Serve what came in meanwhile (stats, shutdown) before the next episode.
-                    if let Some(c) = s.side.poll_control()? {
+                    if let Some(c) = s.remote.side.poll_control()? {
                         pending = Some(c);
                         continue;
                     }
-                    match s.side.wait_policy(d.attach_timeout) {
+                    match s.remote.side.wait_policy(d.attach_timeout) {
                         Ok(()) => {}
                         Err(WaitError::Stopped { signal, .. }) => {
-                            s.summary.stopped_by = Some(signal);
-                            return Ok(s.summary);
+                            s.remote.summary.stopped_by = Some(signal);
+                            return Ok(s.remote.summary);
                         }
                         Err(e) => {
-                            log(&format!("no policy side attached: {e}"));
+                            s.remote.log(&format!("no policy side attached: {e}"));
                             return Err(e.into());
                         }
                     }
                     let seed = d.seed.wrapping_add(driven);
                     driven += 1;
-                    match s.run_episode(seed, d.scenario, d.horizon_steps, None, &mut log)? {
+                    match s.run_episode(seed, d.scenario, d.horizon_steps, None)? {
                         EpisodeExit::Ended => {
-                            let st = s.stats_now();
-                            log(&format!(
+                            let st = s.remote.stats;
+                            let line = format!(
                                 "episode {} ({}, seed {seed}): {} steps, {}, {:+.3} m, return/step {:+.4}, {} deadline misses, state hash {}",
-                                s.episode,
+                                s.remote.episode,
                                 d.scenario.terrain,
                                 st.steps,
                                 done_name(st.done),
-                                st.base_pos_f_world[0] - s.start_x,
+                                st.base_pos_f_world[0] - s.remote.start_x,
                                 if st.steps > 0 { st.total_reward / st.steps as f64 } else { 0.0 },
                                 st.deadline_misses,
-                                shared_types::hash::hex(st.state_hash),
-                            ));
+                                shared_types::hash::hex(s.sim.state_hash()),
+                            );
+                            s.remote.log(&line);
                         }
                         EpisodeExit::Call(c) => pending = Some(c),
                         EpisodeExit::Stopped(signal) => {
-                            s.summary.stopped_by = Some(signal);
-                            return Ok(s.summary);
+                            s.remote.summary.stopped_by = Some(signal);
+                            return Ok(s.remote.summary);
                         }
                     }
                     continue;
                 }
-                match s.side.wait_control(Duration::from_secs(3600), opts.wait) {
+                match s
+                    .remote
+                    .side
+                    .wait_control(Duration::from_secs(3600), opts.wait)
+                {
                     Ok(c) => c,
                     Err(WaitError::Timeout { .. }) => continue,
                     Err(WaitError::Stopped { signal, .. }) => {
-                        s.summary.stopped_by = Some(signal);
-                        return Ok(s.summary);
+                        s.remote.summary.stopped_by = Some(signal);
+                        return Ok(s.remote.summary);
                     }
                     Err(e) => return Err(e.into()),
                 }
@@ -279,32 +558,31 @@ pub fn serve(
         match call.decode() {
             Err(e) => {
                 let kind = call.request().kind;
-                log(&format!("refused control request: {e}"));
-                s.side.respond(
-                    call,
-                    &ControlResponse::refused(kind, e.control_error(), s.episode, s.stats_now()),
-                )?;
+                s.remote.log(&format!("refused control request: {e}"));
+                let r =
+                    ControlResponse::refused(kind, e.control_error(), s.remote.episode, s.stats());
+                s.remote.side.respond(call, &r)?;
             }
             Ok(Control::Stats) => {
-                let r = ControlResponse::ok(ControlKind::Stats, s.episode, s.stats_now());
-                s.side.respond(call, &r)?;
+                let r = ControlResponse::ok(ControlKind::Stats, s.remote.episode, s.stats());
+                s.remote.side.respond(call, &r)?;
             }
             Ok(Control::Shutdown) => {
-                let r = ControlResponse::ok(ControlKind::Shutdown, s.episode, s.stats_now());
-                s.side.respond(call, &r)?;
-                log("shutdown requested");
-                return Ok(s.summary);
+                let r = ControlResponse::ok(ControlKind::Shutdown, s.remote.episode, s.stats());
+                s.remote.side.respond(call, &r)?;
+                s.remote.log("shutdown requested");
+                return Ok(s.remote.summary);
             }
             Ok(Control::Reset {
                 seed,
                 scenario,
                 horizon_steps,
-            }) => match s.run_episode(seed, scenario, horizon_steps, Some(call), &mut log)? {
+            }) => match s.run_episode(seed, scenario, horizon_steps, Some(call))? {
                 EpisodeExit::Ended => {}
                 EpisodeExit::Call(c) => pending = Some(c),
                 EpisodeExit::Stopped(signal) => {
-                    s.summary.stopped_by = Some(signal);
-                    return Ok(s.summary);
+                    s.remote.summary.stopped_by = Some(signal);
+                    return Ok(s.remote.summary);
                 }
             },
         }
@@ -331,254 +609,86 @@ fn check_scenario(s: &shared_types::scenario::Scenario) -> Result<(), String> {
 }
 
 impl Service<'_> {
-    /// Resets the sim and runs one episode; `call` is the reset request to answer (none when
-    /// self-driving).
+    /// The statistics of the current or last episode, with the sim's state hash now.
+    fn stats(&self) -> EpisodeStatsWire {
+        self.remote.stats_now(self.sim.state_hash())
+    }
+
+    /// Resets the sim and runs one episode over the one episode loop, with the policy side as
+    /// its policy endpoint; `call` is the reset request to answer (none when self-driving).
+    /// A wire horizon of 0 means "until a fall".
     fn run_episode(
         &mut self,
         seed: u64,
         scenario: shared_types::scenario::Scenario,
         horizon_steps: u64,
         call: Option<ControlCall>,
-        log: &mut impl FnMut(&str),
     ) -> Result<EpisodeExit, ServeError> {
         if let Err(reason) = check_scenario(&scenario) {
-            log(&format!("refused reset: {reason}"));
+            self.remote.log(&format!("refused reset: {reason}"));
             if let Some(call) = call {
                 let r = ControlResponse::refused(
                     call.request().kind,
                     ControlErrorCode::InvalidScenario,
-                    self.episode,
-                    self.stats_now(),
+                    self.remote.episode,
+                    self.stats(),
                 );
-                self.side.respond(call, &r)?;
+                self.remote.side.respond(call, &r)?;
             }
             return Ok(EpisodeExit::Ended);
         }
-        let first = *self.sim.reset(&scenario, seed);
-        self.episode += 1;
-        self.summary.episodes += 1;
-        self.started = Instant::now();
-        self.counters_at_start = self.side.counters();
-        self.start_x = first.truth.base_pos_f_world[0];
-        self.stats = EpisodeStatsWire {
-            episode: self.episode,
-            base_pos_f_world: first.truth.base_pos_f_world,
-            ..EpisodeStatsWire::default()
-        };
-        if let Some(call) = call {
-            let r = ControlResponse::ok(ControlKind::Reset, self.episode, self.stats_now());
-            self.side.respond(call, &r)?;
-        }
-        // The step-0 observation reaches only subscribers that exist when it is sent: wait for
-        // the policy side to be there.
-        match self.side.wait_policy(self.opts.peer_timeout) {
-            Ok(()) => {}
-            Err(WaitError::Stopped { signal, .. }) => {
-                self.stats.done = Done::Aborted.code();
-                return Ok(EpisodeExit::Stopped(signal));
-            }
-            Err(e) => {
-                log(&format!("episode {}: no policy side: {e}", self.episode));
-                self.stats.done = Done::PeerLost.code();
-                self.summary.peer_lost += 1;
-                return Ok(EpisodeExit::Ended);
-            }
-        }
-        let episode = self.episode;
-        self.side.publish_observation(|o| {
-            o.episode = episode;
-            o.step = 0;
-            o.sensor = first;
-        })?;
-        let exit = match self.opts.pacing {
-            Pacing::Lockstep => self.lockstep(horizon_steps, log)?,
-            Pacing::Realtime => self.realtime(horizon_steps, log)?,
-        };
-        if let EpisodeExit::Stopped(signal) = exit {
-            log(&format!(
-                "episode {}: abandoned at step {} ({})",
-                self.episode,
-                self.stats.steps,
-                stop::signal_name(signal)
-            ));
-            self.end_for_peer(Done::Aborted)?;
-        }
-        Ok(exit)
-    }
-
-    /// Marks the episode ended with `done` and tells the policy side with a final observation.
-    fn end_for_peer(&mut self, done: Done) -> Result<(), ServeError> {
-        self.stats.done = done.code();
-        let (episode, sensor) = (self.episode, *self.sim.sample());
-        self.side.publish_observation(|o| {
-            o.episode = episode;
-            o.step = sensor.step;
-            o.done = done.code();
-            o.sensor = sensor;
-        })?;
-        Ok(())
-    }
-
-    fn stats_now(&self) -> EpisodeStatsWire {
-        let c = self.side.counters();
-        let mut st = self.stats;
-        st.refused_samples = c.refused_samples - self.counters_at_start.refused_samples;
-        st.stale_samples = c.stale_samples - self.counters_at_start.stale_samples;
-        st.wall_time_s = if self.episode > 0 {
-            self.started.elapsed().as_secs_f64()
-        } else {
-            0.0
-        };
-        st.state_hash = self.sim.state_hash();
-        st
-    }
-
-    /// Steps with `q_target`, updates the stats and publishes the next observation; returns
-    /// the episode's end, if this step ended it.
-    fn advance(
-        &mut self,
-        q_target: &[f64; NUM_JOINTS],
-        horizon: u64,
-    ) -> Result<Option<Done>, ServeError> {
-        // Targets were checked finite on receipt (`ActionSample::admit`); a refusal here would
-        // be the sim's own limit check, reported as an aborted episode rather than a panic.
-        let sample = match self.sim.step(q_target) {
-            Ok(s) => *s,
-            Err(_) => return Ok(Some(Done::Aborted)),
-        };
-        self.stats.steps = sample.step;
-        self.stats.total_reward += sample.reward;
-        self.stats.last_reward = sample.reward;
-        self.stats.base_pos_f_world = sample.truth.base_pos_f_world;
-        self.stats.clipped_targets += u64::from(sample.clipped_targets);
-        self.summary.steps += 1;
-        let done = if sample.has_fallen() {
-            Done::Fallen
-        } else if horizon > 0 && sample.step >= horizon {
-            Done::Horizon
-        } else {
-            Done::Running
-        };
-        let episode = self.episode;
-        self.side.publish_observation(|o| {
-            o.episode = episode;
-            o.step = sample.step;
-            o.done = done.code();
-            o.sensor = sample;
-        })?;
-        if done.is_terminal() {
-            self.stats.done = done.code();
-            Ok(Some(done))
-        } else {
-            Ok(None)
-        }
-    }
-
-    /// Answers a control call that arrived mid-episode: `stats` is served in place (the episode
-    /// goes on); anything else ends the episode and is handed back to the main loop.
-    fn interrupt(&mut self) -> Result<Option<ControlCall>, ServeError> {
-        while let Some(call) = self.side.poll_control()? {
-            if matches!(call.decode(), Ok(Control::Stats)) {
-                let r = ControlResponse::ok(ControlKind::Stats, self.episode, self.stats_now());
-                self.side.respond(call, &r)?;
+        self.remote.reset_call = call;
+        let spec = EpisodeSpec {
+            scenario,
+            seed,
+            horizon_steps: if horizon_steps == 0 {
+                u64::MAX
             } else {
-                self.stats.done = Done::Aborted.code();
-                return Ok(Some(call));
-            }
-        }
-        Ok(None)
-    }
-
-    fn lockstep(
-        &mut self,
-        horizon: u64,
-        log: &mut impl FnMut(&str),
-    ) -> Result<EpisodeExit, ServeError> {
-        let mut step = 0u64;
-        loop {
-            match self
-                .side
-                .wait_action(self.episode, step, self.opts.peer_timeout, self.opts.wait)
-            {
-                Ok(action) => {
-                    if self.advance(&action.q_target, horizon)?.is_some() {
-                        return Ok(EpisodeExit::Ended);
+                horizon_steps
+            },
+            stop_at_distance_m: None,
+        };
+        let outcome = run_episode(&mut *self.sim, &mut self.remote, &spec, |_, _| {});
+        let exit = match outcome {
+            Ok(_) => EpisodeExit::Ended,
+            Err(EpisodeError::Policy { source, .. }) => match source {
+                Cut::PeerLost { attached } => {
+                    if attached {
+                        self.remote
+                            .end_for_peer(self.sim.sample(), Done::PeerLost)?;
                     }
-                    step += 1;
+                    EpisodeExit::Ended
                 }
-                Err(WaitError::Stopped { signal, .. }) => return Ok(EpisodeExit::Stopped(signal)),
-                Err(WaitError::Refused { source, .. }) => {
-                    log(&format!(
-                        "episode {} step {step}: refused action: {source}",
-                        self.episode
-                    ));
-                }
-                Err(WaitError::ControlPending { .. }) => {
-                    if let Some(call) = self.interrupt()? {
-                        return Ok(EpisodeExit::Call(call));
+                Cut::Stopped { signal, attached } => {
+                    if attached {
+                        let line = format!(
+                            "episode {}: abandoned at step {} ({})",
+                            self.remote.episode,
+                            self.remote.stats.steps,
+                            stop::signal_name(signal)
+                        );
+                        self.remote.log(&line);
+                        self.remote.end_for_peer(self.sim.sample(), Done::Aborted)?;
                     }
+                    EpisodeExit::Stopped(signal)
                 }
-                Err(e @ (WaitError::Timeout { .. } | WaitError::PeerGone { .. })) => {
-                    log(&format!(
-                        "episode {} step {step}: peer lost: {e}",
-                        self.episode
-                    ));
-                    self.summary.peer_lost += 1;
-                    self.end_for_peer(Done::PeerLost)?;
-                    return Ok(EpisodeExit::Ended);
-                }
-                Err(e) => return Err(e.into()),
+                Cut::Call(call) => EpisodeExit::Call(*call),
+                Cut::Serve(e) => return Err(e),
+            },
+            // Targets were checked finite on receipt (`ActionSample::admit`); a refusal here
+            // would be the sim's own limit check, reported as an aborted episode, not a panic.
+            Err(EpisodeError::Sim { step, source }) => {
+                let line = format!(
+                    "episode {} step {step}: the sim refused the targets: {source}",
+                    self.remote.episode
+                );
+                self.remote.log(&line);
+                self.remote.end_for_peer(self.sim.sample(), Done::Aborted)?;
+                EpisodeExit::Ended
             }
-        }
-    }
-
-    fn realtime(
-        &mut self,
-        horizon: u64,
-        log: &mut impl FnMut(&str),
-    ) -> Result<EpisodeExit, ServeError> {
-        let period = Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
-        let mut held = HeldTarget::new(self.sim.stand_targets());
-        let mut next = Instant::now() + period;
-        let mut step = 0u64;
-        loop {
-            let budget = next.saturating_duration_since(Instant::now());
-            match self
-                .side
-                .wait_action(self.episode, step, budget, self.opts.wait)
-            {
-                Ok(action) => held.action(action.q_target),
-                Err(WaitError::Refused { .. }) => continue,
-                Err(WaitError::Stopped { signal, .. }) => return Ok(EpisodeExit::Stopped(signal)),
-                Err(WaitError::ControlPending { .. }) => {
-                    if let Some(call) = self.interrupt()? {
-                        return Ok(EpisodeExit::Call(call));
-                    }
-                    continue;
-                }
-                Err(WaitError::Timeout { .. } | WaitError::PeerGone { .. }) => {
-                    self.stats.deadline_misses += 1;
-                    self.summary.deadline_misses += 1;
-                    if held.miss() {
-                        log(&format!(
-                            "episode {}: {} deadline misses in a row, holding the standing pose",
-                            self.episode,
-                            held.misses_in_a_row()
-                        ));
-                    }
-                }
-                Err(e) => return Err(e.into()),
-            }
-            let now = Instant::now();
-            if now < next {
-                std::thread::sleep(next - now);
-            }
-            next += period;
-            if self.advance(held.target(), horizon)?.is_some() {
-                return Ok(EpisodeExit::Ended);
-            }
-            step += 1;
-        }
+        };
+        self.remote.summary.steps += self.remote.stats.steps;
+        Ok(exit)
     }
 }
 

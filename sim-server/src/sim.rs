@@ -36,6 +36,7 @@ use rand::RngExt;
 use rapier3d::math::Vector;
 use rapier3d::prelude::*;
 use shared_types::config::{ConfigError, GrfMode, SimConfig};
+use shared_types::episode::{EpisodeSpec, SimEndpoint};
 use shared_types::hash::StateHasher;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::robot::RobotDescription;
@@ -411,6 +412,28 @@ impl Sim {
     /// The physics world (read-only), for diagnostics.
     pub fn world(&self) -> &PhysicsWorld {
         &self.world
+    }
+}
+
+/// The sim in this process as a [`SimEndpoint`]: `--via inproc`, and the sim-server's side of
+/// `--via ipc` and `--via runtime`.
+impl SimEndpoint for Sim {
+    type Error = StepError;
+
+    fn reset(&mut self, spec: &EpisodeSpec) -> Result<SensorSample, StepError> {
+        Ok(*Sim::reset(self, &spec.scenario, spec.seed))
+    }
+
+    fn step(
+        &mut self,
+        _last: &SensorSample,
+        q_target: &[f64; NUM_JOINTS],
+    ) -> Result<SensorSample, StepError> {
+        Sim::step(self, q_target).copied()
+    }
+
+    fn state_hash(&mut self) -> Result<u64, StepError> {
+        Ok(Sim::state_hash(self))
     }
 }
 

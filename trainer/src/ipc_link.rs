@@ -1,9 +1,9 @@
 //! `--via ipc`: the sim in a `sim-server serve` process, reached over iceoryx2 through this
-//! process's [`PolicySide`]; an [`IpcLink`] is the [`SimLink`] that [`run_episode`] drives.
+//! process's [`PolicySide`]; an [`IpcLink`] is the [`SimEndpoint`] that [`run_episode`] drives.
 //!
 //! [`run_episode`]: crate::rollout::run_episode
 
-use crate::rollout::{EpisodeSpec, SimLink};
+use crate::rollout::{EpisodeSpec, SimEndpoint};
 use quadsim_ipc::{PolicySide, PublishError, RequestError, WaitError, WaitMode};
 use shared_types::sample::SensorSample;
 use shared_types::wire::{ControlRequest, ControlResponse, Done, ObservationSample};
@@ -95,7 +95,7 @@ pub(crate) fn reset_sim(
     }
 }
 
-/// A sim-server behind `side`, as a [`SimLink`].
+/// A sim-server behind `side`, as a [`SimEndpoint`].
 pub struct IpcLink<'a> {
     side: &'a mut PolicySide,
     mode: WaitMode,
@@ -129,7 +129,7 @@ impl<'a> IpcLink<'a> {
     }
 }
 
-impl SimLink for IpcLink<'_> {
+impl SimEndpoint for IpcLink<'_> {
     type Error = IpcLinkError;
 
     fn reset(&mut self, spec: &EpisodeSpec) -> Result<SensorSample, IpcLinkError> {

@@ -1,7 +1,8 @@
 //! Training and evaluation of the paper's linear policies.
 //!
-//! - [`rollout`]: one episode over any [`rollout::SimLink`]: the one episode loop.
-//! - [`ipc_link`]: the sim in a sim-server process over iceoryx2, as a `SimLink`.
+//! - [`rollout`]: one episode with the in-process controller over any
+//!   [`rollout::SimEndpoint`] (the loop itself is `shared_types::episode::run_episode`).
+//! - [`ipc_link`]: the sim in a sim-server process over iceoryx2, as a `SimEndpoint`.
 //! - [`runtime`]: the sim and the controller both in other processes (`--via runtime`).
 //! - [`ars`]: Augmented Random Search V2-t: noise, update, normalizer merge, seeds.
 //! - [`pool`]: rollout workers; batches in, outcomes out in task order; in-process threads.

@@ -438,111 +438,84 @@ pub fn survival_text(rows: &[(&str, &SurvivalTable)], unit: &str) -> Result<Stri
     Ok(finish_lines(lines))
 }
 
-/// A GitHub-flavoured Markdown table: a header row, a `|---|` rule, then the rows.
+/// A GitHub-flavoured Markdown table: a header row, a `|---|` rule, then the rows, columns
+/// padded to their widest cell (rendered by `comfy-table`).
 ///
 /// Rows may have fewer cells than there are headers (e.g. a "Resultant" row spanning the
 /// table, as in Tables I–II); every line is padded with empty cells to the widest of the
 /// headers and rows. `|` in a cell is escaped as `\|`, line breaks become spaces.
 pub fn markdown_table<H: AsRef<str>, C: AsRef<str>>(headers: &[H], rows: &[Vec<C>]) -> String {
-    let columns = rows
-        .iter()
-        .map(Vec::len)
-        .chain([headers.len()])
-        .max()
-        .unwrap_or(0);
     let escape = |cell: &str| cell.replace('|', "\\|").replace(['\r', '\n'], " ");
-    let render = |cells: Vec<String>| {
-        let mut line = String::from("|");
-        for i in 0..columns {
-            let cell = cells.get(i).map(String::as_str).unwrap_or("");
-            if cell.is_empty() {
-                line.push_str(" |");
-            } else {
-                let _ = write!(line, " {cell} |");
-            }
-        }
-        line
-    };
-    let mut lines = Vec::with_capacity(rows.len() + 2);
-    lines.push(render(headers.iter().map(|h| escape(h.as_ref())).collect()));
-    lines.push(format!("|{}", "---|".repeat(columns)));
-    for row in rows {
-        lines.push(render(row.iter().map(|c| escape(c.as_ref())).collect()));
+    let mut t = new_table(comfy_table::presets::ASCII_MARKDOWN, headers, rows, escape);
+    for column in t.column_iter_mut() {
+        column.set_padding((1, 1));
     }
-    finish_lines(lines)
+    render(&mut t)
 }
 
 /// A plain-text table for a terminal: columns separated by ` | `, a `-+-` rule under the
-/// header, the first column left-aligned and the others right-aligned (numbers line up).
+/// header, the first column left-aligned and the others right-aligned (numbers line up);
+/// rendered by `comfy-table`.
 ///
 /// Short rows are padded with empty cells as in [`markdown_table`]; widths count characters,
 /// not bytes (`°`, `θ` are one column). Lines end with `\n` and carry no trailing spaces.
 pub fn text_table<H: AsRef<str>, C: AsRef<str>>(headers: &[H], rows: &[Vec<C>]) -> String {
+    // Only the header rule and the inner vertical lines: `-` with `+` where they cross, `|`.
+    const RULED: &str = "     -+ |          ";
+    let mut t = new_table(RULED, headers, rows, str::to_string);
+    let last = t.column_count().saturating_sub(1);
+    for (i, column) in t.column_iter_mut().enumerate() {
+        column.set_padding((u16::from(i > 0), u16::from(i < last)));
+        if i > 0 {
+            column.set_cell_alignment(comfy_table::CellAlignment::Right);
+        }
+    }
+    render(&mut t)
+}
+
+/// A table of `headers` and `rows` (cells through `cell`) in the style `preset`, never
+/// wrapped, whatever the terminal.
+fn new_table<H: AsRef<str>, C: AsRef<str>>(
+    preset: &str,
+    headers: &[H],
+    rows: &[Vec<C>],
+    cell: impl Fn(&str) -> String,
+) -> comfy_table::Table {
     let columns = rows
         .iter()
         .map(Vec::len)
         .chain([headers.len()])
         .max()
         .unwrap_or(0);
-    let header: Vec<&str> = headers.iter().map(AsRef::as_ref).collect();
-    let body: Vec<Vec<&str>> = rows
-        .iter()
-        .map(|r| r.iter().map(AsRef::as_ref).collect())
-        .collect();
-    let widths: Vec<usize> = (0..columns)
-        .map(|i| {
-            std::iter::once(&header)
-                .chain(&body)
-                .map(|r| cell(r, i).chars().count())
-                .max()
-                .unwrap_or(0)
-        })
-        .collect();
-    let render = |cells: &[&str]| {
-        let mut line = String::new();
-        for (i, w) in widths.iter().enumerate() {
-            if i > 0 {
-                line.push_str(" | ");
-            }
-            let text = cell(cells, i);
-            if i == 0 {
-                line.push_str(&pad_right(text, *w));
-            } else {
-                line.push_str(&pad_left(text, *w));
-            }
-        }
-        line
+    let padded = |cells: Vec<String>| {
+        let mut cells = cells;
+        cells.resize(columns, String::new());
+        cells
     };
-    let mut lines = Vec::with_capacity(rows.len() + 2);
-    lines.push(render(&header));
-    lines.push(
-        widths
-            .iter()
-            .map(|w| "-".repeat(*w))
-            .collect::<Vec<_>>()
-            .join("-+-"),
-    );
-    for row in &body {
-        lines.push(render(row));
+    let mut t = comfy_table::Table::new();
+    t.load_preset(preset)
+        .set_content_arrangement(comfy_table::ContentArrangement::Disabled)
+        .set_header(padded(headers.iter().map(|h| cell(h.as_ref())).collect()));
+    for row in rows {
+        t.add_row(padded(row.iter().map(|c| cell(c.as_ref())).collect()));
     }
-    finish_lines(lines)
+    t
 }
 
-/// The `i`-th cell of a row, empty past its end.
-fn cell<'a>(cells: &[&'a str], i: usize) -> &'a str {
-    cells.get(i).copied().unwrap_or("")
+/// The table's lines, each ended by `\n`, trailing spaces trimmed; nothing for a table
+/// without columns.
+fn render(t: &mut comfy_table::Table) -> String {
+    if t.column_count() == 0 {
+        return String::new();
+    }
+    let lines: Vec<String> = t.lines().collect();
+    finish_lines(lines)
 }
 
 /// `text` followed by spaces up to `width` characters.
 fn pad_right(text: &str, width: usize) -> String {
     let n = text.chars().count();
     format!("{text}{}", " ".repeat(width.saturating_sub(n)))
-}
-
-/// Spaces up to `width` characters, then `text`.
-fn pad_left(text: &str, width: usize) -> String {
-    let n = text.chars().count();
-    format!("{}{text}", " ".repeat(width.saturating_sub(n)))
 }
 
 /// Joins lines with `\n` (each terminated), trailing spaces trimmed.
@@ -724,12 +697,12 @@ mod tests {
         let rows: Vec<(&str, &SurvivalTable)> = tables.iter().map(|(p, t)| (*p, t)).collect();
         let md = survival_markdown(&rows, "m").expect("markdown");
         let expected = "\
-| Distance | 0 to 5 m | | 5 to 90 m | | >90 m | |
-|---|---|---|---|---|---|---|
-| Policy | *dead* | *alive* | *dead* | *alive* | *dead* | *alive* |
-| IMU | 352 | 15 | 276 | 9 | 0 | 348 |
-| IMU+Force | 194 | 66 | 207 | 123 | 0 | 410 |
-| IMU+C | 281 | 18 | 199 | 12 | 0 | 490 |
+| Distance  | 0 to 5 m |         | 5 to 90 m |         | >90 m  |         |
+|-----------|----------|---------|-----------|---------|--------|---------|
+| Policy    | *dead*   | *alive* | *dead*    | *alive* | *dead* | *alive* |
+| IMU       | 352      | 15      | 276       | 9       | 0      | 348     |
+| IMU+Force | 194      | 66      | 207       | 123     | 0      | 410     |
+| IMU+C     | 281      | 18      | 199       | 12      | 0      | 490     |
 ";
         assert_eq!(md, expected);
     }
@@ -777,14 +750,19 @@ IMU+C     |  281     18 |  199     12 |    0    490
         ];
         let md = markdown_table(&headers, &rows);
         let expected = "\
-| Foot | f_x | f_y | f_z |
-|---|---|---|---|
-| FL | 2.461 | 2.004 | 6.075 |
-| Resultant F = 29.611 N; θ = 0.007° | | | |
-| a\\|b | line break | | |
+| Foot                               | f_x        | f_y   | f_z   |
+|------------------------------------|------------|-------|-------|
+| FL                                 | 2.461      | 2.004 | 6.075 |
+| Resultant F = 29.611 N; θ = 0.007° |            |       |       |
+| a\\|b                               | line break |       |       |
 ";
         assert_eq!(md, expected);
-        assert_eq!(markdown_table::<&str, &str>(&[], &[]), "|\n|\n");
+        assert_eq!(
+            markdown_table::<&str, &str>(&[], &[]),
+            "",
+            "no columns, no table"
+        );
+        assert_eq!(text_table::<&str, &str>(&[], &[]), "");
     }
 
     #[test]

@@ -18,8 +18,13 @@ use thiserror::Error;
 
 use crate::latency::LatencyHistogram;
 use quadsim_ipc::{CreateError, PolicySide, PublishError, SimSide, WaitError, WaitMode};
+use shared_types::episode::{
+    run_episode, EpisodeError, EpisodeResult, EpisodeSpec, EpisodeView, PolicyEndpoint, SimEndpoint,
+};
 use shared_types::sample::SensorSample;
+use shared_types::scenario::Scenario;
 use shared_types::wire::{ActionSample, Done, ObservationSample, SampleError};
+use shared_types::NUM_JOINTS;
 use uds::{UdsChannel, UdsError, UdsListener};
 
 pub mod uds;
@@ -225,70 +230,34 @@ pub fn measure_round_trip(
 
 /// Measures against an echo side that runs [`run_echo_peer`] on the same endpoint (in another
 /// process or thread, started before or after this call).
+///
+/// The measurement is an episode of the one episode loop
+/// ([`shared_types::episode::run_episode`]): a [`MirrorSim`] in this process, and the echo side
+/// reached over the transport ([`IceoryxPolicy`] or [`UdsPolicy`]) as its policy endpoint,
+/// each `act` timed.
 pub fn measure_with_peer(
     transport: Transport,
     endpoint: &Endpoint,
     config: &BenchConfig,
 ) -> Result<LatencySummary, BenchError> {
-    let total = config.warmup + config.round_trips;
     let mut samples = Vec::with_capacity(config.round_trips);
-    let mut sensor = SensorSample::default();
     match (transport, endpoint) {
         (
             Transport::IceoryxEvent | Transport::IceoryxSpin | Transport::IceoryxHybrid(_),
             Endpoint::Iceoryx(instance),
         ) => {
-            let mode = transport.wait_mode();
-            let mut sim = SimSide::create(instance)?;
-            sim.wait_policy(config.timeout)?;
-            for step in 0..total as u64 {
-                sensor.step = step;
-                let t0 = Instant::now();
-                sim.publish_observation(|o| {
-                    o.episode = EPISODE;
-                    o.step = step;
-                    o.sensor = sensor;
-                })?;
-                let action = sim.wait_action(EPISODE, step, config.timeout, mode)?;
-                let dt = t0.elapsed();
-                if step >= config.warmup as u64 {
-                    samples.push(dt.as_nanos() as u64);
-                }
-                sensor.q_joint = action.q_target;
-            }
-            sim.publish_observation(|o| {
-                o.episode = EPISODE;
-                o.step = total as u64;
-                o.done = Done::Horizon.code();
-            })?;
+            let policy = IceoryxPolicy {
+                side: SimSide::create(instance)?,
+                mode: transport.wait_mode(),
+                timeout: config.timeout,
+            };
+            time_episode(policy, config, &mut samples)?;
         }
         (Transport::Uds, Endpoint::Uds(path)) => {
             let listener = UdsListener::bind(path)?;
-            let mut channel = listener.accept(config.timeout)?;
+            let channel = listener.accept(config.timeout)?;
             channel.set_timeout(Some(config.timeout))?;
-            for step in 0..total as u64 {
-                sensor.step = step;
-                let t0 = Instant::now();
-                channel.send(&ObservationSample::new(
-                    EPISODE,
-                    step,
-                    Done::Running,
-                    sensor,
-                ))?;
-                let action: ActionSample = channel.recv()?;
-                let dt = t0.elapsed();
-                action.admit(EPISODE, step)?;
-                if step >= config.warmup as u64 {
-                    samples.push(dt.as_nanos() as u64);
-                }
-                sensor.q_joint = action.q_target;
-            }
-            channel.send(&ObservationSample::new(
-                EPISODE,
-                total as u64,
-                Done::Horizon,
-                sensor,
-            ))?;
+            time_episode(UdsPolicy { channel }, config, &mut samples)?;
         }
         _ => {
             return Err(BenchError::Endpoint {
@@ -298,6 +267,190 @@ pub fn measure_with_peer(
         }
     }
     LatencySummary::from_nanos(transport, &samples).ok_or(BenchError::Empty)
+}
+
+/// Runs `warmup + round_trips` steps against `policy`, recording the round trips after the
+/// warm-up into `samples` (ns).
+fn time_episode<P: PolicyEndpoint<MirrorSim, Error = BenchError>>(
+    policy: P,
+    config: &BenchConfig,
+    samples: &mut Vec<u64>,
+) -> Result<(), BenchError> {
+    let spec = EpisodeSpec {
+        scenario: Scenario::flat(),
+        seed: 0,
+        horizon_steps: (config.warmup + config.round_trips) as u64,
+        stop_at_distance_m: None,
+    };
+    let mut timed = Timed {
+        inner: policy,
+        warmup: config.warmup as u64,
+        samples,
+    };
+    match run_episode(&mut MirrorSim::default(), &mut timed, &spec, |_, _| {}) {
+        Ok(_) => Ok(()),
+        Err(EpisodeError::Policy { source, .. }) => Err(source),
+        Err(EpisodeError::Sim { source, .. }) => match source {},
+    }
+}
+
+/// The measuring side's sim: nothing moves but the joint angles, which are the targets just
+/// received (so the echo side's next answer carries them back).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MirrorSim {
+    sample: SensorSample,
+}
+
+impl SimEndpoint for MirrorSim {
+    type Error = std::convert::Infallible;
+
+    fn reset(&mut self, _spec: &EpisodeSpec) -> Result<SensorSample, Self::Error> {
+        self.sample = SensorSample::default();
+        Ok(self.sample)
+    }
+
+    fn step(
+        &mut self,
+        _last: &SensorSample,
+        q_target: &[f64; NUM_JOINTS],
+    ) -> Result<SensorSample, Self::Error> {
+        self.sample.step += 1;
+        self.sample.q_joint = *q_target;
+        Ok(self.sample)
+    }
+
+    /// The step count: the joint angles are the peer's, nothing else has state.
+    fn state_hash(&mut self) -> Result<u64, Self::Error> {
+        Ok(self.sample.step)
+    }
+}
+
+/// A policy endpoint whose every `act` after the first `warmup` steps is timed (ns).
+struct Timed<'a, P> {
+    inner: P,
+    warmup: u64,
+    samples: &'a mut Vec<u64>,
+}
+
+impl<S, P: PolicyEndpoint<S>> PolicyEndpoint<S> for Timed<'_, P> {
+    type Error = P::Error;
+
+    fn begin(&mut self, episode: &EpisodeView<'_, S>) -> Result<(), P::Error> {
+        self.inner.begin(episode)
+    }
+
+    fn act(
+        &mut self,
+        sample: &SensorSample,
+        episode: &EpisodeView<'_, S>,
+    ) -> Result<[f64; NUM_JOINTS], P::Error> {
+        let t0 = Instant::now();
+        let q_target = self.inner.act(sample, episode)?;
+        let dt = t0.elapsed();
+        if sample.step >= self.warmup {
+            self.samples.push(dt.as_nanos() as u64);
+        }
+        Ok(q_target)
+    }
+
+    fn finish(
+        &mut self,
+        episode: &EpisodeView<'_, S>,
+        result: &EpisodeResult,
+    ) -> Result<(), P::Error> {
+        self.inner.finish(episode, result)
+    }
+}
+
+/// A policy side reached over iceoryx2, as the sim's [`PolicyEndpoint`]: each `act` publishes
+/// the sample as the observation of its step and waits for the action of that step. The
+/// benchmark's counterpart of the sim-server's own endpoint (which adds control requests and
+/// realtime pacing).
+pub struct IceoryxPolicy {
+    side: SimSide,
+    mode: WaitMode,
+    timeout: Duration,
+}
+
+impl<S: ?Sized> PolicyEndpoint<S> for IceoryxPolicy {
+    type Error = BenchError;
+
+    fn begin(&mut self, _episode: &EpisodeView<'_, S>) -> Result<(), BenchError> {
+        Ok(self.side.wait_policy(self.timeout)?)
+    }
+
+    fn act(
+        &mut self,
+        sample: &SensorSample,
+        _episode: &EpisodeView<'_, S>,
+    ) -> Result<[f64; NUM_JOINTS], BenchError> {
+        self.side.publish_observation(|o| {
+            o.episode = EPISODE;
+            o.step = sample.step;
+            o.sensor = *sample;
+        })?;
+        let action = self
+            .side
+            .wait_action(EPISODE, sample.step, self.timeout, self.mode)?;
+        Ok(action.q_target)
+    }
+
+    fn finish(
+        &mut self,
+        episode: &EpisodeView<'_, S>,
+        _: &EpisodeResult,
+    ) -> Result<(), BenchError> {
+        let last = *episode.tracker.last();
+        self.side.publish_observation(|o| {
+            o.episode = EPISODE;
+            o.step = last.step;
+            o.done = Done::Horizon.code();
+            o.sensor = last;
+        })?;
+        Ok(())
+    }
+}
+
+/// A policy side reached over a Unix socket carrying the same bytes, as the sim's
+/// [`PolicyEndpoint`]: the baseline transport.
+pub struct UdsPolicy {
+    channel: UdsChannel,
+}
+
+impl<S: ?Sized> PolicyEndpoint<S> for UdsPolicy {
+    type Error = BenchError;
+
+    fn act(
+        &mut self,
+        sample: &SensorSample,
+        _episode: &EpisodeView<'_, S>,
+    ) -> Result<[f64; NUM_JOINTS], BenchError> {
+        let step = sample.step;
+        self.channel.send(&ObservationSample::new(
+            EPISODE,
+            step,
+            Done::Running,
+            *sample,
+        ))?;
+        let action: ActionSample = self.channel.recv()?;
+        action.admit(EPISODE, step)?;
+        Ok(action.q_target)
+    }
+
+    fn finish(
+        &mut self,
+        episode: &EpisodeView<'_, S>,
+        _: &EpisodeResult,
+    ) -> Result<(), BenchError> {
+        let last = *episode.tracker.last();
+        self.channel.send(&ObservationSample::new(
+            EPISODE,
+            last.step,
+            Done::Horizon,
+            last,
+        ))?;
+        Ok(())
+    }
 }
 
 /// The echo side: answers each observation with an action of the same `(episode, step)` whose
