@@ -14,7 +14,7 @@
 //! assert!(response.is_ok());
 //! loop {
 //!     let obs = policy.wait_observation(Duration::from_secs(5), WaitMode::Event)?;
-//!     if obs.validate()?.is_terminal() {
+//!     if obs.done.is_terminal() {
 //!         break;
 //!     }
 //!     policy.publish_action(|a| {
@@ -39,7 +39,8 @@ use crate::{
     WaitMode, Waited,
 };
 use shared_types::wire::{
-    ActionSample, ControlKind, ControlRequest, ControlResponse, ObservationOrder, ObservationSample,
+    ActionSample, ControlKind, ControlRequest, ControlResponse, ObservationOrder,
+    ObservationSample, Observed,
 };
 
 /// The policy side's ports: observation subscriber, action publisher, control client, and the
@@ -133,11 +134,11 @@ impl PolicySide {
         &mut self,
         timeout: Duration,
         mode: WaitMode,
-    ) -> Result<ObservationSample, WaitError> {
+    ) -> Result<Observed, WaitError> {
         let services = &self.control.services;
         let order = &mut self.order;
         let (subscriber, counters) = (&self.subscriber, &mut self.counters);
-        wait_for(
+        let obs = wait_for(
             WaitFor {
                 instance: &services.instance,
                 what: Waited::Observation,
@@ -163,7 +164,12 @@ impl PolicySide {
                     "publisher",
                 )
             },
-        )
+        )?;
+        // Admitted observations passed the same checks; decoding cannot refuse them.
+        obs.decode().map_err(|source| WaitError::Refused {
+            service: services.service_ref(ServiceKind::Observation),
+            source,
+        })
     }
 
     /// Loans an action in shared memory, pre-fills it with [`ActionSample::default`] (current

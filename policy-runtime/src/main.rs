@@ -17,7 +17,6 @@ use quadsim_ipc::{stop, PolicySide, WaitError, WaitMode};
 use shared_types::cli::Cli;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
-use shared_types::wire::Done;
 use std::time::{Duration, Instant};
 
 #[derive(Subcommand)]
@@ -264,10 +263,7 @@ fn run(
             Err(e) => return Err(e.into()),
         };
         let arrived = Instant::now();
-        if Done::from_code(obs.done)
-            .map(Done::is_terminal)
-            .unwrap_or(true)
-        {
+        if obs.done.is_terminal() {
             last_arrival = None;
             continue;
         }

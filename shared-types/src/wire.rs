@@ -229,6 +229,30 @@ impl ObservationSample {
         check_layout(self.layout_version)?;
         Done::from_code(self.done)
     }
+
+    /// Checks and decodes the observation.
+    pub fn decode(&self) -> Result<Observed, SampleError> {
+        Ok(Observed {
+            episode: self.episode,
+            step: self.step,
+            done: self.validate()?,
+            sensor: self.sensor,
+        })
+    }
+}
+
+/// An observation as received: checked, its done code decoded
+/// ([`ObservationSample::decode`]; what the policy side's wait returns).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observed {
+    /// Episode number (see [`ObservationSample::episode`]).
+    pub episode: u64,
+    /// Control steps since reset (see [`ObservationSample::step`]).
+    pub step: u64,
+    /// Whether and how the episode ended.
+    pub done: Done,
+    /// The sensor reading.
+    pub sensor: SensorSample,
 }
 
 /// The joint position targets that answer one observation.

@@ -6,7 +6,7 @@
 use crate::rollout::{EpisodeSpec, SimEndpoint};
 use quadsim_ipc::{PolicySide, PublishError, RequestError, WaitError, WaitMode};
 use shared_types::sample::SensorSample;
-use shared_types::wire::{ControlRequest, ControlResponse, Done, ObservationSample};
+use shared_types::wire::{ControlRequest, ControlResponse, Done, Observed};
 use std::time::Duration;
 
 /// How long a control request may take (a reset rebuilds a 100 m heightfield).
@@ -59,10 +59,7 @@ impl IpcLinkError {
     }
 }
 
-fn next_observation(
-    side: &mut PolicySide,
-    mode: WaitMode,
-) -> Result<ObservationSample, IpcLinkError> {
+fn next_observation(side: &mut PolicySide, mode: WaitMode) -> Result<Observed, IpcLinkError> {
     loop {
         match side.wait_observation(OBSERVATION_TIMEOUT, mode) {
             Ok(o) => return Ok(o),
@@ -158,12 +155,10 @@ impl SimEndpoint for IpcLink<'_> {
             }
         }
         let obs = next_observation(self.side, self.mode)?;
-        // Admitted samples carry a known done code (the wait refuses others).
-        let done = obs.validate().unwrap_or(Done::Aborted);
-        if matches!(done, Done::PeerLost | Done::Aborted) {
+        if matches!(obs.done, Done::PeerLost | Done::Aborted) {
             return Err(IpcLinkError::Ended {
                 instance: self.instance(),
-                done,
+                done: obs.done,
             });
         }
         Ok(obs.sensor)

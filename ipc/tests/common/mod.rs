@@ -209,7 +209,7 @@ pub fn run_policy_lockstep(policy: &mut PolicySide, steps: u64, mode: WaitMode) 
     for step in 0..=steps {
         let obs = policy.wait_observation(T, mode).expect("observation");
         assert_eq!((obs.episode, obs.step), (1, step));
-        let done = obs.validate().expect("valid observation");
+        let done = obs.done;
         if step == steps {
             assert_eq!(done, Done::Horizon);
             break;

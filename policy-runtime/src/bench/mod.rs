@@ -473,7 +473,7 @@ pub fn run_echo_peer(
             policy.wait_for_server(timeout)?;
             loop {
                 let obs = policy.wait_observation(timeout, mode)?;
-                if obs.validate()?.is_terminal() {
+                if obs.done.is_terminal() {
                     return Ok(answered);
                 }
                 policy.publish_action(|a| {
