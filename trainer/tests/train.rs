@@ -86,7 +86,32 @@ fn stopped_and_resumed_run_equals_an_uninterrupted_one() {
     let a = train_with(2, 3, &whole, None, false);
     let partial = train_with(2, 3, &parts, Some(1), false);
     assert_eq!(partial.iterations_done, 1);
-    let b = train_with(1, 3, &parts, None, true);
+    // θ depends on the seed alone, so equal end results cannot tell a resume from a silent
+    // restart: check where the resumed run starts and which rows it computes.
+    let (folder, mut b) = train::open(&parts.0, plan(3), true).unwrap();
+    assert_eq!(
+        b.iterations_done, 1,
+        "resumed from the checkpoint's iteration"
+    );
+    assert_eq!(b.curve, partial.curve, "the rows before the stop are kept");
+    assert_eq!(
+        train::theta_bytes(&b.theta),
+        train::theta_bytes(&partial.theta)
+    );
+    let mut pool = InProcessPool::new(&setup(), 1).unwrap();
+    let mut rows_run = Vec::new();
+    train::run(&mut pool, &folder, &mut b, None, |p| {
+        rows_run.push(p.row.iteration)
+    })
+    .unwrap();
+    // Row k evaluates θ_k in the batch of update k + 1 (the last row has no update): the stop
+    // after update 1 kept row 0, so the resumed run computes rows 1–3, each once.
+    assert_eq!(partial.curve.len(), 1);
+    assert_eq!(
+        rows_run,
+        [1, 2, 3],
+        "each row after the stop ran once, none before it"
+    );
     assert_eq!(train::theta_bytes(&a.theta), train::theta_bytes(&b.theta));
     assert_eq!(a.curve.len(), b.curve.len());
     for (x, y) in a.curve.iter().zip(&b.curve) {
@@ -142,6 +167,17 @@ fn learning_is_real() {
         "best iteration {} walked {} m, the open loop {} m",
         best.iteration,
         best.eval_distance_m,
+        first.eval_distance_m
+    );
+    // By a clear margin: this run is deterministic (seed 5) and goes 0.677 m (open loop) →
+    // 0.839 m (+24 %) in 5 updates; with a reward that pays for standing still
+    // (−w·|forward|) its return still rises (tilt and spin shrink) but the distance only
+    // reaches 0.708 m (+5 %), which a bare "further than the open loop" let pass.
+    assert!(
+        last.eval_distance_m >= 1.15 * first.eval_distance_m,
+        "after {} updates the policy walks {} m, the open loop {} m: not 15 % further",
+        last.iteration,
+        last.eval_distance_m,
         first.eval_distance_m
     );
     assert!(last.eval_falls <= first.eval_falls);
