@@ -26,3 +26,53 @@ fn bench_pins_both_processes_and_reports_every_transport() {
         .as_f64()
         .is_some_and(|ns| ns > 0.0));
 }
+
+/// `policy-runtime run`'s exit 1 cases: no sim-server within `--connect-timeout-s`, a bad
+/// policy file, and `--obs` that disagrees with the file; each says what was wrong.
+#[test]
+fn run_exits_1_naming_what_is_wrong() {
+    use quadsim_tests::{run, TempDir};
+    let code_and_err = |args: &[&str]| {
+        let out = run("policy-runtime", args);
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let instance = format!("t-rt-exit-{}", std::process::id());
+    let (code, err) = code_and_err(&["run", "--instance", &instance, "--connect-timeout-s", "0.3"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains(&instance), "names the instance: {err}");
+
+    let dir = TempDir::new("rt-exit");
+    let bad = dir.join("cut.json");
+    let shipped = std::fs::read_to_string(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/reproduction/policies/imu.json"
+    )))
+    .unwrap();
+    std::fs::write(&bad, &shipped[..shipped.len() / 2]).unwrap();
+    let bad = bad.to_str().unwrap();
+    let (code, err) = code_and_err(&["run", "--instance", &instance, "--policy", bad]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("cut.json"), "names the file: {err}");
+
+    let good = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/reproduction/policies/imu.json"
+    ));
+    let (code, err) = code_and_err(&[
+        "run",
+        "--instance",
+        &instance,
+        "--policy",
+        good.to_str().unwrap(),
+        "--obs",
+        "imu-contacts",
+    ]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("imu-contacts") && err.contains("imu"),
+        "names both spaces: {err}"
+    );
+}
