@@ -212,3 +212,60 @@ impl Proc {
         s
     }
 }
+
+/// The colour of a figure's first series (`trainer::plot`'s palette), RGB.
+pub const FIRST_SERIES_RGB: [u8; 3] = [31, 119, 180];
+
+/// Checks that `stem.png` and `stem.svg` in `dir` are real figures: the PNG decodes, is at
+/// least 200 × 150 pixels, and at least `min_series_px` of its pixels have the first series'
+/// colour (a line drawn across the plot area; the legend's swatch alone is far fewer); the SVG
+/// is an SVG document that draws in that colour. `what` names the command in failure messages.
+pub fn check_figure(dir: &std::path::Path, stem: &str, min_series_px: usize, what: &str) {
+    let png_path = dir.join(format!("{stem}.png"));
+    let file = std::fs::File::open(&png_path).unwrap_or_else(|e| {
+        panic!(
+            "{what}: {} missing ({e}); is a TTF font installed?",
+            png_path.display()
+        )
+    });
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap_or_else(|e| panic!("{what}: {} does not decode: {e}", png_path.display()));
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader
+        .next_frame(&mut buf)
+        .unwrap_or_else(|e| panic!("{what}: {}: {e}", png_path.display()));
+    assert!(
+        info.width >= 200 && info.height >= 150,
+        "{what}: {} is {}×{}",
+        png_path.display(),
+        info.width,
+        info.height
+    );
+    let px = info.color_type.samples();
+    assert!(px >= 3, "{what}: {} is not RGB", png_path.display());
+    let series_px = buf[..info.buffer_size()]
+        .chunks(px)
+        .filter(|p| p[..3] == FIRST_SERIES_RGB)
+        .count();
+    assert!(
+        series_px >= min_series_px,
+        "{what}: {} has {series_px} pixels of the series colour, expected a line of at least {min_series_px}",
+        png_path.display()
+    );
+    let svg_path = dir.join(format!("{stem}.svg"));
+    let svg = std::fs::read_to_string(&svg_path)
+        .unwrap_or_else(|e| panic!("{what}: {} missing ({e})", svg_path.display()));
+    assert!(
+        svg.contains("<svg"),
+        "{what}: {} is not SVG",
+        svg_path.display()
+    );
+    let [r, g, b] = FIRST_SERIES_RGB;
+    assert!(
+        svg.contains(&format!("#{r:02X}{g:02X}{b:02X}"))
+            || svg.contains(&format!("rgb({r},{g},{b})")),
+        "{what}: {} never draws in the series colour",
+        svg_path.display()
+    );
+}

@@ -101,6 +101,7 @@ fn figures_and_records_are_written() {
     }
     let lines = std::fs::read_to_string(out.join("episodes.jsonl")).unwrap();
     assert_eq!(lines.lines().count(), 3, "plan line + 2 episodes");
+    quadsim_tests::check_figure(&out, "survival-distance", 1000, "trainer eval survival");
 }
 
 #[test]

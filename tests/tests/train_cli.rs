@@ -36,6 +36,10 @@ fn same_theta_with_one_two_and_three_workers() {
     let policy_a = std::fs::read(d.join("w1").join("policy.json")).unwrap();
     let policy_c = std::fs::read(d.join("w3").join("policy.json")).unwrap();
     assert_eq!(policy_a, policy_c, "policy files identical byte for byte");
+    // The run folder's figures: the training curve and the distance curve, PNG and SVG.
+    for stem in ["curve", "curve-distance"] {
+        quadsim_tests::check_figure(&d.join("w1"), stem, 1000, "trainer train");
+    }
 }
 
 #[test]
