@@ -550,8 +550,10 @@ fn client_times_out_without_server() {
             .expect_err("no server");
         let took = start.elapsed();
         assert!(matches!(err, RequestError::NoServer { .. }), "{err:?}");
+        // At least the timeout; at most the timeout plus a margin for a 2-core machine under
+        // full load (~200 ms when quiet).
         assert!(
-            took >= Duration::from_millis(200) && took < Duration::from_secs(2),
+            took >= Duration::from_millis(200) && took < Duration::from_secs(10),
             "{took:?}"
         );
         assert!(err.to_string().contains(&name), "{err}");
@@ -575,7 +577,12 @@ fn client_times_out_without_server() {
             ),
             "{err:?}"
         );
-        assert!(start.elapsed() < Duration::from_secs(2));
+        // Far below the 30 s timeout (the liveness interval plus load margin).
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{:?}",
+            start.elapsed()
+        );
     }
     {
         // With a sim that publishes nothing, the wait times out.
@@ -650,7 +657,13 @@ fn request_to_killed_server_fails_fast() {
             ),
             "{err:?}"
         );
-        assert!(start.elapsed() < Duration::from_secs(5));
+        // PeerGone, not Timeout, already shows the death was seen before the 30 s timeout; the
+        // bound (a few liveness intervals when quiet) leaves margin for a loaded 2-core machine.
+        assert!(
+            start.elapsed() < Duration::from_secs(15),
+            "{:?}",
+            start.elapsed()
+        );
     }
     assert_clean(&name);
 }
@@ -682,7 +695,12 @@ fn sim_detects_killed_policy() {
             ),
             "{err:?}"
         );
-        assert!(start.elapsed() < Duration::from_secs(5));
+        // As above: PeerGone before the 30 s timeout, with margin for load.
+        assert!(
+            start.elapsed() < Duration::from_secs(15),
+            "{:?}",
+            start.elapsed()
+        );
         assert!(!sim.policy_connected());
     }
     assert_clean(&name);

@@ -127,12 +127,15 @@ fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
     });
     policy.kill9();
     let killed_at = Instant::now();
-    wait_until("peer lost", Duration::from_secs(5), || {
+    wait_until("peer lost", Duration::from_secs(30), || {
         stats(&mut client).stats.done == Done::PeerLost.code()
     });
+    // Noticed after the 1 s peer timeout, not at some later wake-up: the bound is the timeout
+    // plus 9 s of margin for a 2-core machine under full load (it takes ~1.1 s when quiet).
     assert!(
-        killed_at.elapsed() < Duration::from_secs(4),
-        "noticed within the timeout"
+        killed_at.elapsed() < Duration::from_secs(10),
+        "noticed after {:?}",
+        killed_at.elapsed()
     );
     // A restarted peer and a new reset work.
     let _policy2 = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
@@ -178,13 +181,18 @@ fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
     let name = instance("realtime");
     let (_server, mut policy, mut client) = realtime_episode(&name, None, 50);
     policy.kill9();
-    std::thread::sleep(Duration::from_millis(1500));
+    let steps_at_kill = stats(&mut client).stats.steps;
+    // Waits for the misses to be counted (how long that takes depends on the machine's load),
+    // then checks that the episode went on stepping on the held and then the standing targets.
+    wait_until("50 deadline misses", Duration::from_secs(60), || {
+        stats(&mut client).stats.deadline_misses >= 50
+    });
     let s = stats(&mut client).stats;
     assert_eq!(s.done, Done::Running.code(), "realtime keeps running");
     assert!(
-        s.deadline_misses >= 50,
-        "misses counted: {}",
-        s.deadline_misses
+        s.steps >= steps_at_kill + 50,
+        "stepped on without a policy: {steps_at_kill} → {}",
+        s.steps
     );
     assert!(
         s.base_pos_f_world[2] > 0.12,

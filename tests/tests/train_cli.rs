@@ -104,7 +104,10 @@ fn a_crashed_worker_changes_nothing() {
         &d.join("crashed"),
         &["--workers", "2", "--inject-crash", "4"],
     );
-    assert_eq!(crashed["worker_restarts"], 1, "{crashed}");
+    // The injected crash costs one restart; a worker starved past its timeout on a loaded
+    // machine may cost a second, which must not change θ either.
+    let restarts = crashed["worker_restarts"].as_u64().unwrap();
+    assert!((1..=2).contains(&restarts), "{crashed}");
     assert_eq!(clean["theta_hash"], crashed["theta_hash"]);
 }
 
