@@ -96,6 +96,51 @@ fn killed_run_resumed_ends_with_the_same_theta() {
     assert_eq!(a, b);
 }
 
+/// The curve rows of a run folder without their wall-time column.
+fn curve_rows(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("curve.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+#[test]
+fn killed_mid_iteration_resumes_from_the_last_checkpoint() {
+    // A batch is 4 evaluation + 2 × 3 exploration rollouts, so attempt 12 is the third of the
+    // second batch (row 1, update 2): the trainer SIGKILLs itself 50 steps into it, after
+    // update 1's checkpoint and before update 2's. The kill's moment is chosen by the test,
+    // not by a race with the clock.
+    let d = TempDir::new("midkill");
+    let whole = train(&d.join("whole"), &[]);
+    let out = d.join("killed");
+    let mut args = vec!["train", "--json", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(&SMALL);
+    args.extend([
+        "--inject-crash",
+        "12",
+        "--inject-crash-steps",
+        "50",
+        "--inject-crash-trainer",
+    ]);
+    let killed = quadsim_tests::run("trainer", &args);
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(
+        killed.status.signal(),
+        Some(9),
+        "died by SIGKILL: {killed:?}"
+    );
+    assert_eq!(
+        curve_rows(&out).len(),
+        2,
+        "header + row 0 (update 1) checkpointed"
+    );
+    let resumed = train(&out, &["--resume"]);
+    assert_eq!(resumed["resumed_from_iteration"], 1, "{resumed}");
+    assert_eq!(whole["theta_hash"], resumed["theta_hash"]);
+    assert_eq!(curve_rows(&d.join("whole")), curve_rows(&out));
+}
+
 #[test]
 fn a_crashed_worker_changes_nothing() {
     let d = TempDir::new("crash");

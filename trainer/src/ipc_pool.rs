@@ -24,13 +24,25 @@ use std::time::Duration;
 pub const MAX_ATTEMPTS: u32 = 3;
 
 /// Test-only fault injection: the `at`-th rollout attempt of the pool (counted from 0 over its
-/// life) kills its sim-server after `after_steps` steps. Happens once.
+/// life) kills the `victim` after `after_steps` steps. Happens once.
 #[derive(Clone, Copy, Debug)]
 pub struct CrashInjection {
     /// Which rollout attempt.
     pub at: u64,
     /// After how many steps.
     pub after_steps: u64,
+    /// Which process dies.
+    pub victim: CrashVictim,
+}
+
+/// The process a [`CrashInjection`] kills (SIGKILL).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CrashVictim {
+    /// The rollout's sim-server: the pool restarts it and reruns the rollout.
+    SimServer,
+    /// This process, mid-rollout and so mid-iteration: `--resume` must continue from the last
+    /// checkpoint.
+    Trainer,
 }
 
 struct Batch {
@@ -196,7 +208,13 @@ fn worker(
                 let inject = crash.filter(|c| c.at == n);
                 let mut recorded = Recorder::default();
                 let process = &mut w.process;
-                let mut kill = || process.kill();
+                let mut kill = || match inject.map(|c| c.victim) {
+                    Some(CrashVictim::Trainer) => {
+                        // SAFETY: kill(2) on this process's own pid has no memory effects.
+                        unsafe { libc::kill(libc::getpid(), libc::SIGKILL) };
+                    }
+                    _ => process.kill(),
+                };
                 let mut link = IpcLink::new(&mut w.side, policy_wait);
                 if let Some(c) = inject {
                     link = link.kill_after(c.after_steps, &mut kill);

@@ -10,7 +10,7 @@ use shared_types::scenario::Terrain;
 use std::path::PathBuf;
 use trainer::ars::ArsConfig;
 use trainer::backend::{make_backend, PoolVia};
-use trainer::ipc_pool::CrashInjection;
+use trainer::ipc_pool::{CrashInjection, CrashVictim};
 use trainer::pool::ControllerSetup;
 use trainer::train::{self, TrainPlan};
 
@@ -78,6 +78,10 @@ pub struct TrainArgs {
     pub inject_crash: Option<u64>,
     #[arg(long, hide = true, default_value_t = 20)]
     pub inject_crash_steps: u64,
+    /// Test-only: with --inject-crash, SIGKILL this process instead of the sim-server (a kill
+    /// that lands mid-iteration, at a step the test chooses).
+    #[arg(long, hide = true)]
+    pub inject_crash_trainer: bool,
     /// No progress bar; print one JSON summary.
     #[arg(long)]
     pub json: bool,
@@ -134,6 +138,11 @@ pub fn run(
     let crash = args.inject_crash.map(|at| CrashInjection {
         at,
         after_steps: args.inject_crash_steps,
+        victim: if args.inject_crash_trainer {
+            CrashVictim::Trainer
+        } else {
+            CrashVictim::SimServer
+        },
     });
     let mut backend = make_backend(args.via, &setup, args.workers, common.child_args(), crash)?;
     let bar = if args.json {
