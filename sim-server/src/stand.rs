@@ -141,3 +141,58 @@ impl StandReport {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_types::config::SimConfig;
+    use shared_types::robot::RobotDescription;
+
+    #[test]
+    fn the_report_is_consistent_with_its_feet() {
+        let mut sim = Sim::new(RobotDescription::bundled(), SimConfig::default()).unwrap();
+        let r = stand(&mut sim, 0.0, 1.0);
+        assert_eq!(sim.sample().step, 100, "1 s at 100 Hz");
+        for a in 0..3 {
+            let sum: f64 = r.feet_n.iter().map(|f| f[a]).sum();
+            assert_eq!(r.total_n[a], sum, "axis {a}: the total is the feet's sum");
+        }
+        let [x, y, z] = r.total_n;
+        assert_eq!(r.resultant_n, (x * x + y * y + z * z).sqrt());
+        assert_eq!(r.angle_deg, x.atan2(z).to_degrees());
+        assert_eq!(r.weight_n, sim.robot_mass_kg() * GRAVITY_M_S2);
+        assert!(r.creep_last_s_m >= 0.0 && r.base_height_m > 0.1);
+    }
+
+    #[test]
+    fn the_table_lists_every_foot_in_order_then_the_totals() {
+        let r = StandReport {
+            weight_n: 28.6,
+            feet_n: [
+                [1.0, 2.0, 7.0],
+                [1.5, -2.0, 7.25],
+                [0.0, 0.0, 7.5],
+                [-0.5, 0.125, 6.875],
+            ],
+            total_n: [2.0, 0.125, 28.625],
+            resultant_n: 28.7,
+            angle_deg: 4.0,
+            contact_total_n: [0.0, 0.0, 28.6],
+            base_height_m: 0.186,
+            creep_last_s_m: 0.0002,
+        };
+        let t = r.table("Table I");
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines[0], "Table I");
+        for (i, leg) in ["FL", "FR", "BL", "BR"].iter().enumerate() {
+            assert!(lines[2 + i].starts_with(leg), "{t}");
+        }
+        assert!(lines[3].contains("   -2.000"), "{t}");
+        assert!(t.contains("Fz = 28.625"), "{t}");
+        assert!(
+            t.contains("theta = atan(Fx/Fz) = 4.000 deg; weight = 28.600 N"),
+            "{t}"
+        );
+        assert!(t.contains("creep 0.20 mm/s"), "{t}");
+    }
+}

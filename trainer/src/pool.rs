@@ -304,3 +304,92 @@ impl RolloutBackend for StopAware {
         self.0.restarts()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_types::scenario::Scenario;
+    use std::sync::atomic::AtomicU64;
+
+    fn setup() -> ControllerSetup {
+        ControllerSetup {
+            robot: RobotDescription::bundled(),
+            sim: SimConfig::default(),
+            obs: ObservationSpace::ImuContacts,
+            gait: GaitConfig::default(),
+        }
+    }
+
+    /// Six short tasks with different seeds, θ and records.
+    fn tasks() -> Vec<RolloutTask> {
+        let dim = ObservationSpace::ImuContacts.dim();
+        (0..6u64)
+            .map(|k| RolloutTask {
+                theta: Arc::new(
+                    (0..14 * dim)
+                        .map(|i| 1e-3 * ((i as f64) * 0.37 + k as f64).sin())
+                        .collect(),
+                ),
+                normalizer: Arc::new(Normalizer::new(dim)),
+                spec: EpisodeSpec {
+                    scenario: Scenario::flat(),
+                    seed: 100 + k,
+                    horizon_steps: 20 + 5 * k,
+                    stop_at_distance_m: None,
+                },
+                record_observations: k % 2 == 0,
+                record: [Record::Nothing, Record::Attitude, Record::Trace][k as usize % 3],
+            })
+            .collect()
+    }
+
+    #[test]
+    fn outcomes_come_back_in_task_order_whatever_the_worker_count() {
+        let tasks = tasks();
+        let one = InProcessPool::new(&setup(), 1)
+            .unwrap()
+            .run_batch(&tasks)
+            .unwrap();
+        let calls = AtomicU64::new(0);
+        let three = InProcessPool::new(&setup(), 3)
+            .unwrap()
+            .run_batch_observed(&tasks, &|_| {
+                calls.fetch_add(1, Ordering::Relaxed);
+            })
+            .unwrap();
+        assert_eq!(calls.into_inner(), 6, "one progress call per finished task");
+        assert_eq!(one, three);
+        for (task, outcome) in tasks.iter().zip(&one) {
+            assert_eq!(
+                outcome.result.steps, task.spec.horizon_steps,
+                "slot = its task"
+            );
+            let n = task.spec.horizon_steps as usize;
+            let (attitude, steps) = match task.record {
+                Record::Nothing => (0, 0),
+                Record::Attitude => (n, 0),
+                Record::Trace => (n, n),
+            };
+            assert_eq!(outcome.recorded.attitude.len(), attitude);
+            assert_eq!(outcome.recorded.steps.len(), steps);
+            // Observation statistics only when asked: one per step's sample.
+            let seen = if task.record_observations {
+                n as u64
+            } else {
+                0
+            };
+            assert_eq!(outcome.observations.count, seen);
+        }
+    }
+
+    #[test]
+    fn a_task_with_a_wrong_theta_fails_by_its_index() {
+        let mut tasks = tasks();
+        tasks[4].theta = Arc::new(vec![0.0; 3]);
+        let err = InProcessPool::new(&setup(), 2)
+            .unwrap()
+            .run_batch(&tasks)
+            .unwrap_err();
+        assert!(matches!(err, PoolError::Policy { task: 4, .. }), "{err}");
+    }
+}

@@ -260,3 +260,122 @@ pub fn describe(r: &ReplayReport) -> String {
         }
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rollout::EpisodeEnd;
+    use shared_types::scenario::Scenario;
+
+    fn trace(steps: u64) -> Trace {
+        let steps = (1..=steps)
+            .map(|k| {
+                let mut sample = SensorSample {
+                    step: k,
+                    time_s: k as f64 * 0.01,
+                    reward: 0.5 * k as f64,
+                    ..SensorSample::default()
+                };
+                sample.q_joint[3] = -0.25;
+                sample.grf_f_base[2] = [1.0, -2.0, 7.5];
+                sample.contact = [1, 0, 1, 1];
+                sample.truth.base_pos_f_world = [k as f64, 0.0, 0.2];
+                TraceStep {
+                    q_target: [0.125; 12],
+                    sample,
+                }
+            })
+            .collect();
+        Trace {
+            header: TraceHeader {
+                quadsim_version: env!("CARGO_PKG_VERSION").into(),
+                policy_json: "{}".into(),
+                policy_hash: 1,
+                spec: EpisodeSpec {
+                    scenario: Scenario::flat(),
+                    seed: 3,
+                    horizon_steps: 2,
+                    stop_at_distance_m: None,
+                },
+                sim: SimConfig::default(),
+                robot_urdf: String::new(),
+                robot_source: "bundled".into(),
+                state_hash: 9,
+            },
+            steps,
+            result: EpisodeResult {
+                distance_m: 2.0,
+                lateral_m: 0.0,
+                steps: 2,
+                fallen: false,
+                end: EpisodeEnd::Horizon,
+                return_per_step: 0.75,
+                last_reward: 1.0,
+                state_hash: 9,
+            },
+        }
+    }
+
+    #[test]
+    fn samples_compare_by_bits() {
+        let a = SensorSample::default();
+        let mut b = a;
+        b.reward = -0.0;
+        assert!(!bits_equal(&a, &b), "-0.0 is not 0.0 to a replay");
+        let (mut x, mut y) = (a, a);
+        x.reward = f64::NAN;
+        y.reward = f64::NAN;
+        assert!(bits_equal(&x, &y), "the same NaN bits are equal");
+        assert!(bits_equal(&a, &a));
+    }
+
+    #[test]
+    fn csv_has_one_row_per_step_with_as_many_cells_as_columns() {
+        let csv = to_csv(&trace(2));
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 3, "header + 2 steps");
+        let header: Vec<&str> = lines[0].split(',').collect();
+        assert_eq!(header.len(), 10 + 12 + 12 + 12 + 4 + 5);
+        let row: Vec<&str> = lines[2].split(',').collect();
+        assert_eq!(row.len(), header.len());
+        let cell = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+        assert_eq!(cell("step"), "2");
+        assert_eq!(cell("q3"), "-0.25");
+        assert_eq!(cell("q_target11"), "0.125");
+        assert_eq!(cell("contact_FR"), "0");
+        assert_eq!(cell("reward"), "1");
+        assert_eq!(cell("base_x"), "2");
+        let grf = header.iter().position(|h| h.starts_with("grf_")).unwrap();
+        // Leg 2 (BL) is the third triple of GRF columns.
+        assert_eq!(&row[grf + 6..grf + 9], ["1", "-2", "7.5"]);
+    }
+
+    #[test]
+    fn a_replay_is_described_by_its_outcome() {
+        let mut r = ReplayReport {
+            recorded_hash: 0xab,
+            replayed_hash: 0xab,
+            recorded_steps: 2,
+            first_divergence: None,
+            other_version: None,
+        };
+        assert!(r.identical());
+        assert!(describe(&r).ends_with("bit-identical"), "{}", describe(&r));
+        r.replayed_hash = 0xac;
+        assert!(!r.identical());
+        assert!(describe(&r).ends_with("final state differs"));
+        r.first_divergence = Some(1);
+        assert!(describe(&r).contains("DIVERGES at step 1"));
+        r.other_version = Some("0.0.1".into());
+        assert!(describe(&r).contains("recorded by quadsim \"0.0.1\""));
+    }
+
+    #[test]
+    fn a_saved_trace_loads_back_equal() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.trace");
+        let t = trace(3);
+        save(&t, &path).unwrap();
+        assert_eq!(load(&path).unwrap(), t);
+    }
+}
