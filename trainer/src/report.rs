@@ -327,3 +327,148 @@ fn curve_chart(
         .collect();
     plot::line_chart(dir, stem, title, "iteration", y_label, &series).map(|_| ())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{AttitudeMetrics, EpisodeRecord, EvalPlan};
+    use crate::rollout::{EpisodeEnd, EpisodeResult};
+
+    fn record(exp: Experiment, index: u64, distance_m: f64, fallen: bool) -> EpisodeRecord {
+        EpisodeRecord {
+            index,
+            spec: exp.episode(0, index, 1000),
+            result: EpisodeResult {
+                distance_m,
+                lateral_m: 0.0,
+                steps: if fallen { 10 } else { 1000 },
+                fallen,
+                end: if fallen {
+                    EpisodeEnd::Fallen
+                } else {
+                    EpisodeEnd::Horizon
+                },
+                return_per_step: 0.0,
+                last_reward: 0.0,
+                state_hash: index,
+            },
+            attitude: None,
+            attitude_series_deg: Vec::new(),
+            trace_file: None,
+        }
+    }
+
+    fn report(exp: Experiment, records: Vec<EpisodeRecord>) -> EvalReport {
+        EvalReport {
+            plan: EvalPlan {
+                experiment: exp,
+                episodes: records.len() as u64,
+                max_steps: 1000,
+                seed: 7,
+                policy_hash: "00ff".into(),
+                config_hash: "abcd".into(),
+            },
+            records,
+        }
+    }
+
+    #[test]
+    fn survival_summary_has_the_table_and_a_line_per_policy() {
+        let exp = Experiment::Survival;
+        let policy = report(
+            exp,
+            vec![
+                record(exp, 0, 1.0, true),
+                record(exp, 1, 40.0, false),
+                record(exp, 2, 95.0, false),
+            ],
+        );
+        let open_loop = report(
+            exp,
+            vec![record(exp, 0, 2.0, true), record(exp, 1, 3.0, true)],
+        );
+        let text = summary_text_of(&[("policy", &policy), ("open loop", &open_loop)]);
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(
+            lines[0].contains("(3 episodes, max 1000 steps, seed 7, policy 00ff)"),
+            "{text}"
+        );
+        let row = |label: &str| {
+            *lines
+                .iter()
+                .find(|l| l.starts_with(label) && l.contains('|'))
+                .unwrap_or_else(|| panic!("no {label} row: {text}"))
+        };
+        let counts = |l: &str| -> Vec<u64> {
+            l.split(|c: char| !c.is_ascii_digit())
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse().unwrap())
+                .collect()
+        };
+        // Bins 0-5, 5-90, >90: (dead, alive) per bin.
+        assert_eq!(counts(row("policy ")), [1, 0, 0, 1, 0, 1]);
+        assert_eq!(counts(row("open loop")), [2, 0, 0, 0, 0, 0]);
+        assert!(
+            text.contains("policy: mean distance 45.33 m, mean 670 steps; 1 dead, 2 alive"),
+            "{text}"
+        );
+        assert!(text.contains("open loop: mean distance 2.50 m, mean 10 steps; 2 dead, 0 alive"));
+        assert_eq!(summary_text_of(&[]), "");
+    }
+
+    #[test]
+    fn push_rows_count_recoveries_and_episodes_that_ended_before_the_impact() {
+        let exp = Experiment::Push;
+        let with = |mut r: EpisodeRecord, recovery_s: Option<f64>, ended: bool| {
+            r.attitude = Some(AttitudeMetrics {
+                roll_rms_deg: 1.0,
+                pitch_rms_deg: 2.0,
+                roll_peak_deg: 10.0,
+                pitch_peak_deg: 4.0,
+                recovery_s,
+                ended_before_impact: ended,
+            });
+            r
+        };
+        let r = report(
+            exp,
+            vec![
+                with(record(exp, 0, 1.0, false), Some(0.5), false),
+                with(record(exp, 1, 1.0, false), Some(1.5), false),
+                with(record(exp, 2, 0.1, true), None, true),
+            ],
+        );
+        let (headers, rows) = attitude_rows(&[("p", &r)], exp);
+        assert_eq!(headers.len(), 9);
+        let cell = |name: &str| rows[0][headers.iter().position(|h| *h == name).unwrap()].clone();
+        assert_eq!(cell("recovered"), "2/3");
+        assert_eq!(cell("recovery s"), "1.00");
+        assert_eq!(cell("ended before impact"), "1");
+        assert_eq!(cell("fallen"), "1");
+        let (flat_headers, _) = attitude_rows(&[("p", &r)], Experiment::Flat);
+        assert_eq!(flat_headers.len(), 5, "flat has no push columns");
+    }
+
+    #[test]
+    fn sweep_rows_are_per_height_and_policy() {
+        let exp = Experiment::Sweep;
+        let records = (0..12)
+            .map(|i| record(exp, i, i as f64, i % 6 == 5))
+            .collect();
+        let r = report(exp, records);
+        let rows = sweep_rows(&[("p", &r)]);
+        assert_eq!(rows.len(), SWEEP_HEIGHTS.len());
+        assert_eq!(
+            rows[0],
+            ["p", "0.000", "2", "0", "3.00"],
+            "episodes 0 and 6"
+        );
+        assert_eq!(
+            rows[5],
+            ["p", "0.128", "2", "2", "8.00"],
+            "episodes 5 and 11 fell"
+        );
+    }
+
+    const SWEEP_HEIGHTS: [f64; 6] = crate::eval::SWEEP_HEIGHTS_M;
+}
