@@ -814,3 +814,119 @@ fn claims_section(
         table::markdown_table(&["claim", "ours", "verdict"], &rows)
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{EpisodeRecord, EvalPlan};
+    use crate::rollout::{EpisodeEnd, EpisodeResult};
+
+    fn survival(max_steps: u64, episodes: &[(f64, u64, bool)]) -> EvalReport {
+        let exp = Experiment::Survival;
+        EvalReport {
+            plan: EvalPlan {
+                experiment: exp,
+                episodes: episodes.len() as u64,
+                max_steps,
+                seed: 0,
+                policy_hash: String::new(),
+                config_hash: String::new(),
+            },
+            records: episodes
+                .iter()
+                .enumerate()
+                .map(|(i, &(distance_m, steps, fallen))| EpisodeRecord {
+                    index: i as u64,
+                    spec: exp.episode(0, i as u64, max_steps),
+                    result: EpisodeResult {
+                        distance_m,
+                        lateral_m: 0.0,
+                        steps,
+                        fallen,
+                        end: if fallen {
+                            EpisodeEnd::Fallen
+                        } else {
+                            EpisodeEnd::Horizon
+                        },
+                        return_per_step: 0.0,
+                        last_reward: 0.0,
+                        state_hash: 0,
+                    },
+                    attitude: None,
+                    attitude_series_deg: Vec::new(),
+                    trace_file: None,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn scales_are_consistent() {
+        for s in [Scale::quick(), Scale::full()] {
+            assert_eq!(
+                s.sweep_episodes % 6,
+                0,
+                "{}: whole sweeps of the 6 heights",
+                s.name
+            );
+            assert!(s.iterations > 0 && s.directions > 0 && s.episode_steps > 0);
+        }
+        assert_eq!(Scale::full().survival_episodes, 1000, "the paper's 1000");
+        assert_eq!(
+            Scale::full().survival_max_steps,
+            50_000,
+            "the paper's 500 s"
+        );
+    }
+
+    #[test]
+    fn past_90_counts_alive_episodes_beyond_90_m_only() {
+        let r = survival(
+            50_000,
+            &[
+                (95.0, 50_000, false),
+                (91.0, 3_000, true),
+                (90.0, 50_000, false),
+            ],
+        );
+        assert_eq!(
+            past_90(&r),
+            1,
+            "a fall past 90 m and exactly 90 m do not count"
+        );
+        assert_eq!(mean_distance(&r), 92.0);
+        assert_eq!(
+            ours_row(&r.survival_table().unwrap().unwrap()),
+            [0, 0, 0, 0, 1, 2]
+        );
+    }
+
+    #[test]
+    fn claims_beyond_the_step_limit_are_not_measurable() {
+        // Fastest: 0.3 m in 100 steps; 10 000 steps reach 30 m, never 90 m.
+        let short = vec![(
+            Experiment::Survival,
+            vec![("imu".to_string(), survival(10_000, &[(0.3, 100, true)]))],
+        )];
+        assert!((reachable_m(&short, Experiment::Survival) - 30.0).abs() < 1e-9);
+        assert_eq!(
+            mark_reach(&short, Experiment::Survival, true),
+            "not measurable at this step limit"
+        );
+        assert!(reach_note(&short, Experiment::Survival).contains("≈ 30 m"));
+        // 1 m per 100 steps over 50 000 steps reaches 500 m: the verdict stands.
+        let long = vec![(
+            Experiment::Survival,
+            vec![("imu".to_string(), survival(50_000, &[(1.0, 100, true)]))],
+        )];
+        assert_eq!(mark_reach(&long, Experiment::Survival, true), "reproduced");
+        assert_eq!(
+            mark_reach(&long, Experiment::Survival, false),
+            "not reproduced"
+        );
+        assert_eq!(reach_note(&long, Experiment::Survival), "");
+        assert_eq!(reachable_m(&long, Experiment::Slope), 0.0, "no slope run");
+        assert!(report_of(&long, Experiment::Survival, "imu").is_some());
+        assert!(report_of(&long, Experiment::Survival, "imu-force").is_none());
+    }
+}
