@@ -101,6 +101,70 @@ fn figures_and_records_are_written() {
     }
     let lines = std::fs::read_to_string(out.join("episodes.jsonl")).unwrap();
     assert_eq!(lines.lines().count(), 3, "plan line + 2 episodes");
+    // The plan line, then one record per episode with its spec and result.
+    let json: Vec<serde_json::Value> = lines
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(json[0]["experiment"], "survival");
+    assert_eq!(
+        (json[0]["episodes"].as_u64(), json[0]["max_steps"].as_u64()),
+        (Some(2), Some(200))
+    );
+    let keys =
+        |v: &serde_json::Value| -> Vec<String> { v.as_object().unwrap().keys().cloned().collect() };
+    let mut distances = Vec::new();
+    for (i, r) in json[1..].iter().enumerate() {
+        let mut k = keys(r);
+        k.sort();
+        assert_eq!(
+            k,
+            [
+                "attitude",
+                "attitude_series_deg",
+                "index",
+                "result",
+                "spec",
+                "trace_file"
+            ]
+        );
+        assert_eq!(r["index"], i);
+        assert_eq!(r["spec"]["horizon_steps"], 200);
+        let mut rk = keys(&r["result"]);
+        rk.sort();
+        assert_eq!(
+            rk,
+            [
+                "distance_m",
+                "end",
+                "fallen",
+                "last_reward",
+                "lateral_m",
+                "return_per_step",
+                "state_hash",
+                "steps"
+            ]
+        );
+        assert!(r["result"]["steps"].as_u64().unwrap() <= 200);
+        distances.push(r["result"]["distance_m"].as_f64().unwrap());
+    }
+    // summary.json agrees with the records it summarizes.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["episodes"], 2);
+    assert_eq!(
+        summary["dead"].as_u64().unwrap() + summary["alive"].as_u64().unwrap(),
+        2
+    );
+    let mean = distances.iter().sum::<f64>() / 2.0;
+    assert_eq!(summary["mean_distance_m"].as_f64().unwrap(), mean);
+    let binned: u64 = summary["bins"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["dead"].as_u64().unwrap() + b["alive"].as_u64().unwrap())
+        .sum();
+    assert_eq!(binned, 2);
     quadsim_tests::check_figure(&out, "survival-distance", 1000, "trainer eval survival");
 }
 

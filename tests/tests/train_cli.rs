@@ -36,6 +36,21 @@ fn same_theta_with_one_two_and_three_workers() {
     let policy_a = std::fs::read(d.join("w1").join("policy.json")).unwrap();
     let policy_c = std::fs::read(d.join("w3").join("policy.json")).unwrap();
     assert_eq!(policy_a, policy_c, "policy files identical byte for byte");
+    let curve = std::fs::read_to_string(d.join("w1").join("curve.csv")).unwrap();
+    assert_eq!(
+        curve.lines().next(),
+        Some("iteration,eval_return_per_step,eval_distance_m,eval_falls,mean_return_per_step,max_return_per_step,steps,wall_s"),
+    );
+    let iterations: Vec<&str> = curve
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(
+        iterations,
+        ["0", "1", "2", "3"],
+        "a row per evaluation of θ_0..θ_3"
+    );
     // The run folder's figures: the training curve and the distance curve, PNG and SVG.
     for stem in ["curve", "curve-distance"] {
         quadsim_tests::check_figure(&d.join("w1"), stem, 1000, "trainer train");
