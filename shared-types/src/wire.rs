@@ -61,6 +61,14 @@ pub enum SampleError {
         /// Step expected (for observations: the lowest step accepted).
         want: u64,
     },
+    /// An observation of an episode that already ended (after its terminal observation).
+    #[error("step {got} of episode {episode}, which has already ended")]
+    AfterEnd {
+        /// The episode.
+        episode: u64,
+        /// Step found in the sample.
+        got: u64,
+    },
     /// The sample belongs to a later episode than the one expected.
     #[error("episode {got} where episode {want} was expected")]
     EpisodeMismatch {
@@ -111,6 +119,7 @@ impl SampleError {
             | SampleError::UnusedScenarioField(_) => ControlErrorCode::InvalidScenario,
             SampleError::NonFiniteTarget { .. }
             | SampleError::StepOutOfOrder { .. }
+            | SampleError::AfterEnd { .. }
             | SampleError::EpisodeMismatch { .. }
             | SampleError::UnknownDone(_) => ControlErrorCode::InvalidRequest,
         }
@@ -358,6 +367,8 @@ pub struct ObservationOrder {
     min_episode: u64,
     /// `(episode, step)` of the last admitted observation.
     last: Option<(u64, u64)>,
+    /// Whether the last admitted observation ended its episode.
+    last_terminal: bool,
 }
 
 impl ObservationOrder {
@@ -366,6 +377,7 @@ impl ObservationOrder {
         Self {
             min_episode: 0,
             last: None,
+            last_terminal: false,
         }
     }
 
@@ -381,8 +393,13 @@ impl ObservationOrder {
     }
 
     /// Validates `obs` (layout, done code) and its place in the sequence; records it when fresh.
+    ///
+    /// Steps must advance within an episode, with one exception: a terminal observation may
+    /// repeat the step of the last one, once. That is how the sim tells its policy side that it
+    /// ended the episode while waiting for the action of that step (`peer lost`, `aborted`).
+    /// Nothing of an episode is admitted after its terminal observation.
     pub fn admit(&mut self, obs: &ObservationSample) -> Result<Admit, SampleError> {
-        obs.validate()?;
+        let done = obs.validate()?;
         let floor = match self.last {
             Some((episode, _)) => episode.max(self.min_episode),
             None => self.min_episode,
@@ -390,8 +407,14 @@ impl ObservationOrder {
         if obs.episode < floor {
             return Ok(Admit::Stale);
         }
-        if let Some((episode, step)) = self.last {
-            if obs.episode == episode && obs.step <= step {
+        if let Some((episode, step)) = self.last.filter(|(e, _)| *e == obs.episode) {
+            if self.last_terminal {
+                return Err(SampleError::AfterEnd {
+                    episode,
+                    got: obs.step,
+                });
+            }
+            if obs.step < step || (obs.step == step && !done.is_terminal()) {
                 return Err(SampleError::StepOutOfOrder {
                     got: obs.step,
                     want: step + 1,
@@ -399,6 +422,7 @@ impl ObservationOrder {
             }
         }
         self.last = Some((obs.episode, obs.step));
+        self.last_terminal = done.is_terminal();
         Ok(Admit::Fresh)
     }
 }
@@ -1105,6 +1129,19 @@ mod tests {
         assert_eq!(
             order.admit(&obs(1, 2)),
             Err(SampleError::StepOutOfOrder { got: 2, want: 4 })
+        );
+        // The sim ending the episode while it waits for step 3's action: the terminal
+        // observation repeats step 3, once; nothing of the episode follows it.
+        let mut lost = obs(1, 3);
+        lost.done = Done::PeerLost.code();
+        assert_eq!(order.admit(&lost), Ok(Admit::Fresh));
+        assert_eq!(
+            order.admit(&lost),
+            Err(SampleError::AfterEnd { episode: 1, got: 3 })
+        );
+        assert_eq!(
+            order.admit(&obs(1, 4)),
+            Err(SampleError::AfterEnd { episode: 1, got: 4 })
         );
         order.expect_episode(2);
         assert_eq!(order.admit(&obs(1, 4)), Ok(Admit::Stale));

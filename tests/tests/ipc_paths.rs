@@ -181,17 +181,20 @@ fn realtime_server_holds_a_safe_stance_when_the_policy_dies() {
     let name = instance("realtime");
     let (_server, mut policy, mut client) = realtime_episode(&name, None, 50);
     policy.kill9();
-    let steps_at_kill = stats(&mut client).stats.steps;
-    // Waits for the misses to be counted (how long that takes depends on the machine's load),
-    // then checks that the episode went on stepping on the held and then the standing targets.
+    let at_kill = stats(&mut client).stats;
+    // Waits for 50 more misses to be counted (how long that takes depends on the machine's
+    // load), then checks that the episode went on stepping on the held and then the standing
+    // targets: a step per miss, but for the one whose miss may be counted and its step not yet
+    // taken when the stats are read.
     wait_until("50 deadline misses", Duration::from_secs(60), || {
-        stats(&mut client).stats.deadline_misses >= 50
+        stats(&mut client).stats.deadline_misses >= at_kill.deadline_misses + 50
     });
     let s = stats(&mut client).stats;
     assert_eq!(s.done, Done::Running.code(), "realtime keeps running");
     assert!(
-        s.steps >= steps_at_kill + 50,
-        "stepped on without a policy: {steps_at_kill} → {}",
+        s.steps + 1 >= at_kill.steps + 50,
+        "stepped on without a policy: {} → {}",
+        at_kill.steps,
         s.steps
     );
     assert!(
@@ -340,4 +343,108 @@ fn realtime_episodes_are_paced_at_the_rate() {
         "{ran} steps in {elapsed:.3} s at 50 Hz"
     );
     let _ = client.request(&ControlRequest::shutdown(), Duration::from_secs(5));
+}
+
+/// A lockstep server whose policy side is alive (its ports open) but never answers ends the
+/// episode as `peer lost` after the peer timeout, without a step; the side that stayed is told
+/// with a final observation.
+#[test]
+fn a_silent_but_alive_policy_is_a_lost_peer() {
+    let name = instance("silent");
+    let _server = Proc::spawn_quiet(
+        "sim-server",
+        &["serve", "--instance", &*name, "--peer-timeout-s", "1"],
+    );
+    let mut side = PolicySide::create(&name).unwrap();
+    side.wait_for_server(Duration::from_secs(20)).unwrap();
+    let r = side
+        .request(
+            &ControlRequest::reset(4, &Scenario::flat(), 100),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    assert!(r.is_ok());
+    let first = side
+        .wait_observation(Duration::from_secs(20), WaitMode::Event)
+        .unwrap();
+    assert_eq!((first.step, first.done), (0, Done::Running));
+    // Never answer: the next observation is the server giving up on us.
+    let last = side
+        .wait_observation(Duration::from_secs(30), WaitMode::Event)
+        .unwrap();
+    assert_eq!((last.step, last.done), (0, Done::PeerLost));
+    let st = side
+        .request(&ControlRequest::stats(), Duration::from_secs(5))
+        .unwrap()
+        .stats;
+    assert_eq!((st.done, st.steps), (Done::PeerLost.code(), 0));
+    let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(5));
+}
+
+/// Realtime with a policy that is late but alive: it answers only every other observation,
+/// and then too late for its period. Each late step holds the last action, so the joints
+/// follow the policy's targets, not the standing pose (the misses never reach 25 in a row).
+#[test]
+fn realtime_holds_a_late_policys_last_action() {
+    let name = instance("late");
+    let _server = Proc::spawn_quiet(
+        "sim-server",
+        &["serve", "--instance", &*name, "--mode", "realtime"],
+    );
+    let mut side = PolicySide::create(&name).unwrap();
+    side.wait_for_server(Duration::from_secs(20)).unwrap();
+    let r = side
+        .request(
+            &ControlRequest::reset(1, &Scenario::flat(), 0),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    assert!(r.is_ok());
+    // The standing pose with every hip turned out by 0.3 rad: a target no other rule gives.
+    let stand = [0.0, -0.944_112_886_868_106_7, 1.584_751_017_532_221_3];
+    let mut target = [0.0; 12];
+    for leg in 0..4 {
+        target[3 * leg..3 * leg + 3].copy_from_slice(&stand);
+        target[3 * leg] = if leg % 2 == 0 { 0.3 } else { -0.3 };
+    }
+    let mut last = None;
+    let mut answered = 0;
+    while answered < 60 {
+        let obs = match side.wait_observation(Duration::from_secs(20), WaitMode::Event) {
+            Ok(o) => o,
+            Err(WaitError::Refused { .. }) => continue,
+            Err(e) => panic!("{e}"),
+        };
+        assert_eq!(obs.done, Done::Running, "realtime keeps running");
+        if obs.step % 2 == 1 {
+            continue;
+        }
+        // Late: past the 10 ms period of this step (the action lands in the next one).
+        std::thread::sleep(Duration::from_millis(12));
+        side.publish_action(|a| {
+            a.episode = obs.episode;
+            a.step = obs.step;
+            a.q_target = target;
+        })
+        .unwrap();
+        answered += 1;
+        last = Some(obs);
+    }
+    let st = side
+        .request(&ControlRequest::stats(), Duration::from_secs(5))
+        .unwrap()
+        .stats;
+    // At least the 59 odd steps between the 60 answered ones missed (the late answers miss
+    // too, unless the server itself ran late enough under load to find them in time).
+    assert!(st.deadline_misses >= 59, "misses: {}", st.deadline_misses);
+    let q = last.unwrap().sensor.q_joint;
+    for leg in 0..4 {
+        let hip = q[3 * leg];
+        assert!(
+            (hip - target[3 * leg]).abs() < 0.1,
+            "leg {leg}: hip at {hip} rad, the held target is {} (stand: 0)",
+            target[3 * leg]
+        );
+    }
+    let _ = side.request(&ControlRequest::shutdown(), Duration::from_secs(5));
 }
