@@ -66,5 +66,12 @@ mod tests {
         assert!(!has_fallen(&c, 1.0, 0.19));
         assert!(has_fallen(&c, 0.3, 0.19));
         assert!(has_fallen(&c, 1.0, 0.05));
+        // The thresholds themselves are not a fall ("more than", "lower than"); the next
+        // float beyond each is.
+        let at_tilt = c.max_tilt_rad.cos();
+        assert!(!has_fallen(&c, at_tilt, 0.19));
+        assert!(has_fallen(&c, at_tilt.next_down(), 0.19));
+        assert!(!has_fallen(&c, 1.0, c.min_base_height_m));
+        assert!(has_fallen(&c, 1.0, c.min_base_height_m.next_down()));
     }
 }
