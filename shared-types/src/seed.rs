@@ -56,4 +56,27 @@ mod tests {
         assert!(a != b && a != c && a != d && b != c);
         assert_eq!(a, derive(7, Stream::Terrain, &[1, 2]));
     }
+
+    /// The mixing is SplitMix64's (its first output from state 0 is the reference vector), and
+    /// the derived seeds are frozen: a change here changes every episode of every run, and with
+    /// them every hash the README prints.
+    #[test]
+    fn seeds_are_frozen() {
+        assert_eq!(mix(0), 0xe220_a839_7b1d_cdaf, "SplitMix64 reference");
+        let got = [
+            derive(0, Stream::Terrain, &[]),
+            derive(7, Stream::Terrain, &[1, 2]),
+            derive(5, Stream::Exploration, &[3, 1, 0]),
+            derive(u64::MAX, Stream::Scenario, &[u64::MAX]),
+        ];
+        assert_eq!(
+            got,
+            [
+                0x5e41_ab08_7439_611e,
+                0xd0f2_cb66_69ef_edd5,
+                0x7e39_c911_7105_a079,
+                0xc511_4c5b_6489_810e,
+            ]
+        );
+    }
 }

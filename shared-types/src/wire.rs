@@ -984,6 +984,11 @@ mod tests {
             let back = Scenario::try_from(&w).expect("valid wire scenario");
             assert_eq!(back, s);
             assert_eq!(ScenarioWire::from(&back).as_bits(), w.as_bits());
+            assert_eq!(
+                ScenarioWire::from(s).as_bits(),
+                w.as_bits(),
+                "by value = by reference"
+            );
         }
     }
 
