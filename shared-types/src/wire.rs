@@ -1044,6 +1044,20 @@ mod tests {
     }
 
     #[test]
+    fn a_response_of_another_layout_is_refused() {
+        let mut r = ControlResponse::ok(ControlKind::Stats, 1, EpisodeStatsWire::default());
+        assert_eq!(r.validate(), Ok(()));
+        r.layout_version = LAYOUT_VERSION + 1;
+        assert_eq!(
+            r.validate(),
+            Err(SampleError::LayoutVersion {
+                got: LAYOUT_VERSION + 1,
+                want: LAYOUT_VERSION
+            })
+        );
+    }
+
+    #[test]
     fn control_request_round_trip() {
         for s in scenarios() {
             let req = ControlRequest::reset(42, &s, 5000);

@@ -362,4 +362,31 @@ mod tests {
         assert!(e.to_string().contains("x.bin"));
         let _ = std::fs::remove_dir_all(p.parent().unwrap());
     }
+
+    /// Every length at a boundary of the header, and a short file of another kind.
+    #[test]
+    fn cut_files_are_truncated_at_every_boundary_and_short_foreign_ones_foreign() {
+        let p = tmp("cut");
+        let bytes = encode(CHECKPOINT, &(7u64, vec![1.5f64]), &p).unwrap();
+        let full = bytes.len() as u64;
+        let header = HEADER_LEN as u64;
+        let decode_err = |b: &[u8]| decode::<(u64, Vec<f64>)>(CHECKPOINT, b, &p).unwrap_err();
+        let truncated = |b: &[u8]| match decode_err(b) {
+            ContainerError::Truncated { got, want, .. } => (got, want),
+            e => panic!("{} bytes: {e}", b.len()),
+        };
+        // The magic alone, the magic and part of the version: cut inside the header.
+        assert_eq!(truncated(&bytes[..8]), (8, header));
+        assert_eq!(truncated(&bytes[..10]), (10, header));
+        // The whole header but no payload: cut in the payload, which the header says is longer.
+        assert_eq!(truncated(&bytes[..HEADER_LEN]), (header, full));
+        assert_eq!(truncated(&bytes[..bytes.len() - 1]), (full - 1, full));
+        // Shorter than the magic and not its beginning: another kind of file, not a cut one.
+        for short in [&b"xyz"[..], &b"QSCKPTxx"[..7]] {
+            assert!(
+                matches!(decode_err(short), ContainerError::Foreign { .. }),
+                "{short:?}"
+            );
+        }
+    }
 }
