@@ -363,6 +363,39 @@ mod tests {
         let _ = std::fs::remove_dir_all(p.parent().unwrap());
     }
 
+    #[test]
+    fn differences_name_each_leaf_with_both_values() {
+        use serde_json::json;
+        let d = |a, b| differences(&a, &b);
+        assert_eq!(
+            d(
+                json!({"ars": {"seed": 1, "noise": 0.03}, "obs": "imu"}),
+                json!({"ars": {"seed": 2, "noise": 0.03}, "obs": "imu"})
+            ),
+            ["ars.seed: checkpoint 1, now 2"]
+        );
+        assert_eq!(
+            d(json!({"q": [1, 2, 3]}), json!({"q": [1, 5, 3]})),
+            ["q[1]: checkpoint 2, now 5"]
+        );
+        // Arrays of other lengths differ as a whole; a missing key is null.
+        assert_eq!(
+            d(json!({"q": [1]}), json!({"q": [1, 2]})),
+            ["q: checkpoint [1], now [1,2]"]
+        );
+        assert_eq!(d(json!({"a": 1}), json!({})), ["a: checkpoint 1, now null"]);
+        assert_eq!(d(json!(1), json!(2)), ["value: checkpoint 1, now 2"]);
+        assert!(d(json!({"a": [1, {"b": 2}]}), json!({"a": [1, {"b": 2}]})).is_empty());
+        // At most 8, then a count.
+        let many = |n: u64, v: u64| {
+            serde_json::Value::Object((0..n).map(|i| (format!("k{i}"), json!(v))).collect())
+        };
+        assert_eq!(d(many(8, 0), many(8, 1)).len(), 8);
+        let ten = d(many(10, 0), many(10, 1));
+        assert_eq!(ten.len(), 9);
+        assert_eq!(ten[8], "and 2 more");
+    }
+
     /// Every length at a boundary of the header, and a short file of another kind.
     #[test]
     fn cut_files_are_truncated_at_every_boundary_and_short_foreign_ones_foreign() {
