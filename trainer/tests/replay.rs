@@ -81,6 +81,15 @@ fn a_replay_is_bit_identical_and_an_altered_step_is_found() {
     assert!(r.identical(), "{}", trace::describe(&r));
     assert_eq!(r.first_divergence, None);
     assert_eq!(r.replayed_hash, t.header.state_hash);
+    assert_eq!(r.other_version, None, "written by this build");
+
+    // Written by another quadsim version: still compared bit for bit, and said so.
+    let mut older = t.clone();
+    older.header.quadsim_version = "0.0.1".into();
+    let r = trace::replay(&older, "test").expect("replay");
+    assert!(r.identical());
+    assert_eq!(r.other_version.as_deref(), Some("0.0.1"));
+    assert!(trace::describe(&r).contains("recorded by quadsim \"0.0.1\""));
 
     // One bit of one recorded sample: the replay must find that very step.
     let mut altered = t.clone();
