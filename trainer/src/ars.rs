@@ -308,6 +308,10 @@ mod tests {
         // Further before the fall is better than less far (displacement reward).
         let far = result(100, true, -1.0, -8.0);
         assert!(FallScoring::HoldLast.score(&far, 1000) > held);
+        // An episode that ended early alive (the distance stop) is not a fall: no held steps.
+        let mut stopped = result(100, false, -2.0, -11.0);
+        stopped.end = EpisodeEnd::Distance;
+        assert_eq!(FallScoring::HoldLast.score(&stopped, 1000), -2.0);
     }
 
     #[test]
