@@ -276,21 +276,9 @@ mod tests {
     use super::*;
     use crate::rollout::EpisodeEnd;
 
+    /// `steps` steps, fell or not, at `return_per_step`, the last step scoring `last_reward`.
     fn result(steps: u64, fallen: bool, return_per_step: f64, last_reward: f64) -> EpisodeResult {
-        EpisodeResult {
-            distance_m: 0.0,
-            lateral_m: 0.0,
-            steps,
-            fallen,
-            end: if fallen {
-                EpisodeEnd::Fallen
-            } else {
-                EpisodeEnd::Horizon
-            },
-            return_per_step,
-            last_reward,
-            state_hash: 0,
-        }
+        crate::test_support::result(0.0, steps, fallen, return_per_step, last_reward)
     }
 
     #[test]

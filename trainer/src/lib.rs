@@ -39,5 +39,7 @@ pub mod rollout;
 pub mod runtime;
 pub mod supervise;
 pub mod table;
+#[cfg(test)]
+mod test_support;
 pub mod trace;
 pub mod train;

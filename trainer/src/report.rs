@@ -331,45 +331,16 @@ fn curve_chart(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::{AttitudeMetrics, EpisodeRecord, EvalPlan};
-    use crate::rollout::{EpisodeEnd, EpisodeResult};
+    use crate::eval::{AttitudeMetrics, EpisodeRecord};
 
+    /// Episode `index` of `exp`: 1000 steps, or 10 when it fell.
     fn record(exp: Experiment, index: u64, distance_m: f64, fallen: bool) -> EpisodeRecord {
-        EpisodeRecord {
-            index,
-            spec: exp.episode(0, index, 1000),
-            result: EpisodeResult {
-                distance_m,
-                lateral_m: 0.0,
-                steps: if fallen { 10 } else { 1000 },
-                fallen,
-                end: if fallen {
-                    EpisodeEnd::Fallen
-                } else {
-                    EpisodeEnd::Horizon
-                },
-                return_per_step: 0.0,
-                last_reward: 0.0,
-                state_hash: index,
-            },
-            attitude: None,
-            attitude_series_deg: Vec::new(),
-            trace_file: None,
-        }
+        let steps = if fallen { 10 } else { 1000 };
+        crate::test_support::record(exp, index, 1000, distance_m, steps, fallen)
     }
 
     fn report(exp: Experiment, records: Vec<EpisodeRecord>) -> EvalReport {
-        EvalReport {
-            plan: EvalPlan {
-                experiment: exp,
-                episodes: records.len() as u64,
-                max_steps: 1000,
-                seed: 7,
-                policy_hash: "00ff".into(),
-                config_hash: "abcd".into(),
-            },
-            records,
-        }
+        crate::test_support::report(exp, 1000, records)
     }
 
     #[test]

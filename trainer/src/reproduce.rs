@@ -818,46 +818,17 @@ fn claims_section(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::{EpisodeRecord, EvalPlan};
-    use crate::rollout::{EpisodeEnd, EpisodeResult};
 
+    /// A survival report of `(distance, steps, fallen)` episodes.
     fn survival(max_steps: u64, episodes: &[(f64, u64, bool)]) -> EvalReport {
         let exp = Experiment::Survival;
-        EvalReport {
-            plan: EvalPlan {
-                experiment: exp,
-                episodes: episodes.len() as u64,
-                max_steps,
-                seed: 0,
-                policy_hash: String::new(),
-                config_hash: String::new(),
-            },
-            records: episodes
-                .iter()
-                .enumerate()
-                .map(|(i, &(distance_m, steps, fallen))| EpisodeRecord {
-                    index: i as u64,
-                    spec: exp.episode(0, i as u64, max_steps),
-                    result: EpisodeResult {
-                        distance_m,
-                        lateral_m: 0.0,
-                        steps,
-                        fallen,
-                        end: if fallen {
-                            EpisodeEnd::Fallen
-                        } else {
-                            EpisodeEnd::Horizon
-                        },
-                        return_per_step: 0.0,
-                        last_reward: 0.0,
-                        state_hash: 0,
-                    },
-                    attitude: None,
-                    attitude_series_deg: Vec::new(),
-                    trace_file: None,
-                })
-                .collect(),
-        }
+        let records = (0u64..)
+            .zip(episodes)
+            .map(|(i, &(d, steps, fallen))| {
+                crate::test_support::record(exp, i, max_steps, d, steps, fallen)
+            })
+            .collect();
+        crate::test_support::report(exp, max_steps, records)
     }
 
     #[test]

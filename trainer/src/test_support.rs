@@ -1,0 +1,62 @@
+//! Fixtures the unit tests share: synthetic episode results, records and reports.
+
+use crate::eval::{EpisodeRecord, EvalPlan, EvalReport, Experiment};
+use crate::rollout::{EpisodeEnd, EpisodeResult};
+
+/// An episode that went `distance_m` in `steps` steps, fell or ran to the horizon.
+pub fn result(
+    distance_m: f64,
+    steps: u64,
+    fallen: bool,
+    return_per_step: f64,
+    last_reward: f64,
+) -> EpisodeResult {
+    EpisodeResult {
+        distance_m,
+        lateral_m: 0.0,
+        steps,
+        fallen,
+        end: if fallen {
+            EpisodeEnd::Fallen
+        } else {
+            EpisodeEnd::Horizon
+        },
+        return_per_step,
+        last_reward,
+        state_hash: 0,
+    }
+}
+
+/// Episode `index` of `exp` (limit `max_steps`) with the given outcome.
+pub fn record(
+    exp: Experiment,
+    index: u64,
+    max_steps: u64,
+    distance_m: f64,
+    steps: u64,
+    fallen: bool,
+) -> EpisodeRecord {
+    EpisodeRecord {
+        index,
+        spec: exp.episode(0, index, max_steps),
+        result: result(distance_m, steps, fallen, 0.0, 0.0),
+        attitude: None,
+        attitude_series_deg: Vec::new(),
+        trace_file: None,
+    }
+}
+
+/// A report of `exp` (seed 7, limit `max_steps`) holding `records`.
+pub fn report(exp: Experiment, max_steps: u64, records: Vec<EpisodeRecord>) -> EvalReport {
+    EvalReport {
+        plan: EvalPlan {
+            experiment: exp,
+            episodes: records.len() as u64,
+            max_steps,
+            seed: 7,
+            policy_hash: "00ff".into(),
+            config_hash: "abcd".into(),
+        },
+        records,
+    }
+}
