@@ -345,25 +345,36 @@ fn realtime_episodes_are_paced_at_the_rate() {
     let _ = client.request(&ControlRequest::shutdown(), Duration::from_secs(5));
 }
 
+/// A `sim-server serve` (with `server_args`) and this process as its policy side, with an
+/// episode on flat ground (`seed`, `horizon_steps`; 0: until a fall) reset and accepted.
+fn server_and_side(
+    name: &str,
+    server_args: &[&str],
+    seed: u64,
+    horizon_steps: u64,
+) -> (Proc, PolicySide) {
+    let mut args = vec!["serve", "--instance", name];
+    args.extend_from_slice(server_args);
+    let server = Proc::spawn_quiet("sim-server", &args);
+    let mut side = PolicySide::create(name).unwrap();
+    side.wait_for_server(Duration::from_secs(20)).unwrap();
+    let r = side
+        .request(
+            &ControlRequest::reset(seed, &Scenario::flat(), horizon_steps),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    assert!(r.is_ok());
+    (server, side)
+}
+
 /// A lockstep server whose policy side is alive (its ports open) but never answers ends the
 /// episode as `peer lost` after the peer timeout, without a step; the side that stayed is told
 /// with a final observation.
 #[test]
 fn a_silent_but_alive_policy_is_a_lost_peer() {
     let name = instance("silent");
-    let _server = Proc::spawn_quiet(
-        "sim-server",
-        &["serve", "--instance", &*name, "--peer-timeout-s", "1"],
-    );
-    let mut side = PolicySide::create(&name).unwrap();
-    side.wait_for_server(Duration::from_secs(20)).unwrap();
-    let r = side
-        .request(
-            &ControlRequest::reset(4, &Scenario::flat(), 100),
-            Duration::from_secs(20),
-        )
-        .unwrap();
-    assert!(r.is_ok());
+    let (_server, mut side) = server_and_side(&name, &["--peer-timeout-s", "1"], 4, 100);
     let first = side
         .wait_observation(Duration::from_secs(20), WaitMode::Event)
         .unwrap();
@@ -387,19 +398,7 @@ fn a_silent_but_alive_policy_is_a_lost_peer() {
 #[test]
 fn realtime_holds_a_late_policys_last_action() {
     let name = instance("late");
-    let _server = Proc::spawn_quiet(
-        "sim-server",
-        &["serve", "--instance", &*name, "--mode", "realtime"],
-    );
-    let mut side = PolicySide::create(&name).unwrap();
-    side.wait_for_server(Duration::from_secs(20)).unwrap();
-    let r = side
-        .request(
-            &ControlRequest::reset(1, &Scenario::flat(), 0),
-            Duration::from_secs(20),
-        )
-        .unwrap();
-    assert!(r.is_ok());
+    let (_server, mut side) = server_and_side(&name, &["--mode", "realtime"], 1, 0);
     // The standing pose with every hip turned out by 0.3 rad: a target no other rule gives.
     let stand = [0.0, -0.944_112_886_868_106_7, 1.584_751_017_532_221_3];
     let mut target = [0.0; 12];

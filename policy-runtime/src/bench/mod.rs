@@ -384,11 +384,7 @@ impl<S: ?Sized> PolicyEndpoint<S> for IceoryxPolicy {
         sample: &SensorSample,
         _episode: &EpisodeView<'_, S>,
     ) -> Result<[f64; NUM_JOINTS], BenchError> {
-        self.side.publish_observation(|o| {
-            o.episode = EPISODE;
-            o.step = sample.step;
-            o.sensor = *sample;
-        })?;
+        self.send(sample, Done::Running)?;
         let action = self
             .side
             .wait_action(EPISODE, sample.step, self.timeout, self.mode)?;
@@ -400,13 +396,14 @@ impl<S: ?Sized> PolicyEndpoint<S> for IceoryxPolicy {
         episode: &EpisodeView<'_, S>,
         _: &EpisodeResult,
     ) -> Result<(), BenchError> {
-        let last = *episode.tracker.last();
-        self.side.publish_observation(|o| {
-            o.episode = EPISODE;
-            o.step = last.step;
-            o.done = Done::Horizon.code();
-            o.sensor = last;
-        })?;
+        self.send(episode.tracker.last(), Done::Horizon)
+    }
+}
+
+impl IceoryxPolicy {
+    fn send(&mut self, sample: &SensorSample, done: Done) -> Result<(), BenchError> {
+        let obs = ObservationSample::new(EPISODE, sample.step, done, *sample);
+        self.side.publish_observation(|o| *o = obs)?;
         Ok(())
     }
 }
@@ -426,12 +423,7 @@ impl<S: ?Sized> PolicyEndpoint<S> for UdsPolicy {
         _episode: &EpisodeView<'_, S>,
     ) -> Result<[f64; NUM_JOINTS], BenchError> {
         let step = sample.step;
-        self.channel.send(&ObservationSample::new(
-            EPISODE,
-            step,
-            Done::Running,
-            *sample,
-        ))?;
+        self.send(sample, Done::Running)?;
         let action: ActionSample = self.channel.recv()?;
         action.admit(EPISODE, step)?;
         Ok(action.q_target)
@@ -442,14 +434,14 @@ impl<S: ?Sized> PolicyEndpoint<S> for UdsPolicy {
         episode: &EpisodeView<'_, S>,
         _: &EpisodeResult,
     ) -> Result<(), BenchError> {
-        let last = *episode.tracker.last();
-        self.channel.send(&ObservationSample::new(
-            EPISODE,
-            last.step,
-            Done::Horizon,
-            last,
-        ))?;
-        Ok(())
+        self.send(episode.tracker.last(), Done::Horizon)
+    }
+}
+
+impl UdsPolicy {
+    fn send(&mut self, sample: &SensorSample, done: Done) -> Result<(), BenchError> {
+        let obs = ObservationSample::new(EPISODE, sample.step, done, *sample);
+        Ok(self.channel.send(&obs)?)
     }
 }
 
