@@ -233,7 +233,7 @@ pub fn measure_round_trip(
 ///
 /// The measurement is an episode of the one episode loop
 /// ([`shared_types::episode::run_episode`]): a [`MirrorSim`] in this process, and the echo side
-/// reached over the transport ([`IceoryxPolicy`] or [`UdsPolicy`]) as its policy endpoint,
+/// reached over the transport ([`PolicyOver`] an [`IceoryxLink`] or a [`UdsLink`]) as its policy endpoint,
 /// each `act` timed.
 pub fn measure_with_peer(
     transport: Transport,
@@ -246,18 +246,18 @@ pub fn measure_with_peer(
             Transport::IceoryxEvent | Transport::IceoryxSpin | Transport::IceoryxHybrid(_),
             Endpoint::Iceoryx(instance),
         ) => {
-            let policy = IceoryxPolicy {
+            let link = IceoryxLink {
                 side: SimSide::create(instance)?,
                 mode: transport.wait_mode(),
                 timeout: config.timeout,
             };
-            time_episode(policy, config, &mut samples)?;
+            time_episode(PolicyOver(link), config, &mut samples)?;
         }
         (Transport::Uds, Endpoint::Uds(path)) => {
             let listener = UdsListener::bind(path)?;
             let channel = listener.accept(config.timeout)?;
             channel.set_timeout(Some(config.timeout))?;
-            time_episode(UdsPolicy { channel }, config, &mut samples)?;
+            time_episode(PolicyOver(UdsLink { channel }), config, &mut samples)?;
         }
         _ => {
             return Err(BenchError::Endpoint {
@@ -362,86 +362,96 @@ impl<S, P: PolicyEndpoint<S>> PolicyEndpoint<S> for Timed<'_, P> {
     }
 }
 
-/// A policy side reached over iceoryx2, as the sim's [`PolicyEndpoint`]: each `act` publishes
-/// the sample as the observation of its step and waits for the action of that step. The
-/// benchmark's counterpart of the sim-server's own endpoint (which adds control requests and
-/// realtime pacing).
-pub struct IceoryxPolicy {
+/// One way to reach the echo side: send an observation, receive the action of a step. The
+/// benchmark's transports, under one [`PolicyOver`] endpoint.
+pub trait EchoLink {
+    /// Waits for the peer to be there before the first observation.
+    fn attach(&mut self) -> Result<(), BenchError> {
+        Ok(())
+    }
+    /// Sends one observation.
+    fn send(&mut self, obs: &ObservationSample) -> Result<(), BenchError>;
+    /// Receives the action answering `step` and returns its targets (rad).
+    fn receive(&mut self, step: u64) -> Result<[f64; NUM_JOINTS], BenchError>;
+}
+
+/// iceoryx2 shared memory: the sim side's ports, waiting as `mode` says.
+pub struct IceoryxLink {
     side: SimSide,
     mode: WaitMode,
     timeout: Duration,
 }
 
-impl<S: ?Sized> PolicyEndpoint<S> for IceoryxPolicy {
-    type Error = BenchError;
-
-    fn begin(&mut self, _episode: &EpisodeView<'_, S>) -> Result<(), BenchError> {
+impl EchoLink for IceoryxLink {
+    fn attach(&mut self) -> Result<(), BenchError> {
         Ok(self.side.wait_policy(self.timeout)?)
     }
 
-    fn act(
-        &mut self,
-        sample: &SensorSample,
-        _episode: &EpisodeView<'_, S>,
-    ) -> Result<[f64; NUM_JOINTS], BenchError> {
-        self.send(sample, Done::Running)?;
-        let action = self
-            .side
-            .wait_action(EPISODE, sample.step, self.timeout, self.mode)?;
-        Ok(action.q_target)
-    }
-
-    fn finish(
-        &mut self,
-        episode: &EpisodeView<'_, S>,
-        _: &EpisodeResult,
-    ) -> Result<(), BenchError> {
-        self.send(episode.tracker.last(), Done::Horizon)
-    }
-}
-
-impl IceoryxPolicy {
-    fn send(&mut self, sample: &SensorSample, done: Done) -> Result<(), BenchError> {
-        let obs = ObservationSample::new(EPISODE, sample.step, done, *sample);
-        self.side.publish_observation(|o| *o = obs)?;
+    fn send(&mut self, obs: &ObservationSample) -> Result<(), BenchError> {
+        self.side.publish_observation(|o| *o = *obs)?;
         Ok(())
     }
+
+    fn receive(&mut self, step: u64) -> Result<[f64; NUM_JOINTS], BenchError> {
+        let action = self
+            .side
+            .wait_action(EPISODE, step, self.timeout, self.mode)?;
+        Ok(action.q_target)
+    }
 }
 
-/// A policy side reached over a Unix socket carrying the same bytes, as the sim's
-/// [`PolicyEndpoint`]: the baseline transport.
-pub struct UdsPolicy {
+/// A Unix socket carrying the same bytes: the baseline transport.
+pub struct UdsLink {
     channel: UdsChannel,
 }
 
-impl<S: ?Sized> PolicyEndpoint<S> for UdsPolicy {
-    type Error = BenchError;
+impl EchoLink for UdsLink {
+    fn send(&mut self, obs: &ObservationSample) -> Result<(), BenchError> {
+        Ok(self.channel.send(obs)?)
+    }
 
-    fn act(
-        &mut self,
-        sample: &SensorSample,
-        _episode: &EpisodeView<'_, S>,
-    ) -> Result<[f64; NUM_JOINTS], BenchError> {
-        let step = sample.step;
-        self.send(sample, Done::Running)?;
+    fn receive(&mut self, step: u64) -> Result<[f64; NUM_JOINTS], BenchError> {
         let action: ActionSample = self.channel.recv()?;
         action.admit(EPISODE, step)?;
         Ok(action.q_target)
     }
+}
+
+/// The echo side reached over `L`, as the sim's [`PolicyEndpoint`]: each `act` sends the
+/// sample as the observation of its step and waits for the action of that step; `finish`
+/// sends the terminal observation. The benchmark's counterpart of the sim-server's own
+/// endpoint (which adds control requests and realtime pacing).
+pub struct PolicyOver<L>(pub L);
+
+impl<S: ?Sized, L: EchoLink> PolicyEndpoint<S> for PolicyOver<L> {
+    type Error = BenchError;
+
+    fn begin(&mut self, _episode: &EpisodeView<'_, S>) -> Result<(), BenchError> {
+        self.0.attach()
+    }
+
+    fn act(
+        &mut self,
+        sample: &SensorSample,
+        _episode: &EpisodeView<'_, S>,
+    ) -> Result<[f64; NUM_JOINTS], BenchError> {
+        let obs = ObservationSample::new(EPISODE, sample.step, Done::Running, *sample);
+        self.0.send(&obs)?;
+        self.0.receive(sample.step)
+    }
 
     fn finish(
         &mut self,
         episode: &EpisodeView<'_, S>,
         _: &EpisodeResult,
     ) -> Result<(), BenchError> {
-        self.send(episode.tracker.last(), Done::Horizon)
-    }
-}
-
-impl UdsPolicy {
-    fn send(&mut self, sample: &SensorSample, done: Done) -> Result<(), BenchError> {
-        let obs = ObservationSample::new(EPISODE, sample.step, done, *sample);
-        Ok(self.channel.send(&obs)?)
+        let last = episode.tracker.last();
+        self.0.send(&ObservationSample::new(
+            EPISODE,
+            last.step,
+            Done::Horizon,
+            *last,
+        ))
     }
 }
 
