@@ -25,7 +25,9 @@
 //!
 //! # Allocation
 //!
-//! [`Controller::step`] allocates nothing: every buffer is sized at construction.
+//! [`Controller::step`] allocates nothing: every buffer is sized at construction. It is the
+//! composition of three stages that callers may also run apart ([`Controller::observe`],
+//! [`Controller::policy_actions`], [`Controller::targets_from_actions`]); none allocates.
 
 use crate::gait::{BezierGait, GaitConfig, GaitError};
 use crate::ik::{IkError, RobotIk};
@@ -186,7 +188,21 @@ impl Controller {
     }
 
     /// Joint targets `[leg][hip, upper, lower]` flattened `[FL, FR, BL, BR]` (rad) for one sample.
+    ///
+    /// The composition of the three stages below, in this order and with nothing in between:
+    /// [`Controller::observe`], [`Controller::policy_actions`], [`Controller::targets_from_actions`].
+    /// A caller that brings its own actions (the Python environment) runs the first and the last
+    /// and gets the same bits for the same actions.
     pub fn step(&mut self, sample: &SensorSample) -> Result<[f64; NUM_JOINTS], ControllerError> {
+        let obs = self.observe(sample)?;
+        let raw = self.policy_actions(sample.step, &obs)?;
+        self.targets_from_actions(sample, &raw)
+    }
+
+    /// Stage 1: checks the sample (see "Invalid samples") and builds the observation o_t of the
+    /// policy's space at the gait time `t = sample.step × control_dt_s`; records it into
+    /// [`Controller::observation_stats`] when recording is on. Allocates nothing.
+    pub fn observe(&mut self, sample: &SensorSample) -> Result<Observation, ControllerError> {
         if let Err(e) = check_sample(sample) {
             self.counters.rejected_samples += 1;
             return Err(e);
@@ -197,16 +213,35 @@ impl Controller {
         if self.record_observations {
             self.observation_stats.push(obs.as_slice());
         }
+        Ok(obs)
+    }
+
+    /// Stage 2: the policy's 14 raw (unclipped, unit-less) actions `θ · normalize(o)` for the
+    /// observation of the sample at `step`. A non-finite action is refused and counted.
+    pub fn policy_actions(
+        &mut self,
+        step: u64,
+        obs: &Observation,
+    ) -> Result<[f64; NUM_ACTIONS], ControllerError> {
         let mut raw = [0.0; NUM_ACTIONS];
         self.policy.raw_actions(obs.as_slice(), &mut raw);
-        if let Some(index) = raw.iter().position(|a| !a.is_finite()) {
-            self.counters.rejected_samples += 1;
-            return Err(ControllerError::NonFiniteAction {
-                step: sample.step,
-                index,
-            });
-        }
-        let actions = self.policy.scaling.apply(&raw, self.gait.config());
+        self.check_actions(step, &raw)?;
+        Ok(raw)
+    }
+
+    /// Stage 3: 14 raw actions (the policy's, or anyone's: clipped to [−1, 1] and scaled by the
+    /// policy's [`crate::ActionScaling`], see [`crate::policy`]) → the Bezier gait with the
+    /// heading hold at the sample's step and yaw → residuals → IK → 12 joint targets (rad).
+    /// `sample` must be one [`Controller::observe`] accepted. A non-finite action is refused
+    /// with [`ControllerError::NonFiniteAction`] naming its index and counted.
+    pub fn targets_from_actions(
+        &mut self,
+        sample: &SensorSample,
+        raw: &[f64; NUM_ACTIONS],
+    ) -> Result<[f64; NUM_JOINTS], ControllerError> {
+        self.check_actions(sample.step, raw)?;
+        let t_s = sample.step as f64 * self.control_dt_s;
+        let actions = self.policy.scaling.apply(raw, self.gait.config());
         let yaw_rate = self.gait.config().heading_hold_yaw_rate(sample.imu.yaw_rad);
         let gait = self.gait.evaluate_turning(t_s, &actions.shape, yaw_rate);
         let mut targets = [0.0; NUM_JOINTS];
@@ -217,8 +252,8 @@ impl Controller {
                 + gait.offset_f_base[leg]
                 + gait.turn_offset_f_base(leg, nominal)
                 + Vector3::from(actions.residual_f_base[leg]);
-            // Finite by construction (finite sample, θ and scaling); the error arm is kept for
-            // the type's sake and reported rather than hidden.
+            // Finite by construction (finite sample, actions and scaling); the error arm is
+            // kept for the type's sake and reported rather than hidden.
             let sol = self.ik.legs[leg].solve(&foot_f_base)?;
             clamps += u64::from(sol.clamped);
             targets[3 * leg..3 * leg + 3].copy_from_slice(&sol.q_joint);
@@ -227,6 +262,20 @@ impl Controller {
         self.counters.ik_clamps += clamps;
         self.counters.action_clips += u64::from(actions.clipped);
         Ok(targets)
+    }
+
+    fn check_actions(
+        &mut self,
+        step: u64,
+        raw: &[f64; NUM_ACTIONS],
+    ) -> Result<(), ControllerError> {
+        match raw.iter().position(|a| !a.is_finite()) {
+            Some(index) => {
+                self.counters.rejected_samples += 1;
+                Err(ControllerError::NonFiniteAction { step, index })
+            }
+            None => Ok(()),
+        }
     }
 
     /// The counters.
@@ -353,6 +402,66 @@ mod tests {
             0.01,
         )
         .unwrap()
+    }
+
+    #[test]
+    fn stages_apart_give_the_bits_of_step() {
+        // A caller that runs observe → policy_actions (or its own copy of the same actions) →
+        // targets_from_actions gets exactly step's targets and counters, in every space.
+        for space in ObservationSpace::ALL {
+            let mut policy = Policy::zero(space);
+            let theta: Vec<f64> = (0..NUM_ACTIONS * space.dim())
+                .map(|i| 2.0 * ((i * 37 % 101) as f64 - 50.0) / 50.0)
+                .collect();
+            policy.linear.set_theta(&theta).unwrap();
+            let mut whole =
+                Controller::new(&kinematics(), policy.clone(), GaitConfig::default(), 0.01)
+                    .unwrap();
+            let mut apart =
+                Controller::new(&kinematics(), policy.clone(), GaitConfig::default(), 0.01)
+                    .unwrap();
+            let mut s = SensorSample::default();
+            for step in 0..200u64 {
+                s.step = step;
+                s.imu.roll_rad = 0.02 * ((step % 11) as f64 - 5.0);
+                s.imu.yaw_rad = 0.01 * ((step % 7) as f64 - 3.0);
+                s.grf_f_base[(step % 4) as usize] = [0.3, -0.2, (step % 9) as f64];
+                s.contact[(step % 4) as usize] ^= 1;
+                let want = whole.step(&s).unwrap();
+                let obs = apart.observe(&s).unwrap();
+                let mut raw = [0.0; NUM_ACTIONS];
+                policy.raw_actions(obs.as_slice(), &mut raw);
+                assert_eq!(raw, apart.policy_actions(step, &obs).unwrap());
+                let got = apart.targets_from_actions(&s, &raw).unwrap();
+                assert_eq!(
+                    want.map(f64::to_bits),
+                    got.map(f64::to_bits),
+                    "{space} {step}"
+                );
+            }
+            assert_eq!(whole.counters(), apart.counters(), "{space}");
+            assert!(
+                whole.counters().action_clips > 0,
+                "{space}: clipping exercised"
+            );
+        }
+    }
+
+    #[test]
+    fn non_finite_external_action_is_refused_and_named() {
+        let mut c = open_loop(ObservationSpace::ImuContacts);
+        let s = SensorSample {
+            step: 3,
+            ..SensorSample::default()
+        };
+        c.observe(&s).unwrap();
+        let mut raw = [0.0; NUM_ACTIONS];
+        raw[9] = f64::NAN;
+        let e = c.targets_from_actions(&s, &raw).unwrap_err();
+        assert_eq!(e, ControllerError::NonFiniteAction { step: 3, index: 9 });
+        assert!(e.to_string().contains("action 9"), "{e}");
+        assert_eq!(c.counters().rejected_samples, 1);
+        assert_eq!(c.counters().steps, 0);
     }
 
     #[test]

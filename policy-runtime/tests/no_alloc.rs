@@ -51,6 +51,36 @@ fn controller_step_allocates_nothing() {
 }
 
 #[test]
+fn controller_stages_apart_allocate_nothing() {
+    // The Python environment's path: observe, then targets from actions it was handed.
+    let kinematics = RobotKinematics::from_description(&RobotDescription::bundled());
+    for space in ObservationSpace::ALL {
+        let mut controller = Controller::new(
+            &kinematics,
+            Policy::zero(space),
+            GaitConfig::default(),
+            0.01,
+        )
+        .unwrap();
+        let mut sample = SensorSample::default();
+        let mut raw = [0.0; NUM_ACTIONS];
+        let mut checksum = 0.0;
+        let n = allocations(|| {
+            for k in 0..1000u64 {
+                sample.step = k;
+                sample.imu.roll_rad = 0.001 * (k % 13) as f64;
+                let obs = controller.observe(&sample).unwrap();
+                raw[(k % 14) as usize] = obs.as_slice()[0] * 10.0 - 0.5;
+                let q = controller.targets_from_actions(&sample, &raw).unwrap();
+                checksum += q[0];
+            }
+        });
+        assert_eq!(n, 0, "{space}: {n} allocations in 1000 steps");
+        assert!(checksum.is_finite());
+    }
+}
+
+#[test]
 fn socket_baseline_round_trip_allocates_nothing() {
     let (mut a, mut b) = UdsChannel::pair().expect("socket pair");
     let n = allocations(|| {
