@@ -1,0 +1,304 @@
+"""quadsim as a Gymnasium environment.
+
+``import quadsim`` registers ``quadsim/Quadruped-v0``::
+
+    import gymnasium, quadsim
+    env = gymnasium.make("quadsim/Quadruped-v0", obs="imu-contacts", terrain="rough:0.104")
+    obs, info = env.reset(seed=5)          # the episode of `trainer rollout --seed 5`
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+The sim (rapier3d) and the controller (Bezier gait, IK) run in this process, in Rust, with the
+GIL released during the physics. See ``QuadrupedEnv`` for the spaces, ``VectorEnv`` for N envs
+stepped across threads, and ``Policy`` for policy files (``trainer train`` writes them).
+
+Same bits as ``trainer rollout``: build the env with ``obs_dtype=numpy.float64`` (the controller's
+own f64 observation, not rounded to float32), compute each action with ``Policy.act`` (float64,
+in Rust, the same code as the controller) and pass it to ``step`` unchanged (actions are always
+read as float64; never cast them to float32). Then the episode is ``trainer rollout --policy FILE
+--seed S --via inproc`` step for step, and ``info["state_hash"]`` at its end is that command's
+``state_hash``.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
+
+from ._quadsim import NUM_ACTIONS, Policy, _Env, _VectorEnv, __version__
+from ._quadsim import bench_rust_rollout as _bench_rust_rollout
+
+__all__ = ["QuadrupedEnv", "VectorEnv", "Policy", "NUM_ACTIONS", "ENV_ID", "__version__"]
+
+#: The registered id.
+ENV_ID = "quadsim/Quadruped-v0"
+
+_U64 = 2**64
+
+
+def _obs_dtype(obs_dtype: Any) -> np.dtype:
+    dtype = np.dtype(obs_dtype)
+    if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise ValueError(f"obs_dtype: {dtype} is not float32 or float64")
+    return dtype
+
+
+def _spaces(core: Any, dtype: np.dtype) -> tuple[spaces.Box, spaces.Box]:
+    """The observation and action Boxes of a core (see QuadrupedEnv for the bounds)."""
+    lo, hi = core.observation_bounds()
+    big = np.finfo(dtype).max
+    lo = np.where(np.isinf(lo), -big, lo).astype(dtype)
+    hi = np.where(np.isinf(hi), big, hi).astype(dtype)
+    alo, ahi = core.action_bounds()
+    obs_space = spaces.Box(lo, hi, dtype=dtype)
+    act_space = spaces.Box(alo.astype(np.float32), ahi.astype(np.float32), dtype=np.float32)
+    return obs_space, act_space
+
+
+def _seed(seed: Any) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed: {seed!r} is not an integer")
+    if not 0 <= int(seed) < _U64:
+        raise ValueError(f"seed: {seed} is outside [0, 2**64)")
+    return int(seed)
+
+
+def _check_options(options: dict[str, Any] | None) -> None:
+    if options:
+        raise ValueError(f"options: unknown keys {sorted(options)} (this env takes none)")
+
+
+class QuadrupedEnv(gymnasium.Env):
+    """The quadruped of quadsim: one in-process sim and the paper's controller.
+
+    Args:
+        obs: observation space, ``"imu"`` (12), ``"imu-force"`` (24) or ``"imu-contacts"``
+            (16); default ``"imu-contacts"``, or ``gait_from``'s.
+        terrain: ``"flat"``, ``"slope"``, ``"rough:HEIGHT_M"``, ``"blocks:HEIGHT_M"`` or
+            ``"incline:DEG"`` (the CLI's ``--terrain``).
+        horizon: steps after which an episode is truncated (default 1000, ``trainer rollout``'s
+            ``--steps``; 100 steps per simulated second).
+        action: ``"policy"`` (default): the paper's 14 policy outputs in [-1, 1] — clearance
+            height, penetration depth, then Δx, Δy, Δz of the FL, FR, BL, BR feet — fed through
+            the Bezier gait, the heading hold and the IK of the Rust controller; values outside
+            [-1, 1] are clipped as the controller clips the linear policy's. ``"joint-targets"``:
+            12 joint position targets (rad, ``[leg][hip, upper, lower]``, FL FR BL BR) straight
+            to the servos, within the URDF limits (the Box bounds; the sim clips beyond).
+        gait_from: a ``Policy`` or policy-file path whose gait and action scaling the env uses
+            (its θ is not: the actions are yours); default: the default gait and scaling.
+        urdf, config: a robot URDF and a sim config JSON file (the CLIs' ``--urdf``,
+            ``--config``); default: the bundled robot and the built-in config.
+        obs_dtype: ``numpy.float32`` (default) or ``numpy.float64`` (the controller's exact
+            values: use it for bit-identical replays).
+        info_hash: whether ``info`` carries ``state_hash`` every step (hashing the world costs a
+            few µs; ``env.unwrapped.state_hash()`` gives it on demand).
+
+    Observation (unnormalized; units as sensed; base frame x forward, y left, z up): slots 0-1
+    roll, pitch (rad; Box bounds [-π, π] and [-π/2, π/2]); 2-4 angular velocity ω (rad/s); 5-7
+    angular acceleration (rad/s², finite difference of ω over one step); 8-11 gait phase S(t)
+    of FL, FR, BL, BR (cycle fraction, [0, 1]); then ``imu-force``: 12-23 the ground reaction
+    force of each foot, x y z (N, force of the ground on the robot); ``imu-contacts``: 12-15
+    the contact bits (0 or 1, [0, 1]). ω, angular acceleration and forces have no physical
+    bound: their Box bounds are the dtype's largest finite value. ``slot_names`` names them.
+
+    Reward: the sim's per-step reward (paper eq. 4 with the configured forward term; with the
+    default config, forward displacement from the start − 10(|roll| + |pitch|) − 0.03 Σ|ω|).
+    ``terminated``: the robot fell. ``truncated``: ``horizon`` steps without a fall.
+
+    ``info``: ``step``, ``seed``, ``distance_m`` and ``lateral_m`` (base displacement along
+    world x and y since reset, m), ``return_per_step`` (the rewards' sum / steps, as
+    ``trainer rollout`` reports), ``fallen``, ``grf_f_base`` ((4, 3), N, base frame, FL FR BL
+    BR), ``contact`` ((4,), 0 or 1), ``state_hash`` (16 hex digits, ``trainer rollout``'s).
+
+    Seeds: ``reset(seed=s)`` runs the episode of ``trainer rollout --seed s`` (terrain and
+    dynamics keyed by ``s``); ``reset()`` without a seed runs the previous episode's seed + 1
+    (0 first).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        obs: str | None = None,
+        terrain: str = "flat",
+        horizon: int = 1000,
+        action: str = "policy",
+        gait_from: Any = None,
+        urdf: str | os.PathLike | None = None,
+        config: str | os.PathLike | None = None,
+        obs_dtype: Any = np.float32,
+        info_hash: bool = True,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing (record with `trainer rollout --rerun`)")
+        dtype = _obs_dtype(obs_dtype)
+        if int(horizon) < 1:
+            raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
+        self._core = _Env(
+            obs, terrain, int(horizon), action, gait_from, urdf, config, dtype == np.float64
+        )
+        self.observation_space, self.action_space = _spaces(self._core, dtype)
+        self._info_hash = bool(info_hash)
+        self._next_seed = 0
+        self.render_mode = None
+
+    @property
+    def slot_names(self) -> list[str]:
+        """The name of each observation slot."""
+        return self._core.slot_names
+
+    @property
+    def horizon(self) -> int:
+        """Steps per episode at most."""
+        return self._core.horizon
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        s = self._next_seed if seed is None else _seed(seed)
+        _check_options(options)
+        super().reset(seed=seed)
+        obs, info = self._core.reset(s)
+        self._next_seed = (s + 1) % _U64
+        return obs, info
+
+    def step(self, action):
+        return self._core.step(action, self._info_hash)
+
+    def state_hash(self) -> str:
+        """The sim's state hash now (16 hex digits)."""
+        return self._core.state_hash()
+
+    def observation_f64(self) -> np.ndarray:
+        """The current observation in float64, whatever ``obs_dtype`` is."""
+        return self._core.observation_f64()
+
+    def close(self) -> None:
+        pass
+
+
+class VectorEnv(gymnasium.vector.VectorEnv):
+    """``num_envs`` quadrupeds stepped together in Rust across ``threads`` threads.
+
+    Takes ``QuadrupedEnv``'s arguments, and:
+
+    Args:
+        num_envs: the number of envs.
+        threads: threads stepping them (the calling thread and ``threads - 1`` workers; default
+            ``min(num_envs, os.cpu_count())``). The GIL is released while they run.
+        copy: return copies of the observation buffer (default, as Gymnasium's vector envs);
+            ``False`` returns the one preallocated ``(num_envs, dim)`` array that every step
+            overwrites in place.
+
+    Seeds: ``reset(seed=s)`` runs env i on seed ``s + i``; afterwards env i's next episode runs
+    its last seed + ``num_envs``, so no two envs share a seed. Autoreset: Gymnasium's
+    ``NEXT_STEP`` mode (an env that ended is reset by the following ``step``, which ignores its
+    action and returns its reset observation with reward 0). Each env's episode has the bits of
+    ``trainer rollout`` on its seed, whichever thread steps it.
+
+    ``infos``: ``distance_m``, ``step`` and ``seed`` of each env (with their ``_`` masks).
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": gymnasium.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int,
+        threads: int | None = None,
+        obs: str | None = None,
+        terrain: str = "flat",
+        horizon: int = 1000,
+        action: str = "policy",
+        gait_from: Any = None,
+        urdf: str | os.PathLike | None = None,
+        config: str | os.PathLike | None = None,
+        obs_dtype: Any = np.float32,
+        copy: bool = True,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing")
+        n = int(num_envs)
+        if n < 1:
+            raise ValueError(f"num_envs: {num_envs}; at least 1")
+        if int(horizon) < 1:
+            raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
+        threads = min(n, os.cpu_count() or 1) if threads is None else int(threads)
+        dtype = _obs_dtype(obs_dtype)
+        single = _Env(obs, terrain, 1, action, gait_from, urdf, config, dtype == np.float64)
+        self.single_observation_space, self.single_action_space = _spaces(single, dtype)
+        del single
+        self._core = _VectorEnv(n, threads, obs, terrain, int(horizon), action, gait_from, urdf, config)
+        self.num_envs = n
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.copy = bool(copy)
+        self._obs = np.zeros((n, self._core.obs_dim), dtype=dtype)
+        self._reward = np.zeros(n, dtype=np.float64)
+        self._terminated = np.zeros(n, dtype=np.bool_)
+        self._truncated = np.zeros(n, dtype=np.bool_)
+        self._distance = np.zeros(n, dtype=np.float64)
+        self._steps = np.zeros(n, dtype=np.uint64)
+        self._seeds = np.zeros(n, dtype=np.uint64)
+        self._mask = np.ones(n, dtype=np.bool_)
+
+    @property
+    def threads(self) -> int:
+        """Threads stepping the envs."""
+        return self._core.threads
+
+    def _infos(self) -> dict[str, Any]:
+        self._core.episode_stats(self._distance, self._steps, self._seeds)
+        m = self._mask
+        return {
+            "distance_m": self._distance.copy(), "_distance_m": m.copy(),
+            "step": self._steps.copy(), "_step": m.copy(),
+            "seed": self._seeds.copy(), "_seed": m.copy(),
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed: {seed!r}; an int (env i runs seed + i) or None")
+        seed = None if seed is None else _seed(seed)
+        _check_options(options)
+        super().reset(seed=seed)
+        self._core.reset(
+            seed,
+            self._obs, self._reward, self._terminated, self._truncated,
+        )
+        obs = self._obs.copy() if self.copy else self._obs
+        return obs, self._infos()
+
+    def step(self, actions):
+        self._core.step(actions, self._obs, self._reward, self._terminated, self._truncated)
+        obs = self._obs.copy() if self.copy else self._obs
+        return (
+            obs,
+            self._reward.copy(),
+            self._terminated.copy(),
+            self._truncated.copy(),
+            self._infos(),
+        )
+
+    def state_hashes(self) -> list[str]:
+        """Each env's state hash now (16 hex digits)."""
+        return self._core.state_hashes()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._core = None
+
+
+def _register() -> None:
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="quadsim:QuadrupedEnv",
+            vector_entry_point="quadsim:VectorEnv",
+            disable_env_checker=False,
+        )
+
+
+_register()

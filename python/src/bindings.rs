@@ -1,0 +1,656 @@
+//! The extension module `quadsim._quadsim` (feature `python`): thin PyO3 classes over
+//! [`crate::env::EnvCore`], [`crate::vector::VectorCore`] and the policy file. The Gymnasium
+//! classes (`quadsim.QuadrupedEnv`, `quadsim.VectorEnv`) are Python, in `quadsim/__init__.py`.
+//!
+//! Errors: a bad argument (terrain string, observation space, action shape, NaN in an action,
+//! policy file) raises `ValueError` with the message of the Rust error, which names the field or
+//! index; stepping an ended episode raises `RuntimeError`.
+//!
+//! Actions are read as float64 without rounding (a float32 array converts exactly); the
+//! physics runs with the GIL released.
+
+use crate::env::{observation_bounds, ActionMode, EnvCore, EnvError, EnvOptions};
+use crate::vector::{ObsElement, Outputs, VectorCore, VectorError};
+use numpy::prelude::*;
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyReadwriteArray1};
+use policy_runtime::{GaitConfig, Policy, PolicyFile, Provenance, NUM_ACTIONS};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use shared_types::config::SimConfig;
+use shared_types::hash;
+use shared_types::observation::ObservationSpace;
+use shared_types::robot::RobotDescription;
+use shared_types::scenario::Terrain;
+use std::path::{Path, PathBuf};
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn env_error(e: EnvError) -> PyErr {
+    match e {
+        EnvError::EpisodeOver { .. } => PyRuntimeError::new_err(e.to_string()),
+        e => value_error(e),
+    }
+}
+
+fn vector_error(e: VectorError) -> PyErr {
+    match e {
+        VectorError::Env {
+            source: EnvError::EpisodeOver { .. },
+            ..
+        }
+        | VectorError::WorkerPanicked(_)
+        | VectorError::Spawn(_) => PyRuntimeError::new_err(e.to_string()),
+        e => value_error(e),
+    }
+}
+
+fn parse_space(obs: &str) -> PyResult<ObservationSpace> {
+    obs.parse::<ObservationSpace>()
+        .map_err(|e| value_error(format!("obs: {e}")))
+}
+
+/// A policy file and its runtime policy.
+#[pyclass(name = "Policy", module = "quadsim._quadsim", frozen)]
+pub struct PyPolicy {
+    file: PolicyFile,
+    policy: Policy,
+    name: String,
+}
+
+impl PyPolicy {
+    fn from_file(file: PolicyFile, name: String) -> PyResult<Self> {
+        let policy = file.to_policy(&name).map_err(value_error)?;
+        Ok(Self { file, policy, name })
+    }
+}
+
+/// The options shared by the single and the vector env.
+#[allow(clippy::too_many_arguments)]
+fn env_options(
+    obs: Option<&str>,
+    terrain: &str,
+    horizon: u64,
+    action: &str,
+    gait_from: Option<&Bound<'_, PyAny>>,
+    urdf: Option<PathBuf>,
+    config: Option<PathBuf>,
+) -> PyResult<EnvOptions> {
+    let terrain: Terrain = terrain
+        .parse()
+        .map_err(|e| value_error(format!("terrain: {e}")))?;
+    let action_mode: ActionMode = action.parse().map_err(env_error)?;
+    let wanted = obs.map(parse_space).transpose()?;
+    let (policy, policy_name) = match gait_from {
+        None => (
+            PolicyFile::zero(
+                wanted.unwrap_or(ObservationSpace::ImuContacts),
+                GaitConfig::default(),
+            ),
+            "zero".to_string(),
+        ),
+        Some(g) => {
+            let (file, name) = if let Ok(p) = g.cast::<PyPolicy>() {
+                let p = p.get();
+                (p.file.clone(), p.name.clone())
+            } else {
+                let path: PathBuf = g.extract().map_err(|_| {
+                    value_error("gait_from: expected a quadsim.Policy or a policy file path")
+                })?;
+                let name = path.display().to_string();
+                (PolicyFile::load(&path).map_err(value_error)?, name)
+            };
+            if let Some(w) = wanted.filter(|w| *w != file.observation_space) {
+                return Err(env_error(EnvError::SpaceMismatch {
+                    file: name,
+                    found: file.observation_space,
+                    wanted: w,
+                }));
+            }
+            (file, name)
+        }
+    };
+    let robot = RobotDescription::load(urdf.as_deref()).map_err(value_error)?;
+    let config = SimConfig::load(config.as_deref()).map_err(value_error)?;
+    Ok(EnvOptions {
+        terrain,
+        horizon_steps: horizon,
+        action_mode,
+        policy,
+        policy_name,
+        robot,
+        config,
+    })
+}
+
+/// Reads an action array as float64 (exact from float32 and ints) and checks its shape.
+fn action_slice<'a>(
+    a: &'a PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    want: &[usize],
+) -> PyResult<std::borrow::Cow<'a, [f64]>> {
+    let shape = a.shape();
+    if shape != want {
+        return Err(value_error(format!(
+            "action has shape {}; expected {}",
+            shape_str(shape),
+            shape_str(want)
+        )));
+    }
+    Ok(match a.as_slice() {
+        Ok(s) => std::borrow::Cow::Borrowed(s),
+        Err(_) => std::borrow::Cow::Owned(a.as_array().iter().copied().collect()),
+    })
+}
+
+fn shape_str(s: &[usize]) -> String {
+    match s {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            s.iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+#[pymethods]
+impl PyPolicy {
+    /// Reads and validates a policy file (`trainer train` writes them).
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        let file = PolicyFile::load(&path).map_err(value_error)?;
+        Self::from_file(file, path.display().to_string())
+    }
+
+    /// θ = 0 in `obs`: the open-loop gait (`trainer rollout --policy zero --obs OBS`).
+    #[staticmethod]
+    #[pyo3(signature = (obs = "imu-contacts"))]
+    fn zero(obs: &str) -> PyResult<Self> {
+        let file = PolicyFile::zero(parse_space(obs)?, GaitConfig::default());
+        Self::from_file(file, "zero".into())
+    }
+
+    /// This policy with θ replaced (a (14, n) array; normalizer, gait and scaling kept).
+    fn with_theta(&self, theta: PyArrayLikeDyn<'_, f64, AllowTypeChange>) -> PyResult<Self> {
+        let n = self.file.observation_space.dim();
+        if theta.shape() != [NUM_ACTIONS, n] {
+            return Err(value_error(format!(
+                "theta has shape {}; expected (14, {n}) for observation space {}",
+                shape_str(theta.shape()),
+                self.file.observation_space
+            )));
+        }
+        let mut file = self.file.clone();
+        file.theta.values = theta.as_array().iter().copied().collect();
+        if let Some(i) = file.theta.values.iter().position(|v| !v.is_finite()) {
+            return Err(value_error(format!(
+                "theta[{}, {}] is {}: every value must be finite",
+                i / n,
+                i % n,
+                file.theta.values[i]
+            )));
+        }
+        file.provenance = Provenance::new(0, 0);
+        Self::from_file(file, format!("{} (new theta)", self.name))
+    }
+
+    /// Raw actions `θ · normalize(o)` (float64, unclipped: the env clips to [−1, 1] exactly as
+    /// the controller does) for one observation (n,) or a batch (B, n). Pass the env's float64
+    /// observation (`obs_dtype=numpy.float64`) for the bits of `trainer rollout`.
+    fn act<'py>(
+        &self,
+        py: Python<'py>,
+        obs: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let n = self.file.observation_space.dim();
+        let shape = obs.shape().to_vec();
+        let view = obs.as_array();
+        let one = |row: &[f64]| {
+            let mut raw = [0.0; NUM_ACTIONS];
+            self.policy.raw_actions(row, &mut raw);
+            raw
+        };
+        match shape.as_slice() {
+            [m] if *m == n => {
+                let row: Vec<f64> = view.iter().copied().collect();
+                Ok(PyArray1::from_slice(py, &one(&row)).into_any())
+            }
+            [b, m] if *m == n => {
+                let mut out = Vec::with_capacity(b * NUM_ACTIONS);
+                let mut row = vec![0.0; n];
+                for r in view.rows() {
+                    row.iter_mut().zip(r.iter()).for_each(|(d, s)| *d = *s);
+                    out.extend_from_slice(&one(&row));
+                }
+                let a = PyArray1::from_vec(py, out);
+                Ok(a.reshape([*b, NUM_ACTIONS])?.into_any())
+            }
+            _ => Err(value_error(format!(
+                "obs has shape {}; expected ({n},) or (batch, {n}) for observation space {}",
+                shape_str(&shape),
+                self.file.observation_space
+            ))),
+        }
+    }
+
+    /// Writes the policy file (shortest round-trip floats: loads back to the same bits).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.file.save(Path::new(&path)).map_err(value_error)
+    }
+
+    /// θ as a (14, n) float64 array (a copy).
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.file.observation_space.dim();
+        Ok(PyArray1::from_slice(py, &self.file.theta.values).reshape([NUM_ACTIONS, n])?)
+    }
+
+    /// The observation space's name (`imu`, `imu-force`, `imu-contacts`).
+    #[getter]
+    fn observation_space(&self) -> &'static str {
+        self.file.observation_space.name()
+    }
+
+    /// The observation slot names, in order.
+    #[getter]
+    fn slot_names(&self) -> Vec<&'static str> {
+        self.file.observation_space.slot_names().to_vec()
+    }
+
+    /// Mean of each observation slot in the normalizer.
+    #[getter]
+    fn normalizer_mean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.policy.normalizer.mean)
+    }
+
+    /// The divisor of each slot in the normalizer (`max(√(var + ε), min_std)`; 1 when empty).
+    #[getter]
+    fn normalizer_std<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let n = self.policy.normalizer.dim();
+        let std: Vec<f64> = (0..n).map(|i| self.policy.normalizer.std(i)).collect();
+        PyArray1::from_vec(py, std)
+    }
+
+    /// Where the policy came from: its file path, `zero`, or `… (new theta)`.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The policy file's JSON text.
+    fn to_json(&self) -> PyResult<String> {
+        self.file.to_json_string().map_err(value_error)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "quadsim.Policy({}, obs={}, iteration {})",
+            self.name, self.file.observation_space, self.file.provenance.iteration
+        )
+    }
+}
+
+/// One environment (the core of `quadsim.QuadrupedEnv`).
+#[pyclass(name = "_Env", module = "quadsim._quadsim")]
+pub struct PyEnv {
+    core: EnvCore,
+    obs_f64: bool,
+}
+
+impl PyEnv {
+    fn obs_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        let o = self.core.observation();
+        if self.obs_f64 {
+            PyArray1::from_slice(py, o).into_any()
+        } else {
+            let mut buf = [0f32; shared_types::observation::MAX_OBS_DIM];
+            for (b, v) in buf.iter_mut().zip(o) {
+                *b = *v as f32;
+            }
+            PyArray1::from_slice(py, &buf[..o.len()]).into_any()
+        }
+    }
+
+    fn info_dict<'py>(&self, py: Python<'py>, with_hash: bool) -> PyResult<Bound<'py, PyDict>> {
+        let c = &self.core;
+        let s = c.sample();
+        let d = PyDict::new(py);
+        d.set_item("step", s.step)?;
+        d.set_item("seed", c.seed())?;
+        d.set_item("distance_m", c.distance_m())?;
+        d.set_item("lateral_m", c.lateral_m())?;
+        d.set_item("return_per_step", c.return_per_step())?;
+        d.set_item("fallen", s.has_fallen())?;
+        let grf = PyArray1::from_slice(py, s.grf_f_base.as_flattened()).reshape([4, 3])?;
+        d.set_item("grf_f_base", grf)?;
+        let contact: [u8; 4] = s.contact.map(|c| u8::from(c != 0));
+        d.set_item("contact", PyArray1::from_slice(py, &contact))?;
+        if with_hash {
+            d.set_item("state_hash", hash::hex(c.state_hash()))?;
+        }
+        Ok(d)
+    }
+}
+
+#[pymethods]
+impl PyEnv {
+    /// See `quadsim.QuadrupedEnv`.
+    #[new]
+    #[pyo3(signature = (obs = None, terrain = "flat", horizon = 1000, action = "policy", gait_from = None, urdf = None, config = None, obs_f64 = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        obs: Option<&str>,
+        terrain: &str,
+        horizon: u64,
+        action: &str,
+        gait_from: Option<&Bound<'_, PyAny>>,
+        urdf: Option<PathBuf>,
+        config: Option<PathBuf>,
+        obs_f64: bool,
+    ) -> PyResult<Self> {
+        let opts = env_options(obs, terrain, horizon, action, gait_from, urdf, config)?;
+        let core = py.detach(|| EnvCore::new(opts)).map_err(env_error)?;
+        Ok(Self { core, obs_f64 })
+    }
+
+    /// Starts the episode of `seed`; returns (observation, info).
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: u64,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+        let core = &mut self.core;
+        py.detach(|| core.reset(seed)).map_err(env_error)?;
+        Ok((self.obs_array(py), self.info_dict(py, true)?))
+    }
+
+    /// One step; returns (observation, reward, terminated, truncated, info). `info_hash`:
+    /// whether info carries the state hash (hashing the world costs a few µs).
+    #[pyo3(signature = (action, info_hash = true))]
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        info_hash: bool,
+    ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let a = action_slice(&action, &[self.core.action_mode().dim()])?;
+        let core = &mut self.core;
+        let a: &[f64] = &a;
+        let out = py.detach(|| core.step(a)).map_err(env_error)?;
+        let info = self.info_dict(py, info_hash)?;
+        Ok((
+            self.obs_array(py),
+            out.reward,
+            out.terminated,
+            out.truncated,
+            info,
+        ))
+    }
+
+    /// The sim's state hash now, as 16 hex digits (`trainer rollout`'s `state_hash`).
+    fn state_hash(&self) -> String {
+        hash::hex(self.core.state_hash())
+    }
+
+    /// The current observation as float64 (the controller's own values).
+    fn observation_f64<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.core.observation())
+    }
+
+    /// (low, high) of the observation slots (float64; see `quadsim.QuadrupedEnv`).
+    fn observation_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (lo, hi) = observation_bounds(self.core.space());
+        (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
+    }
+
+    /// (low, high) of the action values.
+    fn action_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (lo, hi) = self.core.action_bounds();
+        (PyArray1::from_slice(py, lo), PyArray1::from_slice(py, hi))
+    }
+
+    /// The observation space's name.
+    #[getter]
+    fn obs(&self) -> &'static str {
+        self.core.space().name()
+    }
+
+    /// The observation slot names.
+    #[getter]
+    fn slot_names(&self) -> Vec<&'static str> {
+        self.core.space().slot_names().to_vec()
+    }
+
+    /// The action mode's name.
+    #[getter]
+    fn action(&self) -> &'static str {
+        self.core.action_mode().name()
+    }
+
+    /// The horizon (steps).
+    #[getter]
+    fn horizon(&self) -> u64 {
+        self.core.horizon_steps()
+    }
+
+    /// The control period (s).
+    #[getter]
+    fn control_dt_s(&self) -> f64 {
+        self.core.control_dt_s()
+    }
+
+    /// Policy actions clipped to [−1, 1] since reset.
+    #[getter]
+    fn action_clips(&self) -> u64 {
+        self.core.action_clips()
+    }
+}
+
+/// N environments stepped across threads (the core of `quadsim.VectorEnv`).
+#[pyclass(name = "_VectorEnv", module = "quadsim._quadsim")]
+pub struct PyVectorEnv {
+    core: VectorCore,
+}
+
+fn with_outputs<O: numpy::Element + ObsElement, R>(
+    obs: &Bound<'_, PyAny>,
+    reward: &mut PyReadwriteArray1<'_, f64>,
+    terminated: &mut PyReadwriteArray1<'_, bool>,
+    truncated: &mut PyReadwriteArray1<'_, bool>,
+    f: impl FnOnce(Outputs<'_, O>) -> R,
+) -> PyResult<R> {
+    let arr = obs.cast::<numpy::PyArray2<O>>()?;
+    let mut rw = arr.try_readwrite().map_err(value_error)?;
+    let out = Outputs {
+        obs: rw.as_slice_mut().map_err(value_error)?,
+        reward: reward.as_slice_mut().map_err(value_error)?,
+        terminated: terminated.as_slice_mut().map_err(value_error)?,
+        truncated: truncated.as_slice_mut().map_err(value_error)?,
+    };
+    Ok(f(out))
+}
+
+#[pymethods]
+impl PyVectorEnv {
+    /// See `quadsim.VectorEnv`.
+    #[new]
+    #[pyo3(signature = (num_envs, threads, obs = None, terrain = "flat", horizon = 1000, action = "policy", gait_from = None, urdf = None, config = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        num_envs: usize,
+        threads: usize,
+        obs: Option<&str>,
+        terrain: &str,
+        horizon: u64,
+        action: &str,
+        gait_from: Option<&Bound<'_, PyAny>>,
+        urdf: Option<PathBuf>,
+        config: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let opts = env_options(obs, terrain, horizon, action, gait_from, urdf, config)?;
+        let core = py
+            .detach(|| VectorCore::new(&opts, num_envs, threads))
+            .map_err(vector_error)?;
+        Ok(Self { core })
+    }
+
+    /// Resets every env (env i on `seed + i`, or on its next seed when `seed` is None) and
+    /// writes the observations into `obs` (float32 or float64, (n, obs_dim), C-contiguous).
+    #[pyo3(signature = (seed, obs, reward, terminated, truncated))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        seed: Option<u64>,
+        obs: &Bound<'_, PyAny>,
+        mut reward: PyReadwriteArray1<'_, f64>,
+        mut terminated: PyReadwriteArray1<'_, bool>,
+        mut truncated: PyReadwriteArray1<'_, bool>,
+    ) -> PyResult<()> {
+        let core = &mut self.core;
+        let r = if obs.cast::<numpy::PyArray2<f32>>().is_ok() {
+            with_outputs::<f32, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
+                py.detach(|| core.reset(seed, o))
+            })?
+        } else {
+            with_outputs::<f64, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
+                py.detach(|| core.reset(seed, o))
+            })?
+        };
+        r.map_err(vector_error)
+    }
+
+    /// Steps every env with `actions` ((n, action_dim), read as float64) and writes the
+    /// results into the given arrays, with the GIL released.
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+        obs: &Bound<'_, PyAny>,
+        mut reward: PyReadwriteArray1<'_, f64>,
+        mut terminated: PyReadwriteArray1<'_, bool>,
+        mut truncated: PyReadwriteArray1<'_, bool>,
+    ) -> PyResult<()> {
+        let a = action_slice(&actions, &[self.core.num_envs(), self.core.action_dim()])?;
+        let a: &[f64] = &a;
+        let core = &mut self.core;
+        let r = if obs.cast::<numpy::PyArray2<f32>>().is_ok() {
+            with_outputs::<f32, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
+                py.detach(|| core.step(a, o))
+            })?
+        } else {
+            with_outputs::<f64, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
+                py.detach(|| core.step(a, o))
+            })?
+        };
+        r.map_err(vector_error)
+    }
+
+    /// Writes each env's forward distance since its reset (m), steps and seed into the arrays.
+    fn episode_stats(
+        &self,
+        mut distance_m: PyReadwriteArray1<'_, f64>,
+        mut steps: PyReadwriteArray1<'_, u64>,
+        mut seed: PyReadwriteArray1<'_, u64>,
+    ) -> PyResult<()> {
+        let d = distance_m.as_slice_mut().map_err(value_error)?;
+        let st = steps.as_slice_mut().map_err(value_error)?;
+        let se = seed.as_slice_mut().map_err(value_error)?;
+        let n = self.core.num_envs();
+        if d.len() != n || st.len() != n || se.len() != n {
+            return Err(value_error(format!(
+                "episode_stats: arrays of length {n} expected"
+            )));
+        }
+        self.core.for_each_env(|i, e| {
+            d[i] = e.distance_m();
+            st[i] = e.steps();
+            se[i] = e.seed();
+        });
+        Ok(())
+    }
+
+    /// Each env's state hash now (16 hex digits).
+    fn state_hashes(&self) -> Vec<String> {
+        let mut v = Vec::with_capacity(self.core.num_envs());
+        self.core
+            .for_each_env(|_, e| v.push(hash::hex(e.state_hash())));
+        v
+    }
+
+    /// Number of envs.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.core.num_envs()
+    }
+
+    /// Threads stepping them.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.core.threads()
+    }
+
+    /// Observation values per env.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.core.obs_dim()
+    }
+
+    /// Action values per env.
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.core.action_dim()
+    }
+}
+
+/// Steps/s of `trainer rollout --via inproc`'s loop (sim + controller with the policy, in
+/// Rust, GIL released) over one episode of `steps` steps; the baseline of `python/bench.py`.
+#[pyfunction]
+#[pyo3(signature = (policy, terrain = "flat", steps = 2000, seed = 0))]
+fn bench_rust_rollout(
+    py: Python<'_>,
+    policy: &Bound<'_, PyPolicy>,
+    terrain: &str,
+    steps: u64,
+    seed: u64,
+) -> PyResult<(f64, u64, String)> {
+    let opts = env_options(
+        None,
+        terrain,
+        steps,
+        "policy",
+        Some(policy.as_any()),
+        None,
+        None,
+    )?;
+    let p = policy.get();
+    let file = p.file.clone();
+    let name = p.name.clone();
+    py.detach(move || crate::bench::rust_rollout(&opts, &file, &name, seed))
+        .map_err(value_error)
+}
+
+/// The extension module.
+#[pymodule]
+#[pyo3(name = "_quadsim")]
+fn quadsim_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyPolicy>()?;
+    m.add_class::<PyEnv>()?;
+    m.add_class::<PyVectorEnv>()?;
+    m.add_function(wrap_pyfunction!(bench_rust_rollout, m)?)?;
+    m.add("NUM_ACTIONS", NUM_ACTIONS)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
