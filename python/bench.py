@@ -8,7 +8,7 @@ Interleaved repeats (A B C D E, A B C D E, ...), medians with their spread:
   process, timed from reset to the end of the episode;
 - python: `gymnasium.make(...)` stepped from Python with `Policy.act(obs)` (the same work:
   policy, gait, IK, physics, plus the Python round trip and the info dict), timed the same way;
-  `python, no hash` without the per-step state hash in info;
+  `python, hash each step` with `info_hash=True` (the state hash in every step's info);
 - vector 1 / 2 threads: `quadsim.VectorEnv(envs)` stepped with `Policy.act` on the batch,
   env-steps per second.
 
@@ -32,7 +32,7 @@ import quadsim
 POLICY = Path(__file__).resolve().parents[1] / "docs" / "reproduction" / "policies" / "imu-contacts.json"
 
 
-def python_env(policy, terrain, steps, seed, info_hash=True):
+def python_env(policy, terrain, steps, seed, info_hash=False):
     env = gymnasium.make(
         quadsim.ENV_ID, terrain=terrain, horizon=steps, gait_from=policy,
         obs_dtype=np.float64, info_hash=info_hash,
@@ -76,7 +76,7 @@ def main() -> None:
     args = ap.parse_args()
 
     policy = quadsim.Policy.load(args.policy)
-    runs = {k: [] for k in ("rust", "python", "python, no hash", "vector 1 thread", "vector 2 threads")}
+    runs = {k: [] for k in ("rust", "python", "python, hash each step", "vector 1 thread", "vector 2 threads")}
     hashes = set()
     for r in range(args.repeats):
         sps, steps, h_rust = quadsim._bench_rust_rollout(policy, args.terrain, args.steps, args.seed)
@@ -84,13 +84,13 @@ def main() -> None:
         sps, h_py = python_env(policy, args.terrain, args.steps, args.seed)
         runs["python"].append(sps)
         hashes.add((h_rust, h_py))
-        runs["python, no hash"].append(python_env(policy, args.terrain, args.steps, args.seed, False)[0])
+        runs["python, hash each step"].append(python_env(policy, args.terrain, args.steps, args.seed, True)[0])
         runs["vector 1 thread"].append(vector_env(policy, args.terrain, args.steps, args.seed, args.envs, 1))
         runs["vector 2 threads"].append(vector_env(policy, args.terrain, args.steps, args.seed, args.envs, 2))
     s = {k: summary(v) for k, v in runs.items()}
     ratios = {
         "python / rust": [p / r for p, r in zip(runs["python"], runs["rust"])],
-        "python no hash / rust": [p / r for p, r in zip(runs["python, no hash"], runs["rust"])],
+        "python hash each step / rust": [p / r for p, r in zip(runs["python, hash each step"], runs["rust"])],
         "vector 2 / 1 threads": [b / a for a, b in zip(runs["vector 1 thread"], runs["vector 2 threads"])],
     }
     same_bits = all(a == b for a, b in hashes)

@@ -1,6 +1,6 @@
 //! The extension module `quadsim._quadsim` (feature `python`): thin PyO3 classes over
 //! [`crate::env::EnvCore`], [`crate::vector::VectorCore`] and the policy file. The Gymnasium
-//! classes (`quadsim.QuadrupedEnv`, `quadsim.VectorEnv`) are Python, in `quadsim/__init__.py`.
+//! classes (`quadsim.QuadrupedEnv`, `quadsim.VectorEnv`) are Python, in `py/quadsim/__init__.py`.
 //!
 //! Errors: a bad argument (terrain string, observation space, action shape, NaN in an action,
 //! policy file) raises `ValueError` with the message of the Rust error, which names the field or
@@ -246,7 +246,7 @@ impl PyPolicy {
     #[getter]
     fn theta<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.file.observation_space.dim();
-        Ok(PyArray1::from_slice(py, &self.file.theta.values).reshape([NUM_ACTIONS, n])?)
+        PyArray1::from_slice(py, &self.file.theta.values).reshape([NUM_ACTIONS, n])
     }
 
     /// The observation space's name (`imu`, `imu-force`, `imu-contacts`).
@@ -369,9 +369,10 @@ impl PyEnv {
         Ok((self.obs_array(py), self.info_dict(py, true)?))
     }
 
-    /// One step; returns (observation, reward, terminated, truncated, info). `info_hash`:
-    /// whether info carries the state hash (hashing the world costs a few µs).
-    #[pyo3(signature = (action, info_hash = true))]
+    /// One step; returns (observation, reward, terminated, truncated, info). info carries the
+    /// state hash at the episode's last step, and every step with `info_hash` (hashing the
+    /// world costs about a tenth of a step).
+    #[pyo3(signature = (action, info_hash = false))]
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
@@ -383,7 +384,7 @@ impl PyEnv {
         let core = &mut self.core;
         let a: &[f64] = &a;
         let out = py.detach(|| core.step(a)).map_err(env_error)?;
-        let info = self.info_dict(py, info_hash)?;
+        let info = self.info_dict(py, info_hash || out.terminated || out.truncated)?;
         Ok((
             self.obs_array(py),
             out.reward,

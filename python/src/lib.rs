@@ -5,7 +5,7 @@
 //! - [`vector`]: N of them stepped together by long-lived threads.
 //! - [`bench`](mod@bench): the Rust in-process baseline of the Python benchmark.
 //! - `bindings` (feature `python`): the PyO3 extension module `quadsim._quadsim`; the
-//!   Gymnasium classes around it are Python (`python/quadsim/`).
+//!   Gymnasium classes around it are Python (`python/py/quadsim/`).
 //!
 //! Without the `python` feature this crate is plain Rust (no interpreter, no libpython), so
 //! `cargo test --workspace` and clippy build and test it like any other member; maturin builds

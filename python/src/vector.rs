@@ -3,9 +3,9 @@
 //! The environments are split into `threads` contiguous chunks. Chunk 0 is stepped by the
 //! calling thread, each other chunk by its own long-lived worker thread, so one vector step is
 //! one hand-off per worker (no thread is spawned per step). A worker waits for the next step by
-//! spinning for [`SPIN`] (the gap between two steps from Python is tens of µs; a wake-up from
-//! sleep costs about as much on this kind of virtual machine) and then parks; the caller waits
-//! for the workers the same way. Every buffer is sized at construction: a step allocates
+//! polling for [`SPIN`], yielding the CPU between polls (the gap between two steps from Python
+//! is tens of µs; a wake-up from sleep costs about as much on this kind of virtual machine),
+//! and then parks; the caller waits for the workers the same way. Every buffer is sized at construction: a step allocates
 //! nothing of its own.
 //!
 //! # Seeds and autoreset
@@ -185,13 +185,18 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// Spins up to [`SPIN`], then parks (woken by `unpark`, or every 1 ms to re-check), until
-/// `ready()`.
+/// Polls `ready()` for up to [`SPIN`], yielding the CPU between polls, then parks (woken by
+/// `unpark`, or every 1 ms to re-check) until it holds.
+///
+/// Yielding, not a bare spin: measured on this 2-core machine with another process busy, a
+/// bare spin (with or without `spin_loop` hints) kept the thread it waited for off the CPU
+/// until the spin ran out — 2 threads took 2.3× the time of 1 with a 200 µs spin, 4.6× with
+/// 2 ms — while a yielding poll lets it run and still answers within a few µs on an idle core.
 fn wait_until(ready: impl Fn() -> bool) {
     let start = Instant::now();
     while !ready() {
         if start.elapsed() < SPIN {
-            std::hint::spin_loop();
+            thread::yield_now();
         } else {
             thread::park_timeout(Duration::from_millis(1));
         }

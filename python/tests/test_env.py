@@ -48,8 +48,9 @@ def test_info_carries_distance_grfs_contacts_and_hash():
     env = gymnasium.make(quadsim.ENV_ID, obs="imu-force", horizon=50)
     obs, info = env.reset(seed=3)
     assert info["step"] == 0 and info["seed"] == 3 and len(info["state_hash"]) == 16
-    for _ in range(50):
+    for k in range(50):
         obs, reward, terminated, truncated, info = env.step(np.zeros(14))
+        assert ("state_hash" in info) == (k == 49), "hashed at the last step only, by default"
     assert truncated and not terminated
     assert info["step"] == 50
     assert info["grf_f_base"].shape == (4, 3)
@@ -62,6 +63,9 @@ def test_info_carries_distance_grfs_contacts_and_hash():
     assert info["state_hash"] == env.unwrapped.state_hash()
     with pytest.raises(RuntimeError, match=r"episode ended at step 50 \(Horizon\).*reset\(\)"):
         env.step(np.zeros(14))
+    every = gymnasium.make(quadsim.ENV_ID, info_hash=True)
+    every.reset(seed=3)
+    assert len(every.step(np.zeros(14))[4]["state_hash"]) == 16
 
 
 def test_seeds_are_trainer_seeds_and_unseeded_resets_count_up():

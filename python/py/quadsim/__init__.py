@@ -94,8 +94,9 @@ class QuadrupedEnv(gymnasium.Env):
             ``--config``); default: the bundled robot and the built-in config.
         obs_dtype: ``numpy.float32`` (default) or ``numpy.float64`` (the controller's exact
             values: use it for bit-identical replays).
-        info_hash: whether ``info`` carries ``state_hash`` every step (hashing the world costs a
-            few µs; ``env.unwrapped.state_hash()`` gives it on demand).
+        info_hash: whether ``info`` carries ``state_hash`` at every step; by default (False) it
+            does at ``reset`` and at an episode's last step only, because hashing the world
+            costs about a tenth of a step (``env.unwrapped.state_hash()`` gives it any time).
 
     Observation (unnormalized; units as sensed; base frame x forward, y left, z up): slots 0-1
     roll, pitch (rad; Box bounds [-π, π] and [-π/2, π/2]); 2-4 angular velocity ω (rad/s); 5-7
@@ -112,7 +113,8 @@ class QuadrupedEnv(gymnasium.Env):
     ``info``: ``step``, ``seed``, ``distance_m`` and ``lateral_m`` (base displacement along
     world x and y since reset, m), ``return_per_step`` (the rewards' sum / steps, as
     ``trainer rollout`` reports), ``fallen``, ``grf_f_base`` ((4, 3), N, base frame, FL FR BL
-    BR), ``contact`` ((4,), 0 or 1), ``state_hash`` (16 hex digits, ``trainer rollout``'s).
+    BR), ``contact`` ((4,), 0 or 1), ``state_hash`` (16 hex digits, ``trainer rollout``'s; at
+    reset and at the episode's last step, or every step with ``info_hash=True``).
 
     Seeds: ``reset(seed=s)`` runs the episode of ``trainer rollout --seed s`` (terrain and
     dynamics keyed by ``s``); ``reset()`` without a seed runs the previous episode's seed + 1
@@ -131,7 +133,7 @@ class QuadrupedEnv(gymnasium.Env):
         urdf: str | os.PathLike | None = None,
         config: str | os.PathLike | None = None,
         obs_dtype: Any = np.float32,
-        info_hash: bool = True,
+        info_hash: bool = False,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
