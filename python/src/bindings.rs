@@ -195,7 +195,50 @@ impl PyPolicy {
             )));
         }
         file.provenance = Provenance::new(0, 0);
-        Self::from_file(file, format!("{} (new theta)", self.name))
+        let base = self.name.trim_end_matches(" (new theta)");
+        Self::from_file(file, format!("{base} (new theta)"))
+    }
+
+    /// This policy with the normalizer's statistics replaced: `count` observations, the
+    /// `mean` of each slot and `m2`, the sum of squared deviations from it (variance =
+    /// m2 / count; ε and the std floor kept). Welford/Chan statistics, as `trainer train` keeps.
+    fn with_normalizer(
+        &self,
+        count: u64,
+        mean: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+        m2: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    ) -> PyResult<Self> {
+        let n = self.file.observation_space.dim();
+        for (name, a) in [("mean", &mean), ("m2", &m2)] {
+            if a.shape() != [n] {
+                return Err(value_error(format!(
+                    "{name} has shape {}; expected ({n},) for observation space {}",
+                    shape_str(a.shape()),
+                    self.file.observation_space
+                )));
+            }
+        }
+        let mut file = self.file.clone();
+        file.normalizer.count = count;
+        file.normalizer.mean = mean.as_array().iter().copied().collect();
+        file.normalizer.m2 = m2.as_array().iter().copied().collect();
+        file.validate(&self.name).map_err(value_error)?;
+        Self::from_file(file, self.name.clone())
+    }
+
+    /// The normalizer's statistics: `(count, mean, m2)` (see `with_normalizer`).
+    #[getter]
+    #[allow(clippy::type_complexity)]
+    fn normalizer<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (u64, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let nz = &self.policy.normalizer;
+        (
+            nz.count,
+            PyArray1::from_slice(py, &nz.mean),
+            PyArray1::from_slice(py, &nz.m2),
+        )
     }
 
     /// Raw actions `θ · normalize(o)` (float64, unclipped: the env clips to [−1, 1] exactly as

@@ -84,6 +84,13 @@ def test_policy_act_takes_batches_and_names_bad_shapes():
         t = np.zeros((14, 16))
         t[2, 3] = np.nan
         p.with_theta(t)
+    count, mean, m2 = p.normalizer
+    q = p.with_normalizer(count, mean, m2)
+    assert np.array_equal(q.act(obs), batch), "the same statistics, the same bits"
+    with pytest.raises(ValueError, match=r"m2 has shape \(3,\); expected \(16,\)"):
+        p.with_normalizer(count, mean, np.zeros(3))
+    with pytest.raises(ValueError, match=r"normalizer.m2"):
+        p.with_normalizer(count, mean, -np.ones(16))
     assert p.observation_space == "imu-contacts"
     assert len(p.slot_names) == 16 and p.slot_names[12] == "contact_FL"
     with pytest.raises(ValueError, match="cannot read"):
