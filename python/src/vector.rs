@@ -11,9 +11,9 @@
 //! # Seeds and autoreset
 //!
 //! `reset(Some(s))` starts env i on seed `s + i` (Gymnasium's convention for vector envs);
-//! `reset(None)` starts each env on its next seed. After an episode of seed `s`, env i's next
-//! seed is `s + n` (n = the number of envs), so the envs never run the same seed and a run is
-//! reproducible from its first seed. An env whose episode ended is reset at the *next* step
+//! `reset(None)` starts each env on its next seed (env i: seed i before any episode). After an
+//! episode of seed `s`, env i's next seed is `s + n` (n = the number of envs), so the envs never
+//! run the same seed and a run is reproducible from its first seed. An env whose episode ended is reset at the *next* step
 //! (Gymnasium's `AutoresetMode.NEXT_STEP`): that step ignores its action, returns the reset
 //! observation, reward 0 and neither terminated nor truncated.
 //!
@@ -336,8 +336,16 @@ impl VectorCore {
             obs_dim,
             action_dim,
         };
-        // Seeds 0..n, as `reset(Some(0))`; the outputs go nowhere.
+        // Seeds 0..n, as `reset(Some(0))`; the outputs go nowhere, and this reset does not
+        // count: a first `reset(None)` runs seeds 0..n too (as the single env's runs seed 0).
         v.dispatch(Job::Reset(Some(0)), &[])?;
+        for chunk in &v.chunks {
+            let mut s = lock(&chunk.state);
+            let first = s.first as u64;
+            for (k, seed) in s.next_seed.iter_mut().enumerate() {
+                *seed = first + k as u64;
+            }
+        }
         Ok(v)
     }
 

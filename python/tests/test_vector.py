@@ -51,6 +51,10 @@ def test_every_env_runs_the_single_envs_episode_with_one_or_two_threads():
 
 def test_autoreset_is_next_step_with_the_next_seeds():
     v = quadsim.VectorEnv(2, threads=2, horizon=3)
+    _, infos = v.reset()
+    assert list(infos["seed"]) == [0, 1], "unseeded at first: seeds 0..n, as the single env's 0"
+    _, infos = v.reset()
+    assert list(infos["seed"]) == [2, 3]
     v.reset(seed=10)
     for _ in range(3):
         obs, rew, term, trunc, infos = v.step(np.zeros((2, 14)))
