@@ -626,6 +626,32 @@ impl PyVectorEnv {
         Ok(())
     }
 
+    /// (low, high) of one env's observation slots (float64).
+    fn observation_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let mut space = None;
+        self.core.for_each_env(|_, e| space = Some(e.space()));
+        let (lo, hi) = observation_bounds(space.unwrap_or(ObservationSpace::Imu));
+        (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
+    }
+
+    /// (low, high) of one env's action values.
+    fn action_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let mut b = (Vec::new(), Vec::new());
+        self.core.for_each_env(|i, e| {
+            if i == 0 {
+                let (lo, hi) = e.action_bounds();
+                b = (lo.to_vec(), hi.to_vec());
+            }
+        });
+        (PyArray1::from_vec(py, b.0), PyArray1::from_vec(py, b.1))
+    }
+
     /// Each env's state hash now (16 hex digits).
     fn state_hashes(&self) -> Vec<String> {
         let mut v = Vec::with_capacity(self.core.num_envs());

@@ -230,10 +230,8 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
         threads = min(n, os.cpu_count() or 1) if threads is None else int(threads)
         dtype = _obs_dtype(obs_dtype)
-        single = _Env(obs, terrain, 1, action, gait_from, urdf, config, dtype == np.float64)
-        self.single_observation_space, self.single_action_space = _spaces(single, dtype)
-        del single
         self._core = _VectorEnv(n, threads, obs, terrain, int(horizon), action, gait_from, urdf, config)
+        self.single_observation_space, self.single_action_space = _spaces(self._core, dtype)
         self.num_envs = n
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
