@@ -6,8 +6,9 @@
 //! policy file) raises `ValueError` with the message of the Rust error, which names the field or
 //! index; stepping an ended episode raises `RuntimeError`.
 //!
-//! Actions are read as float64 without rounding (a float32 array converts exactly); the
-//! physics runs with the GIL released.
+//! Actions are read as float64 without rounding (a float32 array converts exactly) and copied
+//! under the GIL; the physics then runs with the GIL released, and results are written into
+//! numpy arrays with the GIL held again.
 
 use crate::env::{observation_bounds, ActionMode, EnvCore, EnvError, EnvOptions};
 use crate::vector::{ObsElement, Outputs, VectorCore, VectorError};
@@ -423,10 +424,12 @@ impl PyEnv {
         action: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
         info_hash: bool,
     ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool, Bound<'py, PyDict>)> {
-        let a = action_slice(&action, &[self.core.action_mode().dim()])?;
+        let dim = self.core.action_mode().dim();
+        // Copied under the GIL: Python code may change the array while the physics runs.
+        let mut buf = [0.0; NUM_ACTIONS];
+        buf[..dim].copy_from_slice(&action_slice(&action, &[dim])?);
         let core = &mut self.core;
-        let a: &[f64] = &a;
-        let out = py.detach(|| core.step(a)).map_err(env_error)?;
+        let out = py.detach(|| core.step(&buf[..dim])).map_err(env_error)?;
         let info = self.info_dict(py, info_hash || out.terminated || out.truncated)?;
         Ok((
             self.obs_array(py),
@@ -526,6 +529,30 @@ fn with_outputs<O: numpy::Element + ObsElement, R>(
     Ok(f(out))
 }
 
+impl PyVectorEnv {
+    /// Writes the last results into the caller's arrays, with the GIL held (Python code may
+    /// touch them otherwise).
+    fn write(
+        &self,
+        obs: &Bound<'_, PyAny>,
+        reward: &mut PyReadwriteArray1<'_, f64>,
+        terminated: &mut PyReadwriteArray1<'_, bool>,
+        truncated: &mut PyReadwriteArray1<'_, bool>,
+    ) -> PyResult<()> {
+        let core = &self.core;
+        let r = if obs.cast::<numpy::PyArray2<f32>>().is_ok() {
+            with_outputs::<f32, _>(obs, reward, terminated, truncated, |o| {
+                core.write_outputs(o)
+            })?
+        } else {
+            with_outputs::<f64, _>(obs, reward, terminated, truncated, |o| {
+                core.write_outputs(o)
+            })?
+        };
+        r.map_err(vector_error)
+    }
+}
+
 #[pymethods]
 impl PyVectorEnv {
     /// See `quadsim.VectorEnv`.
@@ -564,16 +591,8 @@ impl PyVectorEnv {
         mut truncated: PyReadwriteArray1<'_, bool>,
     ) -> PyResult<()> {
         let core = &mut self.core;
-        let r = if obs.cast::<numpy::PyArray2<f32>>().is_ok() {
-            with_outputs::<f32, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
-                py.detach(|| core.reset(seed, o))
-            })?
-        } else {
-            with_outputs::<f64, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
-                py.detach(|| core.reset(seed, o))
-            })?
-        };
-        r.map_err(vector_error)
+        py.detach(|| core.run_reset(seed)).map_err(vector_error)?;
+        self.write(obs, &mut reward, &mut terminated, &mut truncated)
     }
 
     /// Steps every env with `actions` ((n, action_dim), read as float64) and writes the
@@ -588,18 +607,10 @@ impl PyVectorEnv {
         mut truncated: PyReadwriteArray1<'_, bool>,
     ) -> PyResult<()> {
         let a = action_slice(&actions, &[self.core.num_envs(), self.core.action_dim()])?;
-        let a: &[f64] = &a;
+        self.core.set_actions(&a).map_err(vector_error)?;
         let core = &mut self.core;
-        let r = if obs.cast::<numpy::PyArray2<f32>>().is_ok() {
-            with_outputs::<f32, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
-                py.detach(|| core.step(a, o))
-            })?
-        } else {
-            with_outputs::<f64, _>(obs, &mut reward, &mut terminated, &mut truncated, |o| {
-                py.detach(|| core.step(a, o))
-            })?
-        };
-        r.map_err(vector_error)
+        py.detach(|| core.run_step()).map_err(vector_error)?;
+        self.write(obs, &mut reward, &mut terminated, &mut truncated)
     }
 
     /// Writes each env's forward distance since its reset (m), steps and seed into the arrays.

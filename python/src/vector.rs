@@ -338,7 +338,7 @@ impl VectorCore {
         };
         // Seeds 0..n, as `reset(Some(0))`; the outputs go nowhere, and this reset does not
         // count: a first `reset(None)` runs seeds 0..n too (as the single env's runs seed 0).
-        v.dispatch(Job::Reset(Some(0)), &[])?;
+        v.dispatch(Job::Reset(Some(0)))?;
         for chunk in &v.chunks {
             let mut s = lock(&chunk.state);
             let first = s.first as u64;
@@ -369,25 +369,37 @@ impl VectorCore {
         self.action_dim
     }
 
-    /// Resets every env (see the module's "Seeds and autoreset") and writes the observations.
+    /// Resets every env (see the module's "Seeds and autoreset") and writes the observations:
+    /// [`VectorCore::run_reset`] then [`VectorCore::write_outputs`].
     pub fn reset<O: ObsElement>(
         &mut self,
         seed: Option<u64>,
         out: Outputs<'_, O>,
     ) -> Result<(), VectorError> {
         self.check_outputs(&out)?;
-        self.dispatch(Job::Reset(seed), &[])?;
-        self.collect(out);
-        Ok(())
+        self.run_reset(seed)?;
+        self.write_outputs(out)
     }
 
     /// One step of every env with `actions` (`num_envs × action_dim`, row-major; an env due
-    /// for its autoreset ignores its row). Every value is checked before anything steps.
+    /// for its autoreset ignores its row): [`VectorCore::set_actions`],
+    /// [`VectorCore::run_step`], [`VectorCore::write_outputs`]. Every value is checked before
+    /// anything steps.
     pub fn step<O: ObsElement>(
         &mut self,
         actions: &[f64],
         out: Outputs<'_, O>,
     ) -> Result<(), VectorError> {
+        self.check_outputs(&out)?;
+        self.set_actions(actions)?;
+        self.run_step()?;
+        self.write_outputs(out)
+    }
+
+    /// Checks `actions` (shape, finiteness; see [`VectorCore::step`]) and copies them into the
+    /// envs' own buffers, so the caller's array need not outlive this call (the Python side
+    /// copies under the GIL, then steps without it).
+    pub fn set_actions(&mut self, actions: &[f64]) -> Result<(), VectorError> {
         let (n, dim) = (self.num_envs, self.action_dim);
         if actions.len() != n * dim {
             return Err(VectorError::ActionShape {
@@ -403,8 +415,29 @@ impl VectorCore {
                 value,
             });
         }
+        for chunk in &self.chunks {
+            let mut s = lock(&chunk.state);
+            let a = s.first * dim;
+            let len = s.actions.len();
+            s.actions.copy_from_slice(&actions[a..a + len]);
+        }
+        Ok(())
+    }
+
+    /// Steps every env with the actions of the last [`VectorCore::set_actions`], across the
+    /// threads; the results stay in the envs' buffers until [`VectorCore::write_outputs`].
+    pub fn run_step(&mut self) -> Result<(), VectorError> {
+        self.dispatch(Job::Step)
+    }
+
+    /// Resets every env (see [`VectorCore::reset`]) across the threads.
+    pub fn run_reset(&mut self, seed: Option<u64>) -> Result<(), VectorError> {
+        self.dispatch(Job::Reset(seed))
+    }
+
+    /// Writes the last step's or reset's observations (rounded to `O`), rewards and flags.
+    pub fn write_outputs<O: ObsElement>(&self, out: Outputs<'_, O>) -> Result<(), VectorError> {
         self.check_outputs(&out)?;
-        self.dispatch(Job::Step, actions)?;
         self.collect(out);
         Ok(())
     }
@@ -436,18 +469,10 @@ impl VectorCore {
     }
 
     /// Hands `job` to every chunk, runs chunk 0 here, waits for the others.
-    fn dispatch(&mut self, job: Job, actions: &[f64]) -> Result<(), VectorError> {
+    fn dispatch(&mut self, job: Job) -> Result<(), VectorError> {
         let me = thread::current();
         for (t, chunk) in self.chunks.iter().enumerate() {
-            {
-                let mut s = lock(&chunk.state);
-                s.job = job;
-                if job == Job::Step {
-                    let a = s.first * self.action_dim;
-                    let len = s.actions.len();
-                    s.actions.copy_from_slice(&actions[a..a + len]);
-                }
-            }
+            lock(&chunk.state).job = job;
             if t > 0 {
                 *lock(&chunk.waiter) = Some(me.clone());
                 chunk.go.fetch_add(1, Ordering::AcqRel);
