@@ -137,7 +137,7 @@ class QuadrupedEnv(gymnasium.Env):
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
-            raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing (record with `trainer rollout --rerun`)")
+            raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing (Rerun recordings: viewer/)")
         dtype = _obs_dtype(obs_dtype)
         if int(horizon) < 1:
             raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
