@@ -13,13 +13,17 @@ Interleaved repeats (A B C D E, A B C D E, ...), medians with their spread:
   env-steps per second.
 
 Prints the ratios python / rust and vector 2 threads / 1 thread, and checks that the Python
-episode ended in the Rust one's state hash.
+episode ended in the Rust one's state hash. Run it on a quiet machine: with the kernel's
+autogroup scheduling (on here) a `nice 19` build in another terminal still takes its share of
+the cores, and the 2-thread figure then measures the sharing, not the vector env. The load
+average before and after is printed with the figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from pathlib import Path
@@ -75,6 +79,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
+    load_before = os.getloadavg()[0]
     policy = quadsim.Policy.load(args.policy)
     runs = {k: [] for k in ("rust", "python", "python, hash each step", "vector 1 thread", "vector 2 threads")}
     hashes = set()
@@ -94,18 +99,20 @@ def main() -> None:
         "vector 2 / 1 threads": [b / a for a, b in zip(runs["vector 1 thread"], runs["vector 2 threads"])],
     }
     same_bits = all(a == b for a, b in hashes)
+    load = {"before": load_before, "after": os.getloadavg()[0]}
     if args.json:
         print(json.dumps({"settings": vars(args), "steps_per_s": s,
                           "ratios": {k: summary(v) for k, v in ratios.items()},
-                          "same_state_hash": same_bits}))
+                          "same_state_hash": same_bits, "load_average_1min": load}))
         return
     print(f"{args.terrain}, {args.steps} steps per episode, {args.repeats} interleaved repeats, "
-          f"policy {Path(args.policy).name}, vector env of {args.envs}")
+          f"policy {Path(args.policy).name}, vector env of {args.envs}; "
+          f"load average {load['before']:.2f} before, {load['after']:.2f} after")
     for k, v in s.items():
         unit = "env-steps/s" if k.startswith("vector") else "steps/s"
-        print(f"  {k:<18} {v['median']:8.0f} {unit} (median; {v['min']:.0f}–{v['max']:.0f})")
+        print(f"  {k:<22} {v['median']:8.0f} {unit} (median; {v['min']:.0f}–{v['max']:.0f})")
     for k, v in ratios.items():
-        print(f"  {k:<22} {statistics.median(v):.3f} ({min(v):.3f}–{max(v):.3f})")
+        print(f"  {k:<28} {statistics.median(v):.3f} ({min(v):.3f}–{max(v):.3f})")
     print(f"  python episode ends in the rust episode's state hash: {same_bits} {sorted(hashes)[0][0]}")
 
 

@@ -3,9 +3,9 @@
 //! The environments are split into `threads` contiguous chunks. Chunk 0 is stepped by the
 //! calling thread, each other chunk by its own long-lived worker thread, so one vector step is
 //! one hand-off per worker (no thread is spawned per step). A worker waits for the next step by
-//! polling for [`SPIN`], yielding the CPU between polls (the gap between two steps from Python
-//! is tens of µs; a wake-up from sleep costs about as much on this kind of virtual machine),
-//! and then parks; the caller waits for the workers the same way. Every buffer is sized at construction: a step allocates
+//! spinning briefly, then polling while yielding the CPU, up to [`SPIN`] (the gap between two
+//! steps from Python is tens of µs; a wake-up from sleep costs about as much on this kind of
+//! virtual machine), and then parks; the caller waits for the workers the same way. Every buffer is sized at construction: a step allocates
 //! nothing of its own.
 //!
 //! # Seeds and autoreset
@@ -26,7 +26,10 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
-/// How long a waiting thread spins before it parks.
+/// How long a waiting thread spins on the CPU (the wait of a balanced step: both threads
+/// finish their envs within µs of each other, and Python's gap between steps is ~10–20 µs).
+pub const SPIN_HOT: Duration = Duration::from_micros(50);
+/// How long a waiting thread polls, hot then yielding the CPU between polls, before it parks.
 pub const SPIN: Duration = Duration::from_micros(200);
 
 /// Why a vector step or reset failed.
@@ -185,17 +188,22 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// Polls `ready()` for up to [`SPIN`], yielding the CPU between polls, then parks (woken by
-/// `unpark`, or every 1 ms to re-check) until it holds.
+/// Until `ready()`: spins for [`SPIN_HOT`], then polls yielding the CPU between polls up to
+/// [`SPIN`], then parks (woken by `unpark`, or every 1 ms to re-check).
 ///
-/// Yielding, not a bare spin: measured on this 2-core machine with another process busy, a
-/// bare spin (with or without `spin_loop` hints) kept the thread it waited for off the CPU
-/// until the spin ran out — 2 threads took 2.3× the time of 1 with a 200 µs spin, 4.6× with
-/// 2 ms — while a yielding poll lets it run and still answers within a few µs on an idle core.
+/// Why three phases, measured on this 2-core machine: with another process busy at the same
+/// priority, a long bare spin kept the thread it waited for off the CPU until the spin ran out
+/// (2 threads took 2.3× the time of 1 with a 200 µs spin, 4.6× with 2 ms); yielding from the
+/// first poll instead hands the CPU to any runnable process, a `nice 19` build included, for a
+/// scheduler slice (no gain from the second thread then). A short hot spin catches the usual
+/// case; the yielding polls bound what a busy machine costs.
 fn wait_until(ready: impl Fn() -> bool) {
     let start = Instant::now();
     while !ready() {
-        if start.elapsed() < SPIN {
+        let waited = start.elapsed();
+        if waited < SPIN_HOT {
+            std::hint::spin_loop();
+        } else if waited < SPIN {
             thread::yield_now();
         } else {
             thread::park_timeout(Duration::from_millis(1));
