@@ -95,3 +95,20 @@ def test_policy_act_takes_batches_and_names_bad_shapes():
     assert len(p.slot_names) == 16 and p.slot_names[12] == "contact_FL"
     with pytest.raises(ValueError, match="cannot read"):
         quadsim.Policy.load("/nonexistent/policy.json")
+
+
+def test_a_fall_terminates_like_trainer_rollout_with_the_same_config(rollout, tmp_path):
+    """`config=` is the CLIs' `--config`: with the fall threshold lowered to 0.05 rad of tilt
+    the 0.104 m terrain ends the open-loop episode early, `terminated` and not `truncated`,
+    at trainer rollout's step and hash."""
+    cfg = tmp_path / "low-fall.json"
+    cfg.write_text('{"fall": {"max_tilt_rad": 0.05}}')
+    env = gymnasium.make(quadsim.ENV_ID, obs="imu", terrain=TERRAIN, horizon=5000, config=str(cfg))
+    env.reset(seed=1)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(np.zeros(14))
+    assert terminated and not truncated and info["fallen"] and info["step"] < 5000
+    want = rollout("--config", str(cfg), "--obs", "imu", "--seed", "1", "--steps", "5000", "--terrain", TERRAIN)
+    assert want["fallen"] and want["steps"] == info["step"]
+    assert want["state_hash"] == info["state_hash"]
