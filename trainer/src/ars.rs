@@ -303,6 +303,23 @@ mod tests {
     }
 
     #[test]
+    fn step_size_and_noise_must_be_finite_and_positive() {
+        for bad in [0.0, -0.01, f64::INFINITY, f64::NAN] {
+            let c = ArsConfig {
+                step_size: bad,
+                ..ArsConfig::default()
+            };
+            assert_eq!(c.validate().unwrap_err().field, "step_size", "{bad}");
+            let c = ArsConfig {
+                noise: bad,
+                ..ArsConfig::default()
+            };
+            assert_eq!(c.validate().unwrap_err().field, "noise", "{bad}");
+        }
+        assert!(ArsConfig::default().validate().is_ok());
+    }
+
+    #[test]
     fn noise_is_standard_normal_and_keyed() {
         let mut a = vec![0.0; 20000];
         direction_noise(3, 1, 2, &mut a);
