@@ -320,6 +320,15 @@ mod tests {
     }
 
     #[test]
+    fn odd_length_noise_is_the_even_draw_cut_short() {
+        let mut odd = [0.0; 5];
+        let mut even = [0.0; 6];
+        direction_noise(3, 1, 2, &mut odd);
+        direction_noise(3, 1, 2, &mut even);
+        assert_eq!(odd, even[..5], "the same stream, the last pair's second value dropped");
+    }
+
+    #[test]
     fn noise_is_standard_normal_and_keyed() {
         let mut a = vec![0.0; 20000];
         direction_noise(3, 1, 2, &mut a);
