@@ -325,7 +325,11 @@ mod tests {
         let mut even = [0.0; 6];
         direction_noise(3, 1, 2, &mut odd);
         direction_noise(3, 1, 2, &mut even);
-        assert_eq!(odd, even[..5], "the same stream, the last pair's second value dropped");
+        assert_eq!(
+            odd,
+            even[..5],
+            "the same stream, the last pair's second value dropped"
+        );
     }
 
     #[test]
