@@ -371,6 +371,8 @@ mod tests {
         let s = update(&cfg, &mut theta, &noise, &returns);
         assert!(theta[0] > 0.0 && theta[1] < 0.0, "{theta:?}");
         assert!((s.reward_std - 0.5).abs() < 1e-12);
+        // The curve's columns: the mean and best of all 2 × 2 returns.
+        assert_eq!((s.mean_return, s.max_return), (0.5, 1.0));
         // α / (b σ) (r+ − r−) = 0.03 / (2 · 0.5) · 1.
         assert!((theta[0] - 0.03).abs() < 1e-12);
     }
