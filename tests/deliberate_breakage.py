@@ -21,7 +21,7 @@ cases_all = [
    "        if switch {\n            self.held = self.stand;\n        }",
    "        self.held = self.stand;",
    [["cargo","test","-q","-p","quadsim-sim-server","--lib","--","late_actions_are_held"],
-    ["cargo","test","-q","-p","quadsim-tests","--test","ipc_paths","--","realtime"]]),
+    ["cargo","test","-q","-p","quadsim-tests","--test","ipc_paths","--","realtime","--include-ignored"]]),
   ("b4 the reward pays for standing still", "sim-server/src/reward.rs",
    "    cfg.forward_weight * forward - cfg.tilt_weight",
    "    -cfg.forward_weight * forward.abs() - cfg.tilt_weight",

@@ -395,7 +395,14 @@ fn a_silent_but_alive_policy_is_a_lost_peer() {
 /// Realtime with a policy that is late but alive: it answers only every other observation,
 /// and then too late for its period. Each late step holds the last action, so the joints
 /// follow the policy's targets, not the standing pose (the misses never reach 25 in a row).
+///
+/// Ignored in `cargo test`: on a loaded 2-core machine this process can be descheduled for
+/// 25 periods (250 ms), after which the standing pose is the right answer and the test fails
+/// (seen once in a fresh-clone CI run beside a release build and cargo-mutants). The rule
+/// itself is held by `sim-server`'s `HeldTarget` unit test; run this one by hand with
+/// `cargo test -p quadsim-tests --test ipc_paths -- --ignored`.
 #[test]
+#[ignore = "load-sensitive realtime timing; the rule is unit-tested (HeldTarget)"]
 fn realtime_holds_a_late_policys_last_action() {
     let name = instance("late");
     let (_server, mut side) = server_and_side(&name, &["--mode", "realtime"], 1, 0);
