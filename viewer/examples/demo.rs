@@ -2,8 +2,8 @@
 //! the whole pipeline without quadsim.
 //!
 //! ```sh
-//! cargo run --release --example demo -- [OUT.rrd] [--steps N] [--no-ball]
-//! rerun OUT.rrd        # pip install rerun-sdk==0.41.0
+//! cargo run --release -p quadsim-viewer --features rerun --example demo -- [OUT.rrd] [--steps N] [--no-ball]
+//! rerun OUT.rrd        # pip install rerun-sdk==0.36.3
 //! ```
 //!
 //! Prints the last step's base position (f64 and the f32 Rerun stores) for the read-back check.

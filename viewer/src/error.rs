@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use crate::rerun;
+
 /// Why a recording could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {

@@ -15,6 +15,18 @@
 pub mod layout;
 pub mod model;
 
+/// The `rerun` crate's SDK surface (its `sdk` feature is exactly this re-export), built from
+/// `re_sdk` and `re_sdk_types` directly: the `rerun` crate would add rustls, aws-lc-sys and
+/// ring to the build for a gRPC client a file recorder never uses.
+#[cfg(feature = "rerun")]
+mod rerun {
+    pub use re_sdk::*;
+    pub use re_sdk_types::archetypes::*;
+    pub use re_sdk_types::components::{Color, FillMode};
+    pub use re_sdk_types::datatypes::Quaternion;
+    pub use re_sdk_types::{components, AnyValues};
+}
+
 #[cfg(feature = "rerun")]
 pub mod error;
 #[cfg(feature = "rerun")]
