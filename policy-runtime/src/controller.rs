@@ -240,28 +240,52 @@ impl Controller {
         raw: &[f64; NUM_ACTIONS],
     ) -> Result<[f64; NUM_JOINTS], ControllerError> {
         self.check_actions(sample.step, raw)?;
-        let t_s = sample.step as f64 * self.control_dt_s;
-        let actions = self.policy.scaling.apply(raw, self.gait.config());
-        let yaw_rate = self.gait.config().heading_hold_yaw_rate(sample.imu.yaw_rad);
-        let gait = self.gait.evaluate_turning(t_s, &actions.shape, yaw_rate);
+        let (feet_f_base, clipped) = self.feet_from_actions(sample, raw);
         let mut targets = [0.0; NUM_JOINTS];
         let mut clamps = 0;
-        for leg in 0..NUM_LEGS {
-            let nominal = &self.nominal_foot_f_base[leg];
-            let foot_f_base = nominal
-                + gait.offset_f_base[leg]
-                + gait.turn_offset_f_base(leg, nominal)
-                + Vector3::from(actions.residual_f_base[leg]);
+        for (leg, foot_f_base) in feet_f_base.iter().enumerate() {
             // Finite by construction (finite sample, actions and scaling); the error arm is
             // kept for the type's sake and reported rather than hidden.
-            let sol = self.ik.legs[leg].solve(&foot_f_base)?;
+            let sol = self.ik.legs[leg].solve(foot_f_base)?;
             clamps += u64::from(sol.clamped);
             targets[3 * leg..3 * leg + 3].copy_from_slice(&sol.q_joint);
         }
         self.counters.steps += 1;
         self.counters.ik_clamps += clamps;
-        self.counters.action_clips += u64::from(actions.clipped);
+        self.counters.action_clips += u64::from(clipped);
         Ok(targets)
+    }
+
+    /// The foot targets `[FL, FR, BL, BR]` in the base frame (m) that
+    /// [`Controller::targets_from_actions`] hands to IK for these raw actions at the sample's
+    /// step and yaw: nominal stance + gait offset + heading-hold turn + residual. For
+    /// recordings of an episode (the gait's targets beside the feet); counts nothing.
+    pub fn foot_targets_f_base(
+        &self,
+        sample: &SensorSample,
+        raw: &[f64; NUM_ACTIONS],
+    ) -> [Vector3<f64>; NUM_LEGS] {
+        self.feet_from_actions(sample, raw).0
+    }
+
+    /// The foot targets and how many raw actions were clipped; allocates nothing.
+    fn feet_from_actions(
+        &self,
+        sample: &SensorSample,
+        raw: &[f64; NUM_ACTIONS],
+    ) -> ([Vector3<f64>; NUM_LEGS], u32) {
+        let t_s = sample.step as f64 * self.control_dt_s;
+        let actions = self.policy.scaling.apply(raw, self.gait.config());
+        let yaw_rate = self.gait.config().heading_hold_yaw_rate(sample.imu.yaw_rad);
+        let gait = self.gait.evaluate_turning(t_s, &actions.shape, yaw_rate);
+        let feet = std::array::from_fn(|leg| {
+            let nominal = &self.nominal_foot_f_base[leg];
+            nominal
+                + gait.offset_f_base[leg]
+                + gait.turn_offset_f_base(leg, nominal)
+                + Vector3::from(actions.residual_f_base[leg])
+        });
+        (feet, actions.clipped)
     }
 
     fn check_actions(

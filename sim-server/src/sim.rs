@@ -399,6 +399,16 @@ impl Sim {
         &self.terrain
     }
 
+    /// The push-test ball's pose in the world (translation m, unit quaternion `[x, y, z, w]`,
+    /// ball → world) once it has been launched; `None` before its launch or without a ball.
+    /// For recordings of an episode: the ball is the one body no sample carries.
+    pub fn ball_pose_f_world(&self) -> Option<([f64; 3], [f64; 4])> {
+        let body = &self.world.bodies[self.ball.as_ref()?.body?];
+        let p = crate::convert::pose_from_rapier(body.position());
+        let (t, q) = (p.translation.vector, p.rotation);
+        Some(([t.x, t.y, t.z], [q.i, q.j, q.k, q.w]))
+    }
+
     /// Total robot mass in this episode (kg), randomized dynamics included.
     pub fn robot_mass_kg(&self) -> f64 {
         self.desc
