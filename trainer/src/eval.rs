@@ -378,16 +378,14 @@ pub fn run(
         if let Some(dir) = inputs.trace_dir {
             let path = dir.join(format!("{}-episode-{i:05}.trace", plan.experiment.name()));
             let t = Trace {
-                header: TraceHeader {
-                    quadsim_version: env!("CARGO_PKG_VERSION").to_string(),
-                    policy_json: inputs.policy_json.to_string(),
-                    policy_hash: shared_types::hash::of_bytes(inputs.policy_json.as_bytes()),
-                    spec: task.spec,
-                    sim: inputs.sim.clone(),
-                    robot_urdf: inputs.robot_urdf.to_string(),
-                    robot_source: inputs.robot_source.to_string(),
-                    state_hash: o.result.state_hash,
-                },
+                header: TraceHeader::of_episode(
+                    inputs.policy_json,
+                    task.spec,
+                    inputs.sim,
+                    inputs.robot_urdf,
+                    inputs.robot_source,
+                    o.result.state_hash,
+                ),
                 steps: o.recorded.steps,
                 result: o.result,
             };

@@ -13,6 +13,7 @@
 //! - [`train`]: the training run: iterations, run folder, checkpoints, resume.
 //! - [`checkpoint`]: atomic files and the checksummed bincode container.
 //! - [`trace`]: per-step episode traces and bit-exact replay.
+//! - [`recording`]: Rerun recordings of a trace (`--rerun FILE.rrd`; writing needs feature `rerun`).
 //! - [`eval`]: the paper's evaluations, sharding and merging.
 //! - [`table`]: the paper's tables as data, Markdown and terminal text.
 //! - [`plot`]: figures as PNG and SVG.
@@ -33,6 +34,7 @@ pub mod lock;
 pub mod plot;
 pub mod pool;
 pub mod progress;
+pub mod recording;
 pub mod report;
 pub mod reproduce;
 pub mod rollout;

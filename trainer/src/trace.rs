@@ -57,6 +57,30 @@ pub struct TraceHeader {
     pub state_hash: u64,
 }
 
+impl TraceHeader {
+    /// The header of an episode this build just ran: its version, the policy file's text and
+    /// hash, spec, config, robot, and the final state hash.
+    pub fn of_episode(
+        policy_json: &str,
+        spec: EpisodeSpec,
+        sim: &SimConfig,
+        robot_urdf: &str,
+        robot_source: &str,
+        state_hash: u64,
+    ) -> Self {
+        Self {
+            quadsim_version: env!("CARGO_PKG_VERSION").to_string(),
+            policy_json: policy_json.to_string(),
+            policy_hash: hash::of_bytes(policy_json.as_bytes()),
+            spec,
+            sim: sim.clone(),
+            robot_urdf: robot_urdf.to_string(),
+            robot_source: robot_source.to_string(),
+            state_hash,
+        }
+    }
+}
+
 /// A whole trace.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Trace {
@@ -168,7 +192,8 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
     })
 }
 
-fn bits_equal(a: &SensorSample, b: &SensorSample) -> bool {
+/// Whether two samples are the same bits (what a bit-identical replay compares).
+pub(crate) fn bits_equal(a: &SensorSample, b: &SensorSample) -> bool {
     // Compare through the serialized bits: every f64 by its bit pattern, so -0.0 ≠ 0.0 and
     // NaN == NaN, as a bit-identical replay means.
     let enc = |s: &SensorSample| {

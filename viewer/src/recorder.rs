@@ -3,6 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::rerun;
+
 use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, Grid, Horizontal, Spatial3DView, StateTimelineView,
@@ -92,7 +94,7 @@ struct StepPaths {
 /// | `world/feet/<foot>` | foot point, green in stance, grey in swing | each step |
 /// | `world/feet/<foot>/grf` | GRF arrow at the foot, `f_world`, scaled by `grf_arrow_m_per_n` | each step |
 /// | `world/feet/<foot>/target` | the gait's foot target | each step |
-/// | `world/ball` | ball pose and sphere | each step it is given |
+/// | `world/ball` | ball pose; its sphere from the first step that gives a pose | each step it is given |
 /// | `plots/…` | scalars, see [`paths`] | each step |
 /// | `description` | Markdown of the [`RecordingInfo`] | static |
 ///
@@ -151,6 +153,8 @@ pub struct Recorder {
     path: PathBuf,
     paths: StepPaths,
     grf_arrow_m_per_n: f64,
+    /// The ball, until its first pose is logged (then `None`: its sphere is drawn from there on).
+    ball_pending: Option<BallSpec>,
     has_ball: bool,
     last_contact: Option<[bool; NUM_FEET]>,
     steps_logged: u64,
@@ -251,6 +255,7 @@ impl Recorder {
             path,
             paths,
             grf_arrow_m_per_n: options.grf_arrow_m_per_n,
+            ball_pending: options.ball,
             has_ball: options.ball.is_some(),
             last_contact: None,
             steps_logged: 0,
@@ -375,15 +380,6 @@ impl Recorder {
             }
         }
 
-        if let Some(ball) = options.ball {
-            self.put_static(
-                paths::BALL,
-                &Ellipsoids3D::from_radii([ball.radius_m as f32])
-                    .with_fill_mode(FillMode::Solid)
-                    .with_colors([color(ball.color_rgba)]),
-            )?;
-        }
-
         // Series names and styles; static so they cost nothing per step.
         let names = |ent: &str, names: &[&str]| {
             self.put_static(ent, &SeriesLines::new().with_names(names.iter().copied()))
@@ -488,12 +484,12 @@ impl Recorder {
                 frame.link_poses_f_world[i]
             )));
         }
-        if self.has_ball != frame.ball_pose_f_world.is_some() {
-            return Err(invalid(if self.has_ball {
-                "the recording has a ball but the step gives no ball pose".into()
-            } else {
-                "the step gives a ball pose but the recording was created without a ball".into()
-            }));
+        // A recording with a ball may have steps without its pose: before a push test's ball
+        // is launched it does not exist, and nothing is drawn until its first pose.
+        if !self.has_ball && frame.ball_pose_f_world.is_some() {
+            return Err(invalid(
+                "the step gives a ball pose but the recording was created without a ball".into(),
+            ));
         }
         if let Some(p) = frame.ball_pose_f_world.filter(|p| !p.is_valid()) {
             return Err(invalid(format!(
@@ -509,6 +505,14 @@ impl Recorder {
             self.put(ent, &transform_of(pose))?;
         }
         if let Some(pose) = &frame.ball_pose_f_world {
+            if let Some(ball) = self.ball_pending.take() {
+                self.put(
+                    &self.paths.ball,
+                    &Ellipsoids3D::from_radii([ball.radius_m as f32])
+                        .with_fill_mode(FillMode::Solid)
+                        .with_colors([color(ball.color_rgba)]),
+                )?;
+            }
             self.put(&self.paths.ball, &transform_of(pose))?;
         }
 

@@ -47,6 +47,10 @@ pub struct EvalArgs {
     /// Also write every episode's full per-step trace (bincode) under OUT/traces.
     #[arg(long)]
     pub trace: bool,
+    /// With --trace: also write a Rerun recording of every traced episode into this folder
+    /// (`<trace name>.rrd`; needs a trainer built with `--features rerun`).
+    #[arg(long, value_name = "DIR")]
+    pub rerun: Option<PathBuf>,
     /// Do not run the open-loop gait (θ = 0) on the same episodes beside the policy (by
     /// default its row is in every table and figure, and its records in OUT/open-loop).
     #[arg(long)]
@@ -82,6 +86,27 @@ pub fn print_summary(report: &trainer::eval::EvalReport, json: bool) {
     }
 }
 
+/// One recording per traced episode, made from the trace file `eval::run` wrote.
+fn write_recordings(report: &EvalReport, dir: &std::path::Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut written = 0;
+    for trace_file in report
+        .records
+        .iter()
+        .filter_map(|r| r.trace_file.as_deref())
+    {
+        let path = std::path::Path::new(trace_file);
+        let t = trainer::trace::load(path)?;
+        let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+        let out = dir.join(format!("{stem}.rrd"));
+        trainer::recording::write(&t, trace_file, &format!("trace `{trace_file}`"), &out)
+            .with_context(|| format!("writing the recording {}", out.display()))?;
+        written += 1;
+    }
+    eprintln!("wrote {written} recordings to {}", dir.display());
+    Ok(())
+}
+
 /// Runs the evaluation (and the open loop beside it), writes its folder, prints its table.
 pub fn run(
     args: EvalArgs,
@@ -98,6 +123,14 @@ pub fn run(
         "--max-steps 0: an episode needs at least 1 step"
     );
     anyhow::ensure!(args.workers > 0, "--workers 0: at least 1 worker is needed");
+    if let Some(dir) = &args.rerun {
+        trainer::recording::ensure_available(dir)?;
+        anyhow::ensure!(
+            args.trace,
+            "--rerun {}: recordings are made from the episodes' traces; add --trace",
+            dir.display()
+        );
+    }
     let file = PolicyFile::from_spec(&args.policy, args.obs)?;
     let policy_json = file.to_json_string()?;
     let exp = args.experiment;
@@ -167,6 +200,9 @@ pub fn run(
     let mut runs: Vec<(&str, &trainer::eval::EvalReport)> = vec![("policy", &report)];
     if let Some(ol) = &open_loop {
         runs.push(("open loop", ol));
+    }
+    if let Some(dir) = &args.rerun {
+        write_recordings(&report, dir)?;
     }
     if let Some(out) = &args.out {
         eval::write(&report, out)?;

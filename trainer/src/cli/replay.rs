@@ -1,6 +1,6 @@
 //! `trainer replay`: re-run a recorded trace and compare it bit for bit.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use shared_types::cli::CommonArgs;
 use std::path::PathBuf;
 
@@ -15,11 +15,23 @@ pub struct ReplayArgs {
     /// Also export the recorded trace as CSV to this file.
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Also write a Rerun recording of the recorded trace to this .rrd file (needs a trainer
+    /// built with `--features rerun`; view with `rerun FILE.rrd`).
+    #[arg(long, value_name = "FILE.rrd")]
+    pub rerun: Option<PathBuf>,
 }
 
 /// Replays the trace (and exports it as CSV if asked).
 pub fn run(args: ReplayArgs, common: &CommonArgs) -> Result<()> {
-    let ReplayArgs { file, verify, csv } = args;
+    let ReplayArgs {
+        file,
+        verify,
+        csv,
+        rerun,
+    } = args;
+    if let Some(out) = &rerun {
+        trainer::recording::ensure_available(out)?;
+    }
     // The trace stores the robot and config it ran with; other ones would be ignored.
     if let Some(flag) = [("--urdf", &common.urdf), ("--config", &common.config)]
         .iter()
@@ -38,6 +50,12 @@ pub fn run(args: ReplayArgs, common: &CommonArgs) -> Result<()> {
     }
     let r = trainer::trace::replay(&t, &name)?;
     println!("{name}: {}", trainer::trace::describe(&r));
+    if let Some(out) = rerun {
+        // From the trace's own steps, whatever the re-run gave.
+        let n = trainer::recording::write(&t, &name, &format!("trace `{name}`"), &out)
+            .with_context(|| format!("writing the recording {}", out.display()))?;
+        println!("wrote {n} steps to {}", out.display());
+    }
     if verify && !r.identical() {
         bail!("{name}: replay is not bit-identical");
     }

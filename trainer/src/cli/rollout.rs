@@ -10,7 +10,9 @@ use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::Sim;
+use std::path::PathBuf;
 use trainer::ipc_link::{IpcLink, REQUEST_TIMEOUT};
+use trainer::pool::{Record, Recorder};
 use trainer::rollout::{run_episode, EpisodeResult, EpisodeSpec};
 use trainer::runtime::run_episode_runtime;
 use trainer::supervise::{self, SimWorker};
@@ -50,6 +52,10 @@ pub struct RolloutArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Also write a Rerun recording of the episode to this .rrd file (--via inproc or ipc;
+    /// needs a trainer built with `--features rerun`; view with `rerun FILE.rrd`).
+    #[arg(long, value_name = "FILE.rrd")]
+    pub rerun: Option<PathBuf>,
 }
 
 /// Where a rollout's sim and controller run.
@@ -80,8 +86,25 @@ pub fn run(
         wait,
         policy_wait,
         json,
+        rerun,
     } = args;
     anyhow::ensure!(steps > 0, "--steps 0: an episode needs at least 1 step");
+    if let Some(out) = &rerun {
+        trainer::recording::ensure_available(out)?;
+        anyhow::ensure!(
+            via != Via::Runtime,
+            "--rerun with --via runtime: the samples stay in the sim-server and policy-runtime \
+             processes; use --via inproc or --via ipc (the same episode, bit for bit)"
+        );
+    }
+    // Every step's sample and targets when a recording is asked for (the same steps a trace
+    // holds); nothing otherwise.
+    let record = if rerun.is_some() {
+        Record::Trace
+    } else {
+        Record::Nothing
+    };
+    let mut recorded = Recorder::default();
     let file = PolicyFile::from_spec(&policy, obs)?;
     let spec = EpisodeSpec {
         scenario: Scenario::on(terrain),
@@ -91,12 +114,16 @@ pub fn run(
     };
     let kin = RobotKinematics::from_description(&desc);
     let mut controller = file.controller(&policy, &kin, cfg.control_dt_s)?;
+    let robot_source = desc.source.clone();
+    let sim_cfg = cfg.clone();
     // Each path times its episode alone (reset to end): process start-up is not a step.
     let (r, wall_s) = match via {
         Via::Inproc => {
             let mut sim = Sim::new(desc, cfg)?;
             let started = std::time::Instant::now();
-            let r = run_episode(&mut sim, &mut controller, &spec, |_, _| {})?;
+            let r = run_episode(&mut sim, &mut controller, &spec, |s, q| {
+                recorded.push(record, s, q)
+            })?;
             (r, started.elapsed().as_secs_f64())
         }
         Via::Ipc => {
@@ -106,13 +133,36 @@ pub fn run(
             let mut w = SimWorker::start(&instance, &args).map_err(anyhow::Error::msg)?;
             let started = std::time::Instant::now();
             let mut link = IpcLink::new(&mut w.side, policy_wait);
-            let r = run_episode(&mut link, &mut controller, &spec, |_, _| {})?;
+            let r = run_episode(&mut link, &mut controller, &spec, |s, q| {
+                recorded.push(record, s, q)
+            })?;
             let wall = started.elapsed().as_secs_f64();
             w.shutdown();
             (r, wall)
         }
         Via::Runtime => rollout_runtime(&policy, &file, &spec, common)?,
     };
+    if let Some(out) = &rerun {
+        let trace = trainer::trace::Trace {
+            header: trainer::trace::TraceHeader::of_episode(
+                &file.to_json_string()?,
+                spec,
+                &sim_cfg,
+                &common.robot_urdf_text()?,
+                &robot_source,
+                r.state_hash,
+            ),
+            steps: recorded.steps,
+            result: r,
+        };
+        let what = format!(
+            "`trainer rollout --policy {policy} --terrain {terrain} --seed {seed} --steps {steps}`"
+        );
+        let n = trainer::recording::write(&trace, "rollout", &what, out)
+            .with_context(|| format!("writing the recording {}", out.display()))?;
+        // On stderr, so that --json's stdout stays one JSON object.
+        eprintln!("wrote {n} steps to {}", out.display());
+    }
     if json {
         let mut v = r.to_json();
         v["via"] = format!("{via:?}").to_lowercase().into();
