@@ -217,6 +217,12 @@ impl Recorder {
         let mut builder = RecordingStreamBuilder::new(APPLICATION_ID)
             // A file was asked for: ignore `RERUN=off` in the environment.
             .enabled(true)
+            // Chunks cut by size only, never by the wall clock's 200 ms tick: the same steps
+            // then make the same chunks however fast they were logged.
+            .batcher_config(rerun::log::ChunkBatcherConfig {
+                flush_tick: std::time::Duration::MAX,
+                ..rerun::log::ChunkBatcherConfig::DEFAULT
+            })
             .recording_name(format!("{} seed {}", info.scenario, info.seed));
         if options.blueprint {
             // Default, not active: a user's own layout for `quadsim` in the viewer wins; "reset
