@@ -41,7 +41,7 @@ const TERRAIN_MARGIN_M: f64 = 1.0;
 /// How to rebuild quadsim with recordings.
 pub const REBUILD_HINT: &str =
     "rebuild with the `rerun` feature: `cargo build --release --features rerun` \
-     (adds the Rerun SDK, ~350 crates)";
+     (adds the Rerun SDK: ~280 more crates)";
 
 /// Why a recording could not be made.
 #[derive(Debug, thiserror::Error)]
