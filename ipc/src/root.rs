@@ -40,20 +40,14 @@ pub struct RootError {
 pub fn ipc_root() -> Result<&'static str, RootError> {
     static ROOT: std::sync::OnceLock<Result<String, RootError>> = std::sync::OnceLock::new();
     ROOT.get_or_init(|| {
-        let path = if let Some(p) = std::env::var_os(IPC_ROOT_ENV).filter(|p| !p.is_empty()) {
-            std::path::PathBuf::from(p)
-        } else if let Some(x) = std::env::var_os("XDG_RUNTIME_DIR").filter(|p| !p.is_empty()) {
-            std::path::PathBuf::from(x).join("quadsim")
-        } else {
-            // SAFETY: getuid cannot fail.
-            let uid = unsafe { libc::getuid() };
-            let shm = std::path::Path::new("/dev/shm");
-            if shm.is_dir() {
-                shm.join(format!("quadsim-{uid}"))
-            } else {
-                std::path::PathBuf::from(format!("/tmp/quadsim-{uid}"))
-            }
-        };
+        // SAFETY: getuid cannot fail.
+        let uid = unsafe { libc::getuid() };
+        let path = root_choice(
+            std::env::var_os(IPC_ROOT_ENV),
+            std::env::var_os("XDG_RUNTIME_DIR"),
+            uid,
+            std::path::Path::new("/dev/shm").is_dir(),
+        );
         private_dir(&path)?;
         let mut s = path.to_string_lossy().into_owned();
         if !s.ends_with('/') {
@@ -64,6 +58,26 @@ pub fn ipc_root() -> Result<&'static str, RootError> {
     .as_ref()
     .map(String::as_str)
     .map_err(Clone::clone)
+}
+
+/// Which folder [`ipc_root`] uses, from `$QUADSIM_IPC_ROOT`, `$XDG_RUNTIME_DIR`, the user id
+/// and whether `/dev/shm` exists (an empty variable counts as unset).
+fn root_choice(
+    ipc_root: Option<std::ffi::OsString>,
+    xdg_runtime_dir: Option<std::ffi::OsString>,
+    uid: libc::uid_t,
+    dev_shm_exists: bool,
+) -> std::path::PathBuf {
+    let set = |v: Option<std::ffi::OsString>| v.filter(|p| !p.is_empty());
+    if let Some(p) = set(ipc_root) {
+        std::path::PathBuf::from(p)
+    } else if let Some(x) = set(xdg_runtime_dir) {
+        std::path::PathBuf::from(x).join("quadsim")
+    } else if dev_shm_exists {
+        std::path::PathBuf::from(format!("/dev/shm/quadsim-{uid}"))
+    } else {
+        std::path::PathBuf::from(format!("/tmp/quadsim-{uid}"))
+    }
 }
 
 /// Creates `path` with mode 0700 (or accepts it when it is a folder owned by this user) and
@@ -162,4 +176,107 @@ pub fn tighten_permissions(instance: &InstanceName) -> usize {
         }
     }
     changed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::ffi::OsString;
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    use std::path::{Path, PathBuf};
+
+    fn os(s: &str) -> Option<OsString> {
+        Some(OsString::from(s))
+    }
+
+    #[test]
+    fn the_root_is_quadsim_ipc_root_then_xdg_runtime_dir_then_dev_shm() {
+        let choose = |a, b, shm| root_choice(a, b, 1000, shm);
+        assert_eq!(choose(os("/r"), os("/x"), true), PathBuf::from("/r"));
+        assert_eq!(choose(None, os("/x"), true), PathBuf::from("/x/quadsim"));
+        assert_eq!(choose(os(""), os("/x"), true), PathBuf::from("/x/quadsim"));
+        assert_eq!(
+            choose(None, None, true),
+            PathBuf::from("/dev/shm/quadsim-1000")
+        );
+        assert_eq!(
+            choose(None, os(""), true),
+            PathBuf::from("/dev/shm/quadsim-1000")
+        );
+        assert_eq!(
+            choose(None, None, false),
+            PathBuf::from("/tmp/quadsim-1000")
+        );
+    }
+
+    /// A scratch folder under the temp dir, removed on drop.
+    struct Scratch(PathBuf);
+    impl Scratch {
+        fn new(tag: &str) -> Self {
+            let p = std::env::temp_dir().join(format!("quadsim-root-{tag}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&p);
+            std::fs::create_dir_all(&p).unwrap();
+            Self(p)
+        }
+    }
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn mode(p: &Path) -> u32 {
+        std::fs::symlink_metadata(p).unwrap().mode() & 0o777
+    }
+
+    #[test]
+    fn a_new_root_is_private_and_an_open_one_is_made_private() {
+        let s = Scratch::new("mode");
+        let new = s.0.join("new");
+        private_dir(&new).unwrap();
+        assert_eq!(mode(&new), 0o700);
+        let open = s.0.join("open");
+        std::fs::create_dir(&open).unwrap();
+        std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o777)).unwrap();
+        private_dir(&open).unwrap();
+        assert_eq!(mode(&open), 0o700);
+    }
+
+    #[test]
+    fn a_symlink_or_a_file_in_the_way_is_refused_and_left_alone() {
+        let s = Scratch::new("link");
+        let target = s.0.join("elsewhere");
+        std::fs::create_dir(&target).unwrap();
+        std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let link = s.0.join("root");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let e = private_dir(&link).unwrap_err();
+        assert_eq!(e.path, link.display().to_string());
+        assert!(e.problem.contains("is not a folder"), "{e}");
+        assert_eq!(mode(&target), 0o755, "the link's target is untouched");
+        let file = s.0.join("file");
+        std::fs::write(&file, b"x").unwrap();
+        assert!(private_dir(&file)
+            .unwrap_err()
+            .problem
+            .contains("is not a folder"));
+    }
+
+    /// Needs root (to give the folder away); as another user the test says so and passes.
+    #[test]
+    fn a_root_owned_by_another_user_is_refused() {
+        // SAFETY: getuid cannot fail.
+        if unsafe { libc::getuid() } != 0 {
+            eprintln!("skipped: only root can make a folder owned by another user");
+            return;
+        }
+        let s = Scratch::new("owner");
+        let theirs = s.0.join("theirs");
+        std::fs::create_dir(&theirs).unwrap();
+        std::fs::set_permissions(&theirs, std::fs::Permissions::from_mode(0o777)).unwrap();
+        std::os::unix::fs::chown(&theirs, Some(65534), Some(65534)).unwrap();
+        let e = private_dir(&theirs).unwrap_err();
+        assert!(e.problem.contains("owned by uid 65534"), "{e}");
+        assert_eq!(mode(&theirs), 0o777, "someone else's folder is not changed");
+    }
 }

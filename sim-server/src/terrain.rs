@@ -265,6 +265,98 @@ mod tests {
         assert_eq!(a.height_at(-0.1, 0.1), 0.0);
     }
 
+    /// The README's rough terrain, with the default layout: a 0.1 m grid over 106 m × 24 m,
+    /// heights bilinear between the corners of 0.5 m cells, the start pad at 0 and a 0.6 m ramp.
+    #[test]
+    fn rough_default_geometry_is_the_readmes() {
+        let l = TerrainLayout::default();
+        let max = 0.104;
+        let a = TerrainModel::build(Terrain::Rough { max_height_m: max }, &l, 3);
+        let g = a.grid.as_ref().unwrap();
+        assert_eq!(g.step_m, 0.1);
+        let extent = |n: usize| (n - 1) as f64 * g.step_m;
+        assert!(
+            (extent(g.nx) - 106.0).abs() < 1e-9,
+            "{} m along x",
+            extent(g.nx)
+        );
+        assert!(
+            (extent(g.ny) - 24.0).abs() < 1e-9,
+            "{} m along y",
+            extent(g.ny)
+        );
+        assert_eq!((g.x0_m, g.y0_m), (-1.0, -12.0));
+        // Bilinear within a 0.5 m cell, beyond the ramp: along x at fixed y, the grid points
+        // of one cell lie on a straight line, and the line bends at the cell's corners.
+        let h = |ix: usize, iy: usize| g.heights_m[iy * g.nx + ix];
+        let iy = 180; // y = +6 m, far from the pad
+        let line = |i0: usize| (1..5).map(move |k| h(i0 + k, iy) - h(i0 + k - 1, iy));
+        for i0 in [100, 105, 500] {
+            let d: Vec<f64> = line(i0).collect();
+            assert!(
+                d.iter().all(|x| (x - d[0]).abs() < 1e-12),
+                "cell at ix {i0}: {d:?}"
+            );
+        }
+        let bends = (100..600)
+            .step_by(5)
+            .filter(|&i0| {
+                let before = h(i0, iy) - h(i0 - 1, iy);
+                let after = h(i0 + 1, iy) - h(i0, iy);
+                (before - after).abs() > 1e-9
+            })
+            .count();
+        assert!(
+            bends > 90,
+            "the slope changes at most 0.5 m corners: {bends} of 100"
+        );
+        // The pad is flat; the ramp reaches full height 0.6 m beyond it: heights scale with
+        // the distance beyond the pad over the ramp.
+        let ix = |x: f64| ((x - g.x0_m) / g.step_m).round() as usize;
+        let iy0 = ((0.0 - g.y0_m) / g.step_m).round() as usize;
+        for (x, dy) in [(0.1, 0), (-0.1, 0), (0.0, 1), (0.1, 1)] {
+            let y = dy as f64 * g.step_m;
+            assert_eq!(h(ix(x), iy0 + dy), 0.0, "the pad at x {x} m, y {y} m");
+        }
+        // Its edge at x = 0.2 m (a grid point, 0.2 + 2e-16 in f64) is 0 but for rounding.
+        assert!(h(ix(0.2), iy0) < 1e-15);
+        let in_ramp = (ix(0.3)..=ix(0.7)).all(|i| {
+            let x = g.x0_m + i as f64 * g.step_m;
+            h(i, iy0) <= max * (x - 0.2) / 0.6 + 1e-12
+        });
+        assert!(in_ramp, "heights in the ramp stay under the ramp's line");
+        let beyond = (ix(0.8)..ix(20.0)).map(|i| h(i, iy0)).fold(0.0, f64::max);
+        assert!(beyond > 0.9 * max, "full height beyond the ramp: {beyond}");
+    }
+
+    /// `incline:DEG` rises along +x: the collision surface under x = 1 m is tan(θ) m up and
+    /// the one under x = −1 m as far down; across y it is level.
+    #[test]
+    fn incline_rises_along_plus_x() {
+        use rapier3d::parry::query::{Ray, RayCast};
+        let slope_rad = 10f64.to_radians();
+        let t = TerrainModel::build(Terrain::Incline { slope_rad }, &TerrainLayout::default(), 0);
+        let [ground] = t.colliders().try_into().expect("one collider");
+        let ground = ground.build();
+        let surface_z = |x: f32, y: f32| {
+            let ray = Ray::new(Vector::new(x, y, 10.0), Vector::new(0.0, 0.0, -1.0));
+            let toi = ground
+                .shape()
+                .cast_ray(ground.position(), &ray, 100.0, true)
+                .expect("the ray meets the ground");
+            10.0 - toi
+        };
+        let rise = slope_rad.tan() as f32;
+        assert!(
+            (surface_z(1.0, 0.0) - rise).abs() < 1e-5,
+            "{}",
+            surface_z(1.0, 0.0)
+        );
+        assert!((surface_z(-1.0, 0.0) + rise).abs() < 1e-5);
+        assert!((surface_z(1.0, 3.0) - surface_z(1.0, -3.0)).abs() < 1e-5);
+        assert!((t.height_at(1.0, 0.0) - slope_rad.tan()).abs() < 1e-12);
+    }
+
     #[test]
     fn blocks_are_two_by_two_plateaus_at_ref_9_spacing() {
         let l = TerrainLayout {

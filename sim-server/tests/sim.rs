@@ -316,6 +316,46 @@ fn randomized_dynamics_change_mass_deterministically() {
     assert!((m5 - 2.915).abs() < 0.2 * 2.915 + 1e-9, "mass {m5} {m6}");
 }
 
+/// The README's "friction randomized per episode": with randomized dynamics each seed draws the
+/// ground's (and the feet's) friction from [0.6, 1.0], the same again for the same seed; without,
+/// it is the config's 0.8.
+#[test]
+fn randomized_dynamics_draw_friction_per_episode() {
+    // Ground colliders have no parent body; the feet are the robot's colliders with friction.
+    let ground = |s: &Sim| -> Vec<f32> {
+        let c = &s.world().colliders;
+        c.iter()
+            .filter(|(_, c)| c.parent().is_none())
+            .map(|(_, c)| c.friction())
+            .collect()
+    };
+    let mut s = sim();
+    let randomized = Scenario {
+        terrain: Terrain::Flat,
+        ball: None,
+        dynamics: Some(Default::default()),
+    };
+    let mut seen = Vec::new();
+    for seed in 0..8 {
+        s.reset(&randomized, seed);
+        let f = ground(&s);
+        assert!(!f.is_empty());
+        assert!(
+            f.iter().all(|&x| x == f[0] && (0.6..=1.0).contains(&x)),
+            "seed {seed}: {f:?}"
+        );
+        seen.push(f[0]);
+    }
+    s.reset(&randomized, 3);
+    assert_eq!(ground(&s)[0], seen[3], "the same seed, the same friction");
+    let spread =
+        seen.iter().fold(f32::MIN, |a, &b| a.max(b)) - seen.iter().fold(f32::MAX, |a, &b| a.min(b));
+    assert!(spread > 0.1, "8 seeds drew {seen:?}");
+    s.reset(&Scenario::flat(), 3);
+    let f = ground(&s);
+    assert_eq!(f, vec![0.8; f.len()]);
+}
+
 /// The walking GRF check (issue 10): while the open-loop gait walks 1000 steps on flat ground,
 /// the foot-joint GRF sensor stays close to the contact truth. Measured RMS |F_joint −
 /// F_contact| (base frame): 4.84 % of the weight with the default physics, 9.26 % with the v1

@@ -277,3 +277,83 @@ fn sharded_and_merged_equals_unsharded() {
         "{err}"
     );
 }
+
+/// The README's "every table carries the open-loop gait on the same episodes" and
+/// `--no-open-loop`: beside a trained policy, the open loop runs the very episodes the policy
+/// ran (same specs, line for line), its records go to `OUT/open-loop/`, and its summary equals
+/// a `--policy zero` evaluation of those episodes; `--no-open-loop` leaves all of it out.
+#[test]
+fn the_open_loop_runs_the_policys_episodes_unless_told_not_to() {
+    let dir = TempDir::new("openloop");
+    let trained = trained_policy(&dir);
+    let eval = |policy: &str, out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "survival",
+            "--policy",
+            policy,
+            "--episodes",
+            "3",
+            "--max-steps",
+            "200",
+            "--seed",
+            "4",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run_json("trainer", &args)
+    };
+    let specs = |dir: &std::path::Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(dir.join("episodes.jsonl"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["spec"].clone())
+            .collect()
+    };
+    let with = eval(&trained, &dir.join("with"), &[]);
+    let ol_dir = dir.join("with").join("open-loop");
+    assert_eq!(
+        specs(&dir.join("with")),
+        specs(&ol_dir),
+        "the same episodes"
+    );
+    assert_eq!(specs(&ol_dir).len(), 3);
+    let zero = eval("zero", &dir.join("zero"), &[]);
+    assert!(
+        zero["open_loop"].is_null(),
+        "θ = 0 is its own open loop: {zero}"
+    );
+    for key in [
+        "mean_distance_m",
+        "mean_steps",
+        "dead",
+        "alive",
+        "bins",
+        "policy_hash",
+    ] {
+        assert_eq!(with["open_loop"][key], zero[key], "{key}: {with}");
+    }
+    assert_ne!(with["policy_hash"], zero["policy_hash"]);
+
+    let without = eval(&trained, &dir.join("without"), &["--no-open-loop"]);
+    assert!(without["open_loop"].is_null(), "{without}");
+    assert!(!dir.join("without").join("open-loop").exists());
+    assert_eq!(without["mean_distance_m"], with["mean_distance_m"]);
+}
+
+/// The command applies the experiments' default sizes (all of them are held by
+/// `trainer::eval`'s `default_sizes_are_the_readmes`; these two are cheap enough to run).
+#[test]
+fn flat_and_push_run_their_default_sizes() {
+    for (exp, episodes, steps) in [("flat", 1, 1000), ("push", 1, 800)] {
+        let v = run_json(
+            "trainer",
+            &["eval", exp, "--policy", "zero", "--no-open-loop", "--json"],
+        );
+        assert_eq!(v["episodes"], episodes, "{exp}: {v}");
+        assert_eq!(v["max_steps"], steps, "{exp}: {v}");
+    }
+}

@@ -409,3 +409,103 @@ fn an_evaluation_without_a_terminal_prints_progress_lines() {
         );
     }
 }
+
+/// The state letter of `pid` in `/proc/PID/stat` (`T`: stopped).
+fn proc_state(pid: u32) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // "pid (comm) S …": the state follows the last ')' (comm may hold spaces or parens).
+    stat.rsplit_once(')')?.1.trim_start().chars().next()
+}
+
+/// Stops `p` (SIGSTOP), queues SIGINT and SIGTERM while it is stopped, and continues it: on
+/// SIGCONT the kernel delivers both before the process runs on, so whichever handler runs first
+/// sets the stop flag and the other finds it set. Which one is first depends on which threads
+/// take them, hence 130 or 143 below; no sleep decides anything.
+fn two_signals_at_once(p: &Proc) {
+    let pid = p.0.id();
+    p.signal(libc::SIGSTOP);
+    let start = Instant::now();
+    while proc_state(pid) != Some('T') {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "{pid} never stopped"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    p.signal(libc::SIGINT);
+    p.signal(libc::SIGTERM);
+    p.signal(libc::SIGCONT);
+}
+
+/// The README's "a second SIGINT/SIGTERM exits at once (130 / 143)", for each binary: after
+/// two signals the process exits 128 + the second's number at once, without the clean stop a
+/// single signal gets (exit 0 for the servers, tested above; the trainer would finish its
+/// iteration first). The sim-server's files are left behind, as `_exit` leaves them.
+#[test]
+fn a_second_signal_exits_at_once_with_128_plus_its_number() {
+    // The sim-server, serving.
+    let inst = name("second");
+    let _c = Cleanup(inst.clone());
+    let mut s = Proc::spawn_quiet("sim-server", &["serve", "--instance", &inst]);
+    wait_served(&inst);
+    two_signals_at_once(&s);
+    let second = [Some(130), Some(143)];
+    let (code, _) = s.exit_within(Duration::from_secs(10)).expect("exits");
+    assert!(second.contains(&code), "sim-server: {code:?}");
+    assert!(
+        !files_of(&inst).is_empty(),
+        "a clean stop would have removed its files"
+    );
+
+    // The policy-runtime, waiting for a server.
+    let inst = name("second-rt");
+    let _c2 = Cleanup(inst.clone());
+    let mut r = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &inst]);
+    let start = Instant::now();
+    while files_of(&inst).is_empty() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the runtime never opened"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    two_signals_at_once(&r);
+    let (code, _) = r.exit_within(Duration::from_secs(10)).expect("exits");
+    assert!(second.contains(&code), "policy-runtime: {code:?}");
+
+    // The trainer, in the middle of an iteration far longer than the bound below: 40
+    // rollouts of 20 000 steps (≥ 60 s of CPU time here); a single signal would wait for it.
+    let dir = TempDir::new("second-signal");
+    let out = dir.join("run");
+    let mut t = Proc::spawn_quiet(
+        "trainer",
+        &[
+            "train",
+            "--via",
+            "inproc",
+            "--iterations",
+            "2",
+            "--episode-steps",
+            "20000",
+            "--directions",
+            "16",
+            "--terrain",
+            "flat",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    let start = Instant::now();
+    while !out.join("config.json").exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "no run folder");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    two_signals_at_once(&t);
+    let (code, took) = t.exit_within(Duration::from_secs(20)).expect("exits");
+    assert!(second.contains(&code), "trainer: {code:?}");
+    assert!(took < Duration::from_secs(20));
+    assert!(
+        !out.join("checkpoint.bin").exists(),
+        "no iteration finished: it was abandoned"
+    );
+}

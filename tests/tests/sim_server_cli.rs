@@ -92,3 +92,31 @@ fn shared_urdf() -> String {
     ))
     .unwrap()
 }
+
+/// `sim-server bench` as a command: steps per second on both terrains, each the median of its
+/// repeats, and the real-time rate it is compared with (100 Hz control).
+#[test]
+fn sim_server_bench_reports_both_terrains() {
+    let v = run_json(
+        "sim-server",
+        &["bench", "--steps", "200", "--repeats", "3", "--json"],
+    );
+    assert_eq!(v["real_time_steps_per_s"], 100.0, "{v}");
+    for terrain in ["flat", "rough"] {
+        let rate = v[format!("{terrain}_steps_per_s")].as_f64().unwrap();
+        let spread = &v[format!("{terrain}_steps_per_s_spread")];
+        let values: Vec<f64> = spread["values"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(values.len(), 3, "{v}");
+        assert!(values.iter().all(|x| *x > 0.0 && x.is_finite()), "{v}");
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        assert_eq!(rate, sorted[1], "the median: {v}");
+        assert_eq!(spread["min"].as_f64().unwrap(), sorted[0]);
+        assert_eq!(spread["max"].as_f64().unwrap(), sorted[2]);
+    }
+}

@@ -192,3 +192,41 @@ fn truncated_or_foreign_checkpoints_are_refused() {
     // Nothing else in the folder was touched by the refused runs.
     assert!(out.join("policy.json").exists() && out.join("curve.csv").exists());
 }
+
+/// The README's `trainer train` defaults: the paper's ARS hyperparameters (§IV: 16 directions,
+/// step size 0.03, noise 0.05), 20 iterations of 2000-step episodes on the 0.104 m heightfield
+/// with randomized dynamics, 4 evaluation seeds, hold-last fall scoring, seed 0, and the run
+/// folder `runs/imu-contacts-seed0`; read from the plan the run folder records.
+#[test]
+fn train_defaults_are_the_readmes() {
+    let d = TempDir::new("defaults");
+    // `--stop-after 0`: open the run folder with the default plan, run no iteration.
+    let out = std::process::Command::new(bin("trainer"))
+        .args(["train", "--stop-after", "0", "--via", "inproc"])
+        .current_dir(&d.0)
+        .output()
+        .expect("run trainer");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let folder = d.join("runs").join("imu-contacts-seed0");
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(folder.join("config.json")).expect("config.json"))
+            .expect("JSON");
+    let ars = &plan["ars"];
+    assert_eq!(plan["iterations"], 20);
+    assert_eq!(ars["obs"], "imu-contacts");
+    assert_eq!(ars["directions"], 16);
+    assert_eq!(ars["top_b"], 16);
+    assert_eq!(ars["step_size"], 0.03);
+    assert_eq!(ars["noise"], 0.05);
+    assert_eq!(ars["episode_steps"], 2000);
+    assert_eq!(ars["terrain"]["rough"]["max_height_m"], 0.104);
+    assert_eq!(ars["eval_episodes"], 4);
+    assert_eq!(ars["randomize_dynamics"], true);
+    assert_eq!(ars["fall_scoring"], "hold-last");
+    assert_eq!(ars["seed"], 0);
+    assert_eq!(plan["robot"], "<bundled quadsim_minimal.urdf>");
+}

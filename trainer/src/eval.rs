@@ -729,6 +729,32 @@ mod tests {
         Experiment::Push.episode(0, 0, horizon_steps)
     }
 
+    /// The README's default sizes: survival and adapt 20 × 50 000 steps, slope 50 × 6000,
+    /// flat 1 × 1000, push 1 × 800, sweep 48 (6 heights × 8) × 3000.
+    #[test]
+    fn default_sizes_are_the_readmes() {
+        let sizes: Vec<(u64, u64)> = Experiment::ALL
+            .iter()
+            .map(|e| (e.default_episodes(), e.default_max_steps()))
+            .collect();
+        let names: Vec<&str> = Experiment::ALL.iter().map(|e| e.name()).collect();
+        assert_eq!(
+            names,
+            ["survival", "adapt", "flat", "push", "slope", "sweep"]
+        );
+        assert_eq!(
+            sizes,
+            [
+                (20, 50_000),
+                (20, 50_000),
+                (1, 1_000),
+                (1, 800),
+                (50, 6_000),
+                (48, 3_000)
+            ]
+        );
+    }
+
     #[test]
     fn push_that_ended_before_the_impact_is_said_so() {
         // Impact at (3.0 + 0.4 / 3.5) s = step 311; a series of 250 steps never saw it.

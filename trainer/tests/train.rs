@@ -122,6 +122,47 @@ fn stopped_and_resumed_run_equals_an_uninterrupted_one() {
     }
 }
 
+/// The README's "row 0 is θ = 0, the open-loop gait": row 0 of the curve is the mean, over the
+/// evaluation seeds, of the θ = 0 controller's episodes in the training scenario, run here
+/// directly (no pool, no task list), to the bit; row 1 is the updated θ's.
+#[test]
+fn curve_row_0_is_the_open_loop_gait_on_the_evaluation_seeds() {
+    use sim_server::Sim;
+    use trainer::rollout::{run_episode, EpisodeSpec};
+    let d = dir("row0");
+    let trained = train_with(1, 1, &d, None, false);
+    let p = plan(1);
+    let mut sim = Sim::new(RobotDescription::bundled(), SimConfig::default()).unwrap();
+    let mut open_loop = setup().controller().unwrap();
+    let n = p.ars.eval_episodes as u64;
+    let (mut ret, mut dist, mut falls) = (0.0, 0.0, 0);
+    for j in 0..n {
+        let spec = EpisodeSpec {
+            scenario: train::training_scenario(&p.ars),
+            seed: trainer::ars::evaluation_episode_seed(p.ars.seed, j),
+            horizon_steps: p.ars.episode_steps,
+            stop_at_distance_m: None,
+        };
+        let r = run_episode(&mut sim, &mut open_loop, &spec, |_, _| ()).unwrap();
+        ret += p.ars.fall_scoring.score(&r, p.ars.episode_steps);
+        dist += r.distance_m;
+        falls += u64::from(r.fallen);
+    }
+    let row0 = &trained.curve[0];
+    assert_eq!(row0.iteration, 0);
+    assert_eq!(
+        row0.eval_return_per_step.to_bits(),
+        (ret / n as f64).to_bits()
+    );
+    assert_eq!(row0.eval_distance_m.to_bits(), (dist / n as f64).to_bits());
+    assert_eq!(row0.eval_falls, falls);
+    assert_ne!(
+        trained.curve[1].eval_return_per_step.to_bits(),
+        row0.eval_return_per_step.to_bits(),
+        "row 1 evaluates the updated θ"
+    );
+}
+
 #[test]
 fn a_fresh_run_refuses_an_existing_run_folder() {
     let d = dir("exists");
