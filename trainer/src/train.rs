@@ -265,7 +265,8 @@ pub fn open(
             });
         }
         if plan.iterations > state.plan.iterations {
-            // The old final evaluation row stays: it is θ at that iteration, still true.
+            // The old final evaluation row goes: the next batch evaluates the same θ again
+            // (the same numbers) beside that update's exploration, which the row then holds.
             state.curve.truncate(state.iterations_done as usize);
         }
         state.plan.iterations = plan.iterations;
