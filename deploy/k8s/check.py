@@ -119,6 +119,10 @@ def main():
         check(re.search(r"trainer eval", escript) and "--out" in escript, "the script runs trainer eval --out")
         for var in ["EXPERIMENT", "POLICY", "EPISODES", "SEED", "WORKERS", "RESULTS"]:
             check(var in eenv and "$" + var in escript, f"env {var} is set and used ({eenv.get(var)})")
+    ignored = [r for r in es.get("podFailurePolicy", {}).get("rules", []) if r.get("action") == "Ignore"]
+    check(any(c.get("type") == "DisruptionTarget" and c.get("status") == "True"
+              for r in ignored for c in r.get("onPodConditions", [])),
+          "evicted or preempted pods do not count as failures (podFailurePolicy Ignore on DisruptionTarget)")
     res = ec.get("resources", {})
     req, lim = res.get("requests", {}), res.get("limits", {})
     check("cpu" in req and "memory" in req, f"shard pods request cpu and memory ({req})")
@@ -179,6 +183,14 @@ def run_locally(a, eenv, escript, menv, mscript):
         for f in files:
             check(os.path.exists(f"{merged}/{f}") and filecmp.cmp(f"{whole}/{f}", f"{merged}/{f}", shallow=False),
                   f"merged {f} = unsharded {f}, byte for byte")
+        # The merge Job fails, naming the gap, when a shard is missing (e.g. an index that
+        # used up its retries): no partial table.
+        shard1 = f"{over['RESULTS']}/{eenv['EXPERIMENT']}/shard-1"
+        os.rename(shard1, t + "/shard-1-removed")  # out of the shard-* glob
+        g = subprocess.run(["/bin/sh", "-c", mscript], env=menv2, capture_output=True, text=True)
+        check(g.returncode != 0 and "missing" in g.stderr.lower(),
+              f"the merge pod fails on a missing shard (exit {g.returncode}: {g.stderr.strip().splitlines()[-1:]})")
+        check(not os.path.exists(f"{merged}/summary.json"), "and leaves no merged summary")
         print(f"  ({time.time() - t0:.1f} s)")
         print("  " + m.stdout.rstrip().replace("\n", "\n  "))
     subprocess.run(["sim-server", "instances", "--clean"], env=dict(os.environ, PATH=path), capture_output=True)

@@ -76,7 +76,7 @@ OUT="$DIR/shard-${K}"
 # Hidden, so that the merge's shard-* never picks up an unfinished attempt.
 PARTIAL="$DIR/.shard-${K}.partial"
 
-echo "quadsim: task $TASK shard $K/$SHARDS attempt $((ATTEMPT + 1)) on $(hostname) (job ${SLURM_JOB_ID:-?}, restarts $ATTEMPT)"
+echo "quadsim: task $TASK shard $K/$SHARDS attempt $((ATTEMPT + 1)) on $(hostname) (job ${SLURM_JOB_ID:-?}, restarts $ATTEMPT) with $WORKERS workers"
 
 # Shared-memory files of sim-servers killed earlier on this node (e.g. by a preempted attempt);
 # live ones, other users' included, are left alone.

@@ -333,7 +333,7 @@ mod tests {
     /// the one under x = −1 m as far down; across y it is level.
     #[test]
     fn incline_rises_along_plus_x() {
-        use rapier3d::parry::query::{Ray, RayCast};
+        use rapier3d::parry::query::Ray;
         let slope_rad = 10f64.to_radians();
         let t = TerrainModel::build(Terrain::Incline { slope_rad }, &TerrainLayout::default(), 0);
         let [ground] = t.colliders().try_into().expect("one collider");

@@ -272,10 +272,7 @@ fn sharded_and_merged_equals_unsharded() {
             shard_dirs[1].to_str().unwrap(),
         ],
     );
-    assert!(
-        err.contains("missing") || err.contains("episodes found"),
-        "{err}"
-    );
+    assert!(err.contains("episodes missing: 2"), "{err}");
 }
 
 /// The README's "every table carries the open-loop gait on the same episodes" and

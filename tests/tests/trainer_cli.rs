@@ -1,6 +1,6 @@
 //! `trainer` as a user runs it.
 
-use quadsim_tests::{run_failing, run_json, TempDir};
+use quadsim_tests::{bin, run_failing, run_json, TempDir};
 
 #[test]
 fn rollout_json_has_the_contract_fields() {
@@ -108,4 +108,60 @@ fn truncated_policy_file_is_refused() {
     .unwrap();
     let err = run_failing("trainer", &["rollout", "--policy", path.to_str().unwrap()]);
     assert!(err.contains("policy.json"), "{err}");
+}
+
+/// `trainer bench` with 1 direction of 10 steps, in process, started by `sh -c "WRAP trainer …"`
+/// (`exec`, after whatever pins it or puts it in a cgroup). Returns the CPUs it counted.
+fn bench_cores(wrap: &str) -> u64 {
+    let cmd = format!(
+        "{wrap} '{}' bench --via inproc --directions 1 --episode-steps 10 --json",
+        bin("trainer").display()
+    );
+    let out = std::process::Command::new("sh")
+        .args(["-c", &cmd])
+        .output()
+        .expect("sh");
+    assert!(
+        out.status.success(),
+        "{cmd}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    v["cores"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no cores in {v}"))
+}
+
+/// deploy/README.md's "the trainer reads the CPU limit (the cgroup quota) as its core count",
+/// which decides whether its IPC workers may spin: the count `trainer bench` reports follows
+/// the affinity mask and a cgroup CPU quota of 1 CPU. The cgroup part needs a writable cgroup
+/// v1 `cpu` controller (root, as in CI); elsewhere it says so and checks the affinity only.
+#[test]
+fn the_trainer_counts_the_cpus_its_affinity_and_cgroup_allow() {
+    let all = std::thread::available_parallelism().unwrap().get() as u64;
+    assert_eq!(bench_cores("exec"), all);
+    assert_eq!(bench_cores("exec taskset -c 0"), 1, "pinned to one CPU");
+    if all < 2 {
+        return;
+    }
+    let cg = std::path::PathBuf::from(format!(
+        "/sys/fs/cgroup/cpu/quadsim-test-{}",
+        std::process::id()
+    ));
+    if std::fs::create_dir(&cg).is_err() {
+        eprintln!("skipped the cgroup part: cannot create {}", cg.display());
+        return;
+    }
+    struct Remove(std::path::PathBuf);
+    impl Drop for Remove {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir(&self.0);
+        }
+    }
+    let _rm = Remove(cg.clone());
+    std::fs::write(cg.join("cpu.cfs_period_us"), "100000").unwrap();
+    std::fs::write(cg.join("cpu.cfs_quota_us"), "100000").unwrap();
+    let procs = cg.join("cgroup.procs");
+    let wrap = format!("echo $$ > '{}' && exec", procs.display());
+    assert_eq!(bench_cores(&wrap), 1, "a quota of 1 CPU");
 }

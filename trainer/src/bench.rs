@@ -38,6 +38,9 @@ pub struct Timed {
 /// What `trainer bench` measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchReport {
+    /// CPUs this process may use, as the IPC pool counts them (its affinity mask and its
+    /// cgroup's CPU quota): what the figures were measured on.
+    pub cores: usize,
     /// Rollouts per batch.
     pub rollouts: usize,
     /// Every configuration.
@@ -94,6 +97,7 @@ pub fn run(
     let (ipc1, ipc2) = (index(PoolVia::Ipc, 1), index(PoolVia::Ipc, 2));
     let (in1, in2) = (index(PoolVia::Inproc, 1), index(PoolVia::Inproc, 2));
     let report = BenchReport {
+        cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
         rollouts: tasks.len(),
         scaling_ipc: ratio(ipc1, ipc2),
         scaling_inproc: ratio(in1, in2),
@@ -123,8 +127,8 @@ impl BenchReport {
     pub fn text(&self, directions: usize, episode_steps: u64) -> String {
         let steps = self.timed.first().map_or(0, |t| t.simulated_steps);
         let mut out = format!(
-            "one ARS iteration: {} rollouts ({directions} directions x 2 + evaluation) of up to {episode_steps} steps, {steps} simulated steps\n",
-            self.rollouts
+            "one ARS iteration: {} rollouts ({directions} directions x 2 + evaluation) of up to {episode_steps} steps, {steps} simulated steps, {} CPUs\n",
+            self.rollouts, self.cores
         );
         for t in &self.timed {
             let s = &t.iteration_s;

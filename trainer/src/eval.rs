@@ -673,6 +673,51 @@ pub fn read(dir: &Path) -> Result<EvalReport, EvalError> {
     Ok(EvalReport { plan, records })
 }
 
+/// What is wrong with the episode indices of merged records, if anything: each of
+/// `0..episodes` must appear exactly once. Names the indices (the first few of each kind).
+fn coverage_problem(records: &[EpisodeRecord], episodes: u64) -> Option<String> {
+    let list = |v: &[u64]| {
+        let shown: Vec<String> = v.iter().take(8).map(u64::to_string).collect();
+        let more = v.len().saturating_sub(8);
+        let tail = if more > 0 {
+            format!(" and {more} more")
+        } else {
+            String::new()
+        };
+        format!("{}{tail}", shown.join(", "))
+    };
+    if let Some(r) = records.iter().find(|r| r.index >= episodes) {
+        return Some(format!(
+            "episode {} is beyond the evaluation's {episodes} episodes",
+            r.index
+        ));
+    }
+    let mut count = vec![0u32; episodes as usize];
+    for r in records {
+        count[r.index as usize] += 1;
+    }
+    let with = |f: fn(u32) -> bool| -> Vec<u64> {
+        (0..episodes).filter(|&i| f(count[i as usize])).collect()
+    };
+    let (missing, twice) = (with(|c| c == 0), with(|c| c > 1));
+    let mut problems = Vec::new();
+    if !missing.is_empty() {
+        problems.push(format!(
+            "{} of {episodes} episodes missing: {} (a shard folder not given, or not finished)",
+            missing.len(),
+            list(&missing)
+        ));
+    }
+    if !twice.is_empty() {
+        problems.push(format!(
+            "{} episodes duplicated: {} (a shard folder given twice, or a shard run twice)",
+            twice.len(),
+            list(&twice)
+        ));
+    }
+    (!problems.is_empty()).then(|| problems.join("; "))
+}
+
 /// Joins shard folders into one report: same plan everywhere, every episode exactly once.
 pub fn merge(dirs: &[&Path]) -> Result<EvalReport, EvalError> {
     let mut merged: Option<EvalReport> = None;
@@ -697,25 +742,10 @@ pub fn merge(dirs: &[&Path]) -> Result<EvalReport, EvalError> {
         message: "no shard folders given".into(),
     })?;
     m.records.sort_by_key(|r| r.index);
-    for (want, r) in (0..m.plan.episodes).zip(&m.records) {
-        if r.index != want {
-            return Err(EvalError::Merge {
-                file: "shards".into(),
-                message: format!(
-                    "episode {want} is missing or duplicated (found {})",
-                    r.index
-                ),
-            });
-        }
-    }
-    if m.records.len() as u64 != m.plan.episodes {
+    if let Some(message) = coverage_problem(&m.records, m.plan.episodes) {
         return Err(EvalError::Merge {
             file: "shards".into(),
-            message: format!(
-                "{} episodes found, the evaluation has {}",
-                m.records.len(),
-                m.plan.episodes
-            ),
+            message,
         });
     }
     Ok(m)
@@ -727,6 +757,36 @@ mod tests {
 
     fn push_spec(horizon_steps: u64) -> EpisodeSpec {
         Experiment::Push.episode(0, 0, horizon_steps)
+    }
+
+    #[test]
+    fn merge_coverage_names_missing_and_duplicated_episodes() {
+        let rec = |i| crate::test_support::record(Experiment::Survival, i, 100, 1.0, 100, false);
+        let ok: Vec<EpisodeRecord> = (0..4).map(rec).collect();
+        assert_eq!(coverage_problem(&ok, 4), None);
+        let gap: Vec<EpisodeRecord> = [0, 2].into_iter().map(rec).collect();
+        assert_eq!(
+            coverage_problem(&gap, 4).unwrap(),
+            "2 of 4 episodes missing: 1, 3 (a shard folder not given, or not finished)"
+        );
+        let twice: Vec<EpisodeRecord> = [0, 1, 1, 2, 3, 3].into_iter().map(rec).collect();
+        assert!(coverage_problem(&twice, 4)
+            .unwrap()
+            .starts_with("2 episodes duplicated: 1, 3"));
+        let both: Vec<EpisodeRecord> = [0, 0, 1].into_iter().map(rec).collect();
+        let e = coverage_problem(&both, 3).unwrap();
+        assert!(
+            e.contains("missing: 2") && e.contains("duplicated: 0"),
+            "{e}"
+        );
+        let beyond: Vec<EpisodeRecord> = [0, 1, 7].into_iter().map(rec).collect();
+        assert!(coverage_problem(&beyond, 3)
+            .unwrap()
+            .contains("episode 7 is beyond"));
+        let many: Vec<EpisodeRecord> = Vec::new();
+        assert!(coverage_problem(&many, 20)
+            .unwrap()
+            .contains("7 and 12 more"));
     }
 
     /// The README's default sizes: survival and adapt 20 × 50 000 steps, slope 50 × 6000,

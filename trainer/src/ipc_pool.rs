@@ -73,7 +73,10 @@ impl IpcPool {
         let mut jobs = Vec::new();
         let mut threads = Vec::new();
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), PoolError>>();
-        let policy_wait = policy_wait_mode(n.max(1));
+        // available_parallelism counts the CPUs this process may use: its affinity mask and its
+        // cgroup's CPU quota (v1 and v2), so a 2-CPU Kubernetes limit or Slurm task gives 2.
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let policy_wait = policy_wait_mode(n.max(1), cores);
         for k in 0..n.max(1) {
             let (tx, rx) = mpsc::channel::<Batch>();
             let instance = quadsim_ipc::owned_instance(&format!("t-w{k}"), std::process::id());
@@ -128,8 +131,7 @@ impl IpcPool {
 /// (measured in `trainer bench`, 1 worker on 2 cores: IPC 1.55× the in-process time with event
 /// waits). With fewer cores than busy threads spinning would take the core a sim needs, so it
 /// blocks. The wait mode never changes a result, only how soon it is seen.
-fn policy_wait_mode(workers: usize) -> WaitMode {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+fn policy_wait_mode(workers: usize, cores: usize) -> WaitMode {
     if 2 * workers <= cores {
         WaitMode::Hybrid(Duration::from_micros(500))
     } else {
@@ -323,5 +325,21 @@ impl RolloutBackend for IpcPool {
 
     fn restarts(&self) -> u64 {
         self.restarts.load(Ordering::Relaxed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A worker's controller thread spins only when every busy thread has a core of its own.
+    #[test]
+    fn controllers_spin_only_with_two_cores_per_worker() {
+        let spin = WaitMode::Hybrid(Duration::from_micros(500));
+        assert_eq!(policy_wait_mode(1, 2), spin);
+        assert_eq!(policy_wait_mode(2, 4), spin);
+        assert_eq!(policy_wait_mode(2, 2), WaitMode::Event);
+        assert_eq!(policy_wait_mode(1, 1), WaitMode::Event);
+        assert_eq!(policy_wait_mode(3, 5), WaitMode::Event);
     }
 }
