@@ -617,12 +617,13 @@ fn report_of<'a>(
         .map(|(_, r)| r)
 }
 
-/// Episodes past 90 m (alive) of a survival-like report.
+/// Episodes alive in the last bin (≥ 90 m) of a survival-like report: the table's `>90` column,
+/// so the claims and the table count the same episodes (90.0 m exactly included).
 fn past_90(r: &EvalReport) -> u64 {
-    r.records
-        .iter()
-        .filter(|e| e.alive() && e.result.distance_m > 90.0)
-        .count() as u64
+    match r.survival_table() {
+        Some(Ok(t)) => t.bins().last().map_or(0, |b| b.alive),
+        _ => 0,
+    }
 }
 
 /// The farthest an episode of `exp` could have walked within its step limit at the fastest
@@ -851,7 +852,7 @@ mod tests {
     }
 
     #[test]
-    fn past_90_counts_alive_episodes_beyond_90_m_only() {
+    fn past_90_counts_the_tables_last_bin() {
         let r = survival(
             50_000,
             &[
@@ -862,8 +863,8 @@ mod tests {
         );
         assert_eq!(
             past_90(&r),
-            1,
-            "a fall past 90 m and exactly 90 m do not count"
+            2,
+            "exactly 90 m counts, as in the table's >90 bin; a fall past 90 m does not"
         );
         assert_eq!(mean_distance(&r), 92.0);
         assert_eq!(
