@@ -450,6 +450,25 @@ mod tests {
         }
     }
 
+    /// Known numbers (from cargo-mutants: the tests above compare two variances, so a wrong
+    /// variance formula passed them): slot 0 sees 1, 3, 5, 7 (mean 4, population variance 5),
+    /// slot 1 sees 2, 2, 2, 4 (mean 2.5, variance 0.75); the divisor is sqrt(variance + ε).
+    #[test]
+    fn variance_and_normalize_match_hand_computed_values() {
+        let mut n = Normalizer::new(2);
+        for x in [[1.0, 2.0], [3.0, 2.0], [5.0, 2.0], [7.0, 4.0]] {
+            n.push(&x);
+        }
+        assert_eq!((n.variance(0), n.variance(1)), (5.0, 0.75));
+        let eps = DEFAULT_NORMALIZER_EPSILON;
+        assert_eq!(n.std(0), (5.0 + eps).sqrt());
+        let mut out = [0.0; 2];
+        n.normalize(&[9.0, 1.0], &mut out);
+        assert!(close(out[0], 5.0 / (5.0 + eps).sqrt()), "{out:?}");
+        assert!(close(out[1], -1.5 / (0.75 + eps).sqrt()), "{out:?}");
+        assert_eq!(Normalizer::new(2).variance(1), 0.0, "no samples: 0");
+    }
+
     #[test]
     fn same_sequence_gives_identical_bits() {
         let run = || {
