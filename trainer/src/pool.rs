@@ -8,6 +8,7 @@
 use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
 use crate::trace::TraceStep;
 use policy_runtime::{Controller, GaitConfig, Normalizer, Policy, PolicyError};
+use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
@@ -17,12 +18,15 @@ use sim_server::Sim;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// One rollout to run.
-#[derive(Clone, Debug)]
+/// One rollout to run. Serializable, so a task can be run by a worker in another process or on
+/// another machine (the Python package's Ray actors) with the same result.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RolloutTask {
     /// θ, row-major 14 × n.
+    #[serde(with = "shared")]
     pub theta: Arc<Vec<f64>>,
     /// The normalizer every rollout of the iteration uses.
+    #[serde(with = "shared")]
     pub normalizer: Arc<Normalizer>,
     /// The episode.
     pub spec: EpisodeSpec,
@@ -33,7 +37,7 @@ pub struct RolloutTask {
 }
 
 /// Per-step data a rollout brings back.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum Record {
     /// Nothing (training).
     #[default]
@@ -45,7 +49,7 @@ pub enum Record {
 }
 
 /// Collects what a [`Record`] asks for from each step.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Recorder {
     /// `(roll, pitch)` per step (rad), with [`Record::Attitude`] or [`Record::Trace`].
     pub attitude: Vec<[f64; 2]>,
@@ -71,7 +75,7 @@ impl Recorder {
 }
 
 /// What a rollout gave back.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RolloutOutcome {
     /// The episode's result.
     pub result: EpisodeResult,
@@ -79,6 +83,23 @@ pub struct RolloutOutcome {
     pub observations: Normalizer,
     /// Per-step data, as the task's [`Record`] asked.
     pub recorded: Recorder,
+}
+
+/// Serde for the `Arc`s a batch's tasks share: written as their contents (what serde's `rc`
+/// feature would do); a task read back alone owns its copy.
+mod shared {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use std::sync::Arc;
+
+    pub fn serialize<T: Serialize, S: Serializer>(v: &Arc<T>, s: S) -> Result<S::Ok, S::Error> {
+        T::serialize(v, s)
+    }
+
+    pub fn deserialize<'de, T: Deserialize<'de>, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Arc<T>, D::Error> {
+        T::deserialize(d).map(Arc::new)
+    }
 }
 
 /// Why a batch failed.
@@ -162,6 +183,14 @@ impl ControllerSetup {
         )
         .map_err(|e| e.to_string())
     }
+
+    /// Worker `worker`'s own sim and controller (θ = 0), for [`run_task`].
+    pub fn worker(&self, worker: usize) -> Result<(Sim, Controller), PoolError> {
+        let fail = |message| PoolError::Worker { worker, message };
+        let sim =
+            Sim::new(self.robot.clone(), self.sim.clone()).map_err(|e| fail(e.to_string()))?;
+        Ok((sim, self.controller().map_err(fail)?))
+    }
 }
 
 /// Loads a task's θ and normalizer into a controller.
@@ -192,6 +221,30 @@ pub fn observations_of(controller: &Controller, task: &RolloutTask) -> Normalize
     }
 }
 
+/// Runs task `index` on an in-process sim: what each [`InProcessPool`] thread does, and what a
+/// worker elsewhere (the Python package's Ray actors) does with a task it was sent.
+pub fn run_task(
+    sim: &mut Sim,
+    controller: &mut Controller,
+    task: &RolloutTask,
+    index: usize,
+) -> Result<RolloutOutcome, PoolError> {
+    prepare(controller, task, index)?;
+    let mut recorded = Recorder::default();
+    let result = run_episode(sim, controller, &task.spec, |s, q| {
+        recorded.push(task.record, s, q)
+    })
+    .map_err(|source| PoolError::Rollout {
+        task: index,
+        source,
+    })?;
+    Ok(RolloutOutcome {
+        result,
+        observations: observations_of(controller, task),
+        recorded,
+    })
+}
+
 /// Workers as threads of this process, each with its own sim.
 pub struct InProcessPool {
     workers: Vec<(Sim, Controller)>,
@@ -200,19 +253,9 @@ pub struct InProcessPool {
 impl InProcessPool {
     /// `n` workers.
     pub fn new(setup: &ControllerSetup, n: usize) -> Result<Self, PoolError> {
-        let mut workers = Vec::with_capacity(n);
-        for worker in 0..n.max(1) {
-            let sim = Sim::new(setup.robot.clone(), setup.sim.clone()).map_err(|e| {
-                PoolError::Worker {
-                    worker,
-                    message: e.to_string(),
-                }
-            })?;
-            let controller = setup
-                .controller()
-                .map_err(|message| PoolError::Worker { worker, message })?;
-            workers.push((sim, controller));
-        }
+        let workers = (0..n.max(1))
+            .map(|worker| setup.worker(worker))
+            .collect::<Result<_, _>>()?;
         Ok(Self { workers })
     }
 }
@@ -233,18 +276,7 @@ impl RolloutBackend for InProcessPool {
                 scope.spawn(move || loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(task) = tasks.get(i) else { break };
-                    let outcome = prepare(controller, task, i).and_then(|()| {
-                        let mut recorded = Recorder::default();
-                        let result = run_episode(sim, controller, &task.spec, |s, q| {
-                            recorded.push(task.record, s, q)
-                        })
-                        .map_err(|source| PoolError::Rollout { task: i, source })?;
-                        Ok(RolloutOutcome {
-                            result,
-                            observations: observations_of(controller, task),
-                            recorded,
-                        })
-                    });
+                    let outcome = run_task(sim, controller, task, i);
                     if let Ok(mut s) = slots.lock() {
                         s[i] = Some(outcome);
                     }
