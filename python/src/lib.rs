@@ -4,6 +4,8 @@
 //!   outside, with `trainer rollout --via inproc`'s semantics and bits.
 //! - [`vector`]: N of them stepped together by long-lived threads.
 //! - [`bench`](mod@bench): the Rust in-process baseline of the Python benchmark.
+//! - [`remote`]: ARS training with the rollouts run by workers elsewhere (`quadsim.ray_ars`'s
+//!   Ray actors), with `trainer train`'s update code and θ bits.
 //! - `bindings` (feature `python`): the PyO3 extension module `quadsim._quadsim`; the
 //!   Gymnasium classes around it are Python (`python/py/quadsim/`).
 //!
@@ -13,6 +15,7 @@
 
 pub mod bench;
 pub mod env;
+pub mod remote;
 pub mod vector;
 
 #[cfg(feature = "python")]
