@@ -11,19 +11,21 @@
 //! numpy arrays with the GIL held again.
 
 use crate::env::{observation_bounds, ActionMode, EnvCore, EnvError, EnvOptions};
+use crate::remote::{CallbackBackend, Driver, RemoteError, RemoteWorker, TrainSettings};
 use crate::vector::{ObsElement, Outputs, VectorCore, VectorError};
 use numpy::prelude::*;
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyReadwriteArray1};
 use policy_runtime::{GaitConfig, Policy, PolicyFile, Provenance, NUM_ACTIONS};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict, PyList};
 use shared_types::config::SimConfig;
 use shared_types::hash;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::Terrain;
 use std::path::{Path, PathBuf};
+use trainer::train::TrainError;
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -723,6 +725,190 @@ fn bench_rust_rollout(
         .map_err(value_error)
 }
 
+/// One sim and controller that run `quadsim.ray_ars`'s task messages (a Ray actor holds one).
+#[pyclass(name = "_RolloutWorker", module = "quadsim._quadsim")]
+pub struct PyRolloutWorker {
+    inner: RemoteWorker,
+}
+
+#[pymethods]
+impl PyRolloutWorker {
+    /// A worker for `plan_json` (the driver's `plan_json()`).
+    #[new]
+    fn new(py: Python<'_>, plan_json: &str) -> PyResult<Self> {
+        let inner = py
+            .detach(|| RemoteWorker::from_plan_json(plan_json))
+            .map_err(remote_error)?;
+        Ok(Self { inner })
+    }
+
+    /// Runs a task message (bytes) with the GIL released; returns its outcome message.
+    fn run<'py>(&mut self, py: Python<'py>, task: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
+        let inner = &mut self.inner;
+        let outcome = py.detach(|| inner.run(task)).map_err(remote_error)?;
+        Ok(PyBytes::new(py, &outcome))
+    }
+}
+
+fn remote_error(e: RemoteError) -> PyErr {
+    match e {
+        RemoteError::Setting { .. }
+        | RemoteError::Load { .. }
+        | RemoteError::Plan(_)
+        | RemoteError::Malformed { .. }
+        | RemoteError::Train(TrainError::Config(_)) => value_error(e),
+        e => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+/// `trainer train`'s loop and run folder with the batches run by a Python function (the core
+/// of `quadsim.ray_ars`). Defaults are `trainer train`'s.
+#[pyclass(name = "_TrainDriver", module = "quadsim._quadsim")]
+pub struct PyTrainDriver {
+    inner: Driver,
+}
+
+#[pymethods]
+impl PyTrainDriver {
+    /// Opens the run folder `out` (`trainer train --out OUT [--resume]`).
+    #[new]
+    #[pyo3(signature = (out, *, obs = "imu-contacts", iterations = 20, seed = 0, episode_steps = 2000, directions = 16, top_b = 16, step_size = 0.03, noise = 0.05, terrain = "rough:0.104", eval_episodes = 4, fall_scoring = "hold-last", randomize = true, urdf = None, config = None, resume = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        out: PathBuf,
+        obs: &str,
+        iterations: u64,
+        seed: u64,
+        episode_steps: u64,
+        directions: usize,
+        top_b: usize,
+        step_size: f64,
+        noise: f64,
+        terrain: &str,
+        eval_episodes: usize,
+        fall_scoring: &str,
+        randomize: bool,
+        urdf: Option<PathBuf>,
+        config: Option<PathBuf>,
+        resume: bool,
+    ) -> PyResult<Self> {
+        let settings = TrainSettings {
+            obs: obs.into(),
+            iterations,
+            seed,
+            episode_steps,
+            directions,
+            top_b,
+            step_size,
+            noise,
+            terrain: terrain.into(),
+            eval_episodes,
+            fall_scoring: fall_scoring.into(),
+            randomize,
+            urdf,
+            config,
+        };
+        let inner = Driver::open(&settings, &out, resume).map_err(remote_error)?;
+        Ok(Self { inner })
+    }
+
+    /// The plan as JSON, for `_RolloutWorker(plan_json)`.
+    fn plan_json(&self) -> String {
+        self.inner.plan_json()
+    }
+
+    /// Runs the remaining iterations: `run_batch(tasks)` gets a list of task messages (bytes)
+    /// and must return their outcome messages in the same order; `on_progress(done, total,
+    /// eval_return_per_step)` is called after each checkpoint. An exception raised by either
+    /// is raised again here, after the run folder was left at its last checkpoint.
+    #[pyo3(signature = (run_batch, workers, stop_after = None, on_progress = None))]
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        run_batch: Py<PyAny>,
+        workers: usize,
+        stop_after: Option<u64>,
+        on_progress: Option<Py<PyAny>>,
+    ) -> PyResult<()> {
+        // The first Python exception, kept to be raised as itself (a KeyboardInterrupt stays
+        // one) rather than as the batch error's text.
+        let raised: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
+        let keep = |e: PyErr| {
+            let text = e.to_string();
+            if let Ok(mut r) = raised.lock() {
+                r.get_or_insert(e);
+            }
+            text
+        };
+        let mut backend = CallbackBackend::new(workers, |tasks: Vec<Vec<u8>>| {
+            Python::attach(|py| {
+                let list = PyList::new(py, tasks.iter().map(|t| PyBytes::new(py, t)))?;
+                let replies = run_batch.call1(py, (list,))?;
+                replies
+                    .bind(py)
+                    .try_iter()?
+                    .map(|r| Ok(r?.cast::<PyBytes>()?.as_bytes().to_vec()))
+                    .collect::<PyResult<Vec<Vec<u8>>>>()
+            })
+            .map_err(|e| format!("run_batch: {}", keep(e)))
+        });
+        let inner = &mut self.inner;
+        let ran = py.detach(|| {
+            inner.run(&mut backend, stop_after, |p| {
+                if let Some(f) = &on_progress {
+                    Python::attach(|py| {
+                        if let Err(e) = f.call1(py, (p.done, p.total, p.row.eval_return_per_step)) {
+                            keep(e);
+                        }
+                    });
+                }
+            })
+        });
+        if let Some(e) = raised.lock().ok().and_then(|mut r| r.take()) {
+            return Err(e);
+        }
+        ran.map_err(remote_error)
+    }
+
+    /// θ now as `trainer train --json`'s `theta_hash` (16 hex digits).
+    fn theta_hash(&self) -> String {
+        self.inner.theta_hash()
+    }
+
+    /// Completed iterations.
+    #[getter]
+    fn iterations_done(&self) -> u64 {
+        self.inner.state().iterations_done
+    }
+
+    /// The iteration the run was opened at (0 unless resumed).
+    #[getter]
+    fn resumed_from(&self) -> u64 {
+        self.inner.resumed_from()
+    }
+
+    /// The curve's rows as dicts (curve.csv's columns).
+    fn curve<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        self.inner
+            .state()
+            .curve
+            .iter()
+            .map(|r| {
+                let d = PyDict::new(py);
+                d.set_item("iteration", r.iteration)?;
+                d.set_item("eval_return_per_step", r.eval_return_per_step)?;
+                d.set_item("eval_distance_m", r.eval_distance_m)?;
+                d.set_item("eval_falls", r.eval_falls)?;
+                d.set_item("mean_return_per_step", r.mean_return_per_step)?;
+                d.set_item("max_return_per_step", r.max_return_per_step)?;
+                d.set_item("steps", r.steps)?;
+                d.set_item("wall_s", r.wall_s)?;
+                Ok(d)
+            })
+            .collect()
+    }
+}
+
 /// The extension module.
 #[pymodule]
 #[pyo3(name = "_quadsim")]
@@ -730,6 +916,8 @@ fn quadsim_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPolicy>()?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyVectorEnv>()?;
+    m.add_class::<PyRolloutWorker>()?;
+    m.add_class::<PyTrainDriver>()?;
     m.add_function(wrap_pyfunction!(bench_rust_rollout, m)?)?;
     m.add("NUM_ACTIONS", NUM_ACTIONS)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
