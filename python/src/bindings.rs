@@ -70,62 +70,70 @@ impl PyPolicy {
     }
 }
 
-/// The options shared by the single and the vector env.
-#[allow(clippy::too_many_arguments)]
-fn env_options(
-    obs: Option<&str>,
-    terrain: &str,
-    horizon: u64,
-    action: &str,
-    gait_from: Option<&Bound<'_, PyAny>>,
-    urdf: Option<PathBuf>,
-    config: Option<PathBuf>,
-) -> PyResult<EnvOptions> {
-    let terrain: Terrain = terrain
-        .parse()
-        .map_err(|e| value_error(format!("terrain: {e}")))?;
-    let action_mode: ActionMode = action.parse().map_err(env_error)?;
-    let wanted = obs.map(parse_space).transpose()?;
-    let (policy, policy_name) = match gait_from {
-        None => (
-            PolicyFile::zero(
-                wanted.unwrap_or(ObservationSpace::ImuContacts),
-                GaitConfig::default(),
+/// What an env is built from, checked (the single and the vector env take one).
+#[pyclass(name = "_EnvOptions", module = "quadsim._quadsim", frozen)]
+pub struct PyEnvOptions(EnvOptions);
+
+#[pymethods]
+impl PyEnvOptions {
+    /// See `quadsim.QuadrupedEnv`'s arguments.
+    #[new]
+    #[pyo3(signature = (obs = None, terrain = "flat", horizon = 1000, action = "policy", gait_from = None, urdf = None, config = None))]
+    fn new(
+        obs: Option<&str>,
+        terrain: &str,
+        horizon: u64,
+        action: &str,
+        gait_from: Option<&Bound<'_, PyAny>>,
+        urdf: Option<PathBuf>,
+        config: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let terrain: Terrain = terrain
+            .parse()
+            .map_err(|e| value_error(format!("terrain: {e}")))?;
+        let action_mode: ActionMode = action.parse().map_err(env_error)?;
+        let wanted = obs.map(parse_space).transpose()?;
+        let (policy, policy_name) = match gait_from {
+            None => (
+                PolicyFile::zero(
+                    wanted.unwrap_or(ObservationSpace::ImuContacts),
+                    GaitConfig::default(),
+                ),
+                "zero".to_string(),
             ),
-            "zero".to_string(),
-        ),
-        Some(g) => {
-            let (file, name) = if let Ok(p) = g.cast::<PyPolicy>() {
-                let p = p.get();
-                (p.file.clone(), p.name.clone())
-            } else {
-                let path: PathBuf = g.extract().map_err(|_| {
-                    value_error("gait_from: expected a quadsim.Policy or a policy file path")
-                })?;
-                let name = path.display().to_string();
-                (PolicyFile::load(&path).map_err(value_error)?, name)
-            };
-            if let Some(w) = wanted.filter(|w| *w != file.observation_space) {
-                return Err(env_error(EnvError::SpaceMismatch {
-                    file: name,
-                    found: file.observation_space,
-                    wanted: w,
-                }));
+            Some(g) => {
+                let (file, name) = if let Ok(p) = g.cast::<PyPolicy>() {
+                    let p = p.get();
+                    (p.file.clone(), p.name.clone())
+                } else {
+                    let path: PathBuf = g.extract().map_err(|_| {
+                        value_error("gait_from: expected a quadsim.Policy or a policy file path")
+                    })?;
+                    let name = path.display().to_string();
+                    (PolicyFile::load(&path).map_err(value_error)?, name)
+                };
+                if let Some(w) = wanted.filter(|w| *w != file.observation_space) {
+                    return Err(env_error(EnvError::SpaceMismatch {
+                        file: name,
+                        found: file.observation_space,
+                        wanted: w,
+                    }));
+                }
+                (file, name)
             }
-            (file, name)
-        }
-    };
-    let robot = RobotDescription::load(urdf.as_deref()).map_err(value_error)?;
-    let config = SimConfig::load(config.as_deref()).map_err(value_error)?;
-    Ok(EnvOptions {
-        terrain,
-        horizon_steps: horizon,
-        action_mode,
-        policy,
-        policy_name,
-        robot,
-        config,
-    })
+        };
+        let robot = RobotDescription::load(urdf.as_deref()).map_err(value_error)?;
+        let config = SimConfig::load(config.as_deref()).map_err(value_error)?;
+        Ok(Self(EnvOptions {
+            terrain,
+            horizon_steps: horizon,
+            action_mode,
+            policy,
+            policy_name,
+            robot,
+            config,
+        }))
+    }
 }
 
 /// Reads an action array as float64 (exact from float32 and ints) and checks its shape.
@@ -386,20 +394,8 @@ impl PyEnv {
 impl PyEnv {
     /// See `quadsim.QuadrupedEnv`.
     #[new]
-    #[pyo3(signature = (obs = None, terrain = "flat", horizon = 1000, action = "policy", gait_from = None, urdf = None, config = None, obs_f64 = false))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        obs: Option<&str>,
-        terrain: &str,
-        horizon: u64,
-        action: &str,
-        gait_from: Option<&Bound<'_, PyAny>>,
-        urdf: Option<PathBuf>,
-        config: Option<PathBuf>,
-        obs_f64: bool,
-    ) -> PyResult<Self> {
-        let opts = env_options(obs, terrain, horizon, action, gait_from, urdf, config)?;
+    fn new(py: Python<'_>, options: &PyEnvOptions, obs_f64: bool) -> PyResult<Self> {
+        let opts = options.0.clone();
         let core = py.detach(|| EnvCore::new(opts)).map_err(env_error)?;
         Ok(Self { core, obs_f64 })
     }
@@ -559,23 +555,15 @@ impl PyVectorEnv {
 impl PyVectorEnv {
     /// See `quadsim.VectorEnv`.
     #[new]
-    #[pyo3(signature = (num_envs, threads, obs = None, terrain = "flat", horizon = 1000, action = "policy", gait_from = None, urdf = None, config = None))]
-    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         num_envs: usize,
         threads: usize,
-        obs: Option<&str>,
-        terrain: &str,
-        horizon: u64,
-        action: &str,
-        gait_from: Option<&Bound<'_, PyAny>>,
-        urdf: Option<PathBuf>,
-        config: Option<PathBuf>,
+        options: &PyEnvOptions,
     ) -> PyResult<Self> {
-        let opts = env_options(obs, terrain, horizon, action, gait_from, urdf, config)?;
+        let opts = &options.0;
         let core = py
-            .detach(|| VectorCore::new(&opts, num_envs, threads))
+            .detach(|| VectorCore::new(opts, num_envs, threads))
             .map_err(vector_error)?;
         Ok(Self { core })
     }
@@ -709,7 +697,7 @@ fn bench_rust_rollout(
     steps: u64,
     seed: u64,
 ) -> PyResult<(f64, u64, String)> {
-    let opts = env_options(
+    let opts = PyEnvOptions::new(
         None,
         terrain,
         steps,
@@ -717,7 +705,8 @@ fn bench_rust_rollout(
         Some(policy.as_any()),
         None,
         None,
-    )?;
+    )?
+    .0;
     let p = policy.get();
     let file = p.file.clone();
     let name = p.name.clone();
@@ -914,6 +903,7 @@ impl PyTrainDriver {
 #[pyo3(name = "_quadsim")]
 fn quadsim_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPolicy>()?;
+    m.add_class::<PyEnvOptions>()?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyVectorEnv>()?;
     m.add_class::<PyRolloutWorker>()?;

@@ -3,15 +3,13 @@
 //! as `Controller::step` + `Sim::step` do (rapier's solver allocates; that is the sim's, counted
 //! on both sides), and a one-thread `VectorCore` of two envs as often as two single envs.
 
+mod common;
+
+use common::{controller_and_sim, options, outputs, shipped_policy};
 use policy_runtime::{PolicyFile, NUM_ACTIONS};
-use quadsim_py::env::{ActionMode, EnvCore, EnvOptions};
-use quadsim_py::vector::{Outputs, VectorCore};
-use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
-use shared_types::robot::RobotDescription;
+use quadsim_py::env::EnvCore;
+use quadsim_py::vector::VectorCore;
 use shared_types::scenario::{Scenario, Terrain};
-use sim_server::Sim;
-use std::path::Path;
 
 #[path = "../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
@@ -27,35 +25,14 @@ const TERRAIN: Terrain = Terrain::Rough {
 };
 
 fn file() -> (PolicyFile, String) {
-    let path = format!(
-        "{}/../docs/reproduction/policies/imu-force.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    (PolicyFile::load(Path::new(&path)).unwrap(), path)
-}
-
-fn options(file: &PolicyFile, name: &str) -> EnvOptions {
-    EnvOptions {
-        terrain: TERRAIN,
-        horizon_steps: STEPS + 1,
-        action_mode: ActionMode::Policy,
-        policy: file.clone(),
-        policy_name: name.to_string(),
-        robot: RobotDescription::bundled(),
-        config: SimConfig::default(),
-    }
+    shipped_policy("imu-force")
 }
 
 #[test]
 fn env_step_allocates_only_what_the_physics_does() {
     let (file, name) = file();
     // The trainer's loop.
-    let desc = RobotDescription::bundled();
-    let kin = RobotKinematics::from_description(&desc);
-    let mut controller = file
-        .controller(&name, &kin, SimConfig::default().control_dt_s)
-        .unwrap();
-    let mut sim = Sim::new(desc, SimConfig::default()).unwrap();
+    let (mut controller, mut sim) = controller_and_sim(&file, &name);
     let mut sample = *sim.reset(&Scenario::on(TERRAIN), 4);
     let physics = allocations(|| {
         for _ in 0..STEPS {
@@ -65,7 +42,7 @@ fn env_step_allocates_only_what_the_physics_does() {
     });
     // The env's.
     let policy = file.to_policy(&name).unwrap();
-    let mut env = EnvCore::new(options(&file, &name)).unwrap();
+    let mut env = EnvCore::new(options(&file, &name, TERRAIN, STEPS + 1)).unwrap();
     env.reset(4).unwrap();
     let mut raw = [0.0; NUM_ACTIONS];
     let with_env = allocations(|| {
@@ -84,7 +61,7 @@ fn env_step_allocates_only_what_the_physics_does() {
 #[test]
 fn one_thread_vector_step_allocates_only_what_its_envs_do() {
     let (file, name) = file();
-    let opts = options(&file, &name);
+    let opts = options(&file, &name, TERRAIN, STEPS + 1);
     let mut singles: Vec<EnvCore> = (0..2)
         .map(|_| EnvCore::new(opts.clone()).unwrap())
         .collect();
@@ -105,16 +82,8 @@ fn one_thread_vector_step_allocates_only_what_its_envs_do() {
     let (mut r, mut a, mut b) = ([0.0; 2], [false; 2], [false; 2]);
     let together = allocations(|| {
         for _ in 0..STEPS {
-            v.step(
-                &actions,
-                Outputs {
-                    obs: &mut obs,
-                    reward: &mut r,
-                    terminated: &mut a,
-                    truncated: &mut b,
-                },
-            )
-            .unwrap();
+            v.step(&actions, outputs(&mut obs, &mut r, &mut a, &mut b))
+                .unwrap();
         }
     });
     let mut hashes = Vec::new();

@@ -4,47 +4,21 @@
 //! `docs/reproduction/policies/` (non-zero θ and normalizer) and θ = 0; and the vector core
 //! gives every env the single env's episode, with 1 or 2 threads.
 
+mod common;
+
+use common::{controller_and_sim, options, outputs, shipped_policy};
 use policy_runtime::{PolicyFile, NUM_ACTIONS};
-use quadsim_py::env::{ActionMode, EnvCore, EnvOptions};
-use quadsim_py::vector::{Outputs, VectorCore};
-use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
+use quadsim_py::env::EnvCore;
+use quadsim_py::vector::VectorCore;
 use shared_types::observation::ObservationSpace;
-use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
-use sim_server::Sim;
-use std::path::Path;
 use trainer::rollout::{run_episode, EpisodeSpec};
 
 const STEPS: u64 = 300;
 
-fn policy(obs: &str) -> (PolicyFile, String) {
-    let path = format!(
-        "{}/../docs/reproduction/policies/{obs}.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    (PolicyFile::load(Path::new(&path)).unwrap(), path)
-}
-
-fn options(file: &PolicyFile, name: &str, terrain: Terrain, horizon: u64) -> EnvOptions {
-    EnvOptions {
-        terrain,
-        horizon_steps: horizon,
-        action_mode: ActionMode::Policy,
-        policy: file.clone(),
-        policy_name: name.to_string(),
-        robot: RobotDescription::bundled(),
-        config: SimConfig::default(),
-    }
-}
-
 /// `trainer rollout --policy FILE --seed SEED --steps STEPS --via inproc`'s result.
 fn trainer_rollout(file: &PolicyFile, name: &str, terrain: Terrain, seed: u64) -> (u64, u64) {
-    let desc = RobotDescription::bundled();
-    let cfg = SimConfig::default();
-    let kin = RobotKinematics::from_description(&desc);
-    let mut controller = file.controller(name, &kin, cfg.control_dt_s).unwrap();
-    let mut sim = Sim::new(desc, cfg).unwrap();
+    let (mut controller, mut sim) = controller_and_sim(file, name);
     let spec = EpisodeSpec {
         scenario: Scenario::on(terrain),
         seed,
@@ -70,20 +44,6 @@ fn env_rollout(file: &PolicyFile, name: &str, terrain: Terrain, seed: u64) -> (u
     }
 }
 
-fn out<'a, O>(
-    obs: &'a mut [O],
-    reward: &'a mut [f64],
-    terminated: &'a mut [bool],
-    truncated: &'a mut [bool],
-) -> Outputs<'a, O> {
-    Outputs {
-        obs,
-        reward,
-        terminated,
-        truncated,
-    }
-}
-
 #[test]
 fn trained_policies_through_the_env_give_trainer_rollouts_state_hash() {
     let terrain = Terrain::Rough {
@@ -96,7 +56,7 @@ fn trained_policies_through_the_env_give_trainer_rollouts_state_hash() {
         5,
     );
     for obs in ["imu", "imu-force", "imu-contacts"] {
-        let (file, name) = policy(obs);
+        let (file, name) = shipped_policy(obs);
         assert!(!file.is_open_loop(), "{obs}: a trained θ");
         let want = trainer_rollout(&file, &name, terrain, 5);
         let got = env_rollout(&file, &name, terrain, 5);
@@ -113,7 +73,7 @@ fn trained_policies_through_the_env_give_trainer_rollouts_state_hash() {
 
 #[test]
 fn every_vector_env_runs_the_single_envs_episode_with_one_or_two_threads() {
-    let (file, name) = policy("imu-contacts");
+    let (file, name) = shipped_policy("imu-contacts");
     let p = file.to_policy(&name).unwrap();
     let n = 3;
     let horizon = 120;
@@ -124,8 +84,11 @@ fn every_vector_env_runs_the_single_envs_episode_with_one_or_two_threads() {
         let dim = v.obs_dim();
         let mut obs = vec![0.0f64; n * dim];
         let (mut reward, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-        v.reset(Some(7), out(&mut obs, &mut reward, &mut term, &mut trunc))
-            .unwrap();
+        v.reset(
+            Some(7),
+            outputs(&mut obs, &mut reward, &mut term, &mut trunc),
+        )
+        .unwrap();
         let mut actions = vec![0.0; n * NUM_ACTIONS];
         for _ in 0..horizon {
             for i in 0..n {
@@ -133,8 +96,11 @@ fn every_vector_env_runs_the_single_envs_episode_with_one_or_two_threads() {
                 p.raw_actions(&obs[i * dim..(i + 1) * dim], &mut raw);
                 actions[i * NUM_ACTIONS..(i + 1) * NUM_ACTIONS].copy_from_slice(&raw);
             }
-            v.step(&actions, out(&mut obs, &mut reward, &mut term, &mut trunc))
-                .unwrap();
+            v.step(
+                &actions,
+                outputs(&mut obs, &mut reward, &mut term, &mut trunc),
+            )
+            .unwrap();
         }
         assert!(
             trunc.iter().all(|t| *t),
@@ -151,8 +117,11 @@ fn every_vector_env_runs_the_single_envs_episode_with_one_or_two_threads() {
         // The next step autoresets every env to its next seed (7 + 3, …) and ignores the
         // actions.
         actions.fill(f64::MAX);
-        v.step(&actions, out(&mut obs, &mut reward, &mut term, &mut trunc))
-            .unwrap();
+        v.step(
+            &actions,
+            outputs(&mut obs, &mut reward, &mut term, &mut trunc),
+        )
+        .unwrap();
         let mut seeds = Vec::new();
         v.for_each_env(|_, e| seeds.push((e.seed(), e.steps())));
         assert_eq!(seeds, [(10, 0), (11, 0), (12, 0)]);
@@ -181,30 +150,14 @@ fn vector_actions_are_checked_before_anything_steps() {
     let mut actions = vec![0.0; 2 * NUM_ACTIONS];
     actions[NUM_ACTIONS + 3] = f64::NAN;
     let e = v
-        .step(
-            &actions,
-            Outputs {
-                obs: &mut obs,
-                reward: &mut r,
-                terminated: &mut a,
-                truncated: &mut b,
-            },
-        )
+        .step(&actions, outputs(&mut obs, &mut r, &mut a, &mut b))
         .unwrap_err();
     assert_eq!(
         e.to_string(),
         "actions[1, 3] is NaN: every action value must be finite"
     );
     let e = v
-        .step(
-            &actions[..5],
-            Outputs {
-                obs: &mut obs,
-                reward: &mut r,
-                terminated: &mut a,
-                truncated: &mut b,
-            },
-        )
+        .step(&actions[..5], outputs(&mut obs, &mut r, &mut a, &mut b))
         .unwrap_err();
     assert!(e.to_string().starts_with("actions has 5 values"), "{e}");
     let mut steps = Vec::new();

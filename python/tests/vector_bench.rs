@@ -4,12 +4,12 @@
 //! (`QUADSIM_VEC_ENVS`, default 2; `QUADSIM_VEC_STEPS`, default 1000). `python/bench.py` gives the
 //! same from Python.
 
+mod common;
+
+use common::{options, outputs};
 use policy_runtime::{PolicyFile, NUM_ACTIONS};
-use quadsim_py::env::{ActionMode, EnvOptions};
-use quadsim_py::vector::{Outputs, VectorCore};
-use shared_types::config::SimConfig;
+use quadsim_py::vector::VectorCore;
 use shared_types::observation::ObservationSpace;
-use shared_types::robot::RobotDescription;
 use shared_types::scenario::Terrain;
 
 fn env_var(name: &str, default: usize) -> usize {
@@ -21,31 +21,16 @@ fn env_var(name: &str, default: usize) -> usize {
 
 /// Env-steps per second of `steps` vector steps of `n` envs on `threads` threads.
 fn run(n: usize, threads: usize, steps: usize) -> f64 {
-    let opts = EnvOptions {
-        terrain: Terrain::Flat,
-        horizon_steps: steps as u64 + 1,
-        action_mode: ActionMode::Policy,
-        policy: PolicyFile::zero(ObservationSpace::ImuContacts, Default::default()),
-        policy_name: "zero".into(),
-        robot: RobotDescription::bundled(),
-        config: SimConfig::default(),
-    };
+    let zero = PolicyFile::zero(ObservationSpace::ImuContacts, Default::default());
+    let opts = options(&zero, "zero", Terrain::Flat, steps as u64 + 1);
     let mut v = VectorCore::new(&opts, n, threads).unwrap();
     let mut obs = vec![0.0f32; n * 16];
     let (mut r, mut a, mut b) = (vec![0.0; n], vec![false; n], vec![false; n]);
     let actions = vec![0.0; n * NUM_ACTIONS];
     let t = std::time::Instant::now();
     for _ in 0..steps {
-        v.step(
-            &actions,
-            Outputs {
-                obs: &mut obs,
-                reward: &mut r,
-                terminated: &mut a,
-                truncated: &mut b,
-            },
-        )
-        .unwrap();
+        v.step(&actions, outputs(&mut obs, &mut r, &mut a, &mut b))
+            .unwrap();
     }
     (n * steps) as f64 / t.elapsed().as_secs_f64()
 }

@@ -29,7 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from ._quadsim import NUM_ACTIONS, Policy, _Env, _VectorEnv, __version__
+from ._quadsim import NUM_ACTIONS, Policy, _Env, _EnvOptions, _VectorEnv, __version__
 from ._quadsim import bench_rust_rollout as _bench_rust_rollout
 
 __all__ = ["QuadrupedEnv", "VectorEnv", "Policy", "NUM_ACTIONS", "ENV_ID", "__version__"]
@@ -45,6 +45,15 @@ def _obs_dtype(obs_dtype: Any) -> np.dtype:
     if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
         raise ValueError(f"obs_dtype: {dtype} is not float32 or float64")
     return dtype
+
+
+def _env_options(obs, terrain, horizon, action, gait_from, urdf, config, render_mode) -> _EnvOptions:
+    """The checked options of QuadrupedEnv and VectorEnv (Rust checks the rest, by name)."""
+    if render_mode is not None:
+        raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing (Rerun recordings: viewer/)")
+    if int(horizon) < 1:
+        raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
+    return _EnvOptions(obs, terrain, int(horizon), action, gait_from, urdf, config)
 
 
 def _spaces(core: Any, dtype: np.dtype) -> tuple[spaces.Box, spaces.Box]:
@@ -136,14 +145,9 @@ class QuadrupedEnv(gymnasium.Env):
         info_hash: bool = False,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing (Rerun recordings: viewer/)")
+        options = _env_options(obs, terrain, horizon, action, gait_from, urdf, config, render_mode)
         dtype = _obs_dtype(obs_dtype)
-        if int(horizon) < 1:
-            raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
-        self._core = _Env(
-            obs, terrain, int(horizon), action, gait_from, urdf, config, dtype == np.float64
-        )
+        self._core = _Env(options, dtype == np.float64)
         self.observation_space, self.action_space = _spaces(self._core, dtype)
         self._info_hash = bool(info_hash)
         self._next_seed = 0
@@ -221,16 +225,13 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         copy: bool = True,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing")
         n = int(num_envs)
         if n < 1:
             raise ValueError(f"num_envs: {num_envs}; at least 1")
-        if int(horizon) < 1:
-            raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
+        options = _env_options(obs, terrain, horizon, action, gait_from, urdf, config, render_mode)
         threads = min(n, os.cpu_count() or 1) if threads is None else int(threads)
         dtype = _obs_dtype(obs_dtype)
-        self._core = _VectorEnv(n, threads, obs, terrain, int(horizon), action, gait_from, urdf, config)
+        self._core = _VectorEnv(n, threads, options)
         self.single_observation_space, self.single_action_space = _spaces(self._core, dtype)
         self.num_envs = n
         self.observation_space = batch_space(self.single_observation_space, n)
