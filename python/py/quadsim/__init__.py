@@ -10,6 +10,8 @@
 The sim (rapier3d) and the controller (Bezier gait, IK) run in this process, in Rust, with the
 GIL released during the physics. See ``QuadrupedEnv`` for the spaces, ``VectorEnv`` for N envs
 stepped across threads, and ``Policy`` for policy files (``trainer train`` writes them).
+``quadsim.ray_ars`` trains like ``trainer train``, to the same θ bits, with the rollouts on Ray
+actors (``pip install ray``).
 
 Same bits as ``trainer rollout``: build the env with ``obs_dtype=numpy.float64`` (the controller's
 own f64 observation, not rounded to float32), compute each action with ``Policy.act`` (float64,

@@ -82,6 +82,11 @@ class RayBatches:
 
         if int(actors) < 1:
             raise ValueError(f"actors: {actors}; at least 1")
+        cpus = ray.cluster_resources().get("CPU", 0)
+        if int(actors) > cpus:
+            # Ray would start the ones that fit and leave the others pending, and their tasks
+            # with them, for ever.
+            raise ValueError(f"actors: {actors}, but the Ray cluster has {cpus:g} CPUs (one per actor)")
         self._ray = ray
         # One CPU each: Ray places as many actors per node as it has CPUs. Ray's own restarts
         # are off: this class replaces a dead actor and knows which task to run again.
