@@ -165,3 +165,50 @@ pub fn contact_bits(grf_f_base: &[[f64; 3]; NUM_LEGS], threshold_n: f64) -> [u32
         u32::from(norm > threshold_n)
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// From cargo-mutants: no test read the IMU's yaw or its angular acceleration, and the
+    /// contact threshold was only ever crossed by large margins.
+    #[test]
+    fn imu_reads_the_attitude_and_differentiates_the_base_rate() {
+        let (roll, pitch, yaw_rad) = (0.1, -0.2, 0.3);
+        let q = UnitQuaternion::from_euler_angles(roll, pitch, yaw_rad);
+        let omega_f_world = Vector3::new(0.5, -1.0, 2.0);
+        let prev = [0.2, 0.3, -0.4];
+        let dt = 0.01;
+        let m = imu(&q, &omega_f_world, &prev, dt);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(
+            close(m.roll_rad, roll) && close(m.pitch_rad, pitch),
+            "{m:?}"
+        );
+        assert!(close(m.yaw_rad, yaw_rad), "{m:?}");
+        let omega_f_base = q.inverse() * omega_f_world;
+        for i in 0..3 {
+            assert!(close(m.omega_f_base[i], omega_f_base[i]), "{m:?}");
+            let alpha = (omega_f_base[i] - prev[i]) / dt;
+            assert!((m.alpha_f_base[i] - alpha).abs() < 1e-9, "axis {i}: {m:?}");
+        }
+    }
+
+    #[test]
+    fn a_contact_is_a_force_norm_strictly_above_the_threshold() {
+        // Norms 7, 9 and 3 exactly (Pythagorean quadruples), in every octant's sign.
+        let grf = [
+            [2.0, 3.0, 6.0],
+            [-1.0, 4.0, -8.0],
+            [2.0, -2.0, 1.0],
+            [0.0, 0.0, 0.0],
+        ];
+        for (l, norm) in [(0, 7.0), (1, 9.0), (2, 3.0)] {
+            let bits = |t: f64| contact_bits(&grf, t)[l];
+            assert_eq!(bits(norm - 1e-9), 1, "leg {l} just above the threshold");
+            assert_eq!(bits(norm), 0, "leg {l} exactly at the threshold");
+            assert_eq!(bits(norm + 1e-9), 0, "leg {l} just below the threshold");
+        }
+        assert_eq!(contact_bits(&grf, 0.0)[3], 0, "no force, no contact");
+    }
+}
