@@ -97,7 +97,7 @@ pub fn run(
     let (ipc1, ipc2) = (index(PoolVia::Ipc, 1), index(PoolVia::Ipc, 2));
     let (in1, in2) = (index(PoolVia::Inproc, 1), index(PoolVia::Inproc, 2));
     let report = BenchReport {
-        cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
+        cores: crate::ipc_pool::cores(),
         rollouts: tasks.len(),
         scaling_ipc: ratio(ipc1, ipc2),
         scaling_inproc: ratio(in1, in2),

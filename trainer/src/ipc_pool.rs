@@ -73,10 +73,7 @@ impl IpcPool {
         let mut jobs = Vec::new();
         let mut threads = Vec::new();
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), PoolError>>();
-        // available_parallelism counts the CPUs this process may use: its affinity mask and its
-        // cgroup's CPU quota (v1 and v2), so a 2-CPU Kubernetes limit or Slurm task gives 2.
-        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-        let policy_wait = policy_wait_mode(n.max(1), cores);
+        let policy_wait = policy_wait_mode(n.max(1), cores());
         for k in 0..n.max(1) {
             let (tx, rx) = mpsc::channel::<Batch>();
             let instance = quadsim_ipc::owned_instance(&format!("t-w{k}"), std::process::id());
@@ -122,6 +119,13 @@ impl IpcPool {
             restarts,
         })
     }
+}
+
+/// The CPUs this process may use, as the pool counts them: `available_parallelism` follows its
+/// affinity mask and its cgroup's CPU quota (v1 and v2), so a 2-CPU Kubernetes limit or Slurm
+/// task gives 2.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |c| c.get())
 }
 
 /// How a worker thread waits for its sim-server's observation. Each worker keeps two threads
