@@ -235,11 +235,12 @@ impl Normalizer {
 
     /// Checks dimension and finiteness against `space`.
     pub fn validate(&self, space: ObservationSpace) -> Result<(), PolicyError> {
-        if self.mean.len() != space.dim() || self.m2.len() != space.dim() {
-            return Err(PolicyError::NormalizerShape {
-                space,
-                got: self.mean.len().max(self.m2.len()),
-            });
+        // The length that differs is the one reported: a `max` of the two named the right
+        // dimension when only one of them was short.
+        for len in [self.mean.len(), self.m2.len()] {
+            if len != space.dim() {
+                return Err(PolicyError::NormalizerShape { space, got: len });
+            }
         }
         if !self.mean.iter().chain(&self.m2).all(|v| v.is_finite()) {
             return Err(PolicyError::Invalid {
@@ -506,6 +507,48 @@ mod tests {
         n.normalize(&[0.0, 4.5], &mut out);
         assert!((out[0] + 1.0 / DEFAULT_NORMALIZER_MIN_STD).abs() < 1e-9);
         assert!(out[1].abs() < 1e-12);
+    }
+
+    /// Each rule of `validate` on its own (from cargo-mutants: a normalizer with only `m2` the
+    /// wrong length, a negative ε, and `min_std` = 0 or < 0 had passed every test; a short
+    /// `mean` was reported with the dimension the space needs).
+    #[test]
+    fn validate_refuses_each_bad_field_alone() {
+        let space = ObservationSpace::Imu;
+        let good = Normalizer::new(space.dim());
+        assert!(good.validate(space).is_ok());
+        let refused = |change: fn(&mut Normalizer)| {
+            let mut n = good.clone();
+            change(&mut n);
+            n.validate(space).unwrap_err().to_string()
+        };
+        assert_eq!(
+            refused(|n| n.m2.push(0.0)),
+            "normalizer has dimension 13 but observation space imu needs 12"
+        );
+        assert_eq!(
+            refused(|n| {
+                n.mean.pop();
+            }),
+            "normalizer has dimension 11 but observation space imu needs 12"
+        );
+        assert!(refused(|n| n.m2[0] = f64::NAN).contains("finite"));
+        assert!(refused(|n| n.m2[0] = -1e-9).contains("normalizer.m2"));
+        for epsilon in [-1e-9, f64::INFINITY, f64::NAN] {
+            let mut n = good.clone();
+            n.epsilon = epsilon;
+            let e = n.validate(space).unwrap_err().to_string();
+            assert!(e.contains("normalizer.epsilon"), "ε = {epsilon}: {e}");
+        }
+        for min_std in [0.0, -1e-3, f64::INFINITY, f64::NAN] {
+            let mut n = good.clone();
+            n.min_std = min_std;
+            let e = n.validate(space).unwrap_err().to_string();
+            assert!(e.contains("normalizer.min_std"), "min_std = {min_std}: {e}");
+        }
+        let mut n = good.clone();
+        n.epsilon = 0.0;
+        assert!(n.validate(space).is_ok(), "ε = 0 is allowed");
     }
 
     #[test]
