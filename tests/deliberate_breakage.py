@@ -11,7 +11,7 @@ cases_all = [
    "            o.sensor = *sensor;\n            o.sensor.grf_f_base = [[0.0; 3]; 4];\n        })?;\n        Ok(())\n    }\n\n    /// Marks the episode",
    [["cargo","test","-q","-p","quadsim-tests","--test","ipc_paths","--","trained_closed_loop_policies_give_the_same_state_hash_on_every_path"],
     ["cargo","test","-q","-p","quadsim-tests","--test","ipc_paths","--","inproc_ipc_and_runtime_give_the_same_state_hash"]]),
-  ("b2 --resume silently restarts from iteration 0", "trainer/src/train.rs",
+  ("b2 --resume silently restarts from iteration 0", "ars/src/train.rs",
    "        state.plan.iterations = plan.iterations;\n        return Ok((folder, state));",
    "        state.plan.iterations = plan.iterations;\n        let _ = state;\n        return Ok((folder, TrainState::new(plan)));",
    [["cargo","test","-q","-p","quadsim-trainer","--test","train","--","stopped_and_resumed_run_equals_an_uninterrupted_one"],

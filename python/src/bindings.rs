@@ -13,6 +13,7 @@
 use crate::env::{observation_bounds, ActionMode, EnvCore, EnvError, EnvOptions};
 use crate::remote::{CallbackBackend, Driver, RemoteError, RemoteWorker, TrainSettings};
 use crate::vector::{ObsElement, Outputs, VectorCore, VectorError};
+use ars::train::TrainError;
 use numpy::prelude::*;
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyReadwriteArray1};
 use policy_runtime::{GaitConfig, Policy, PolicyFile, Provenance, NUM_ACTIONS};
@@ -25,7 +26,6 @@ use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::Terrain;
 use std::path::{Path, PathBuf};
-use trainer::train::TrainError;
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())

@@ -1,7 +1,7 @@
 //! ARS training with the rollouts run elsewhere: the Rust side of `quadsim.ray_ars`.
 //!
 //! `trainer train`'s θ depends only on the outcomes of each iteration's batch, in task order
-//! ([`trainer::train::run`]). So a driver can hand the batch's tasks, serialized, to workers in
+//! ([`ars::train::run`]). So a driver can hand the batch's tasks, serialized, to workers in
 //! other processes or on other machines (Ray actors, each holding its own sim), put their
 //! outcomes back in task order, and apply the ARS update with the same Rust code: the same
 //! seed and settings give the same θ bits as `trainer train`, whatever the number of workers,
@@ -14,14 +14,19 @@
 //! - [`CallbackBackend`]: a backend that sends a batch's [`encode_task`] messages to a
 //!   function (the Python scheduler) and reads its [`encode_outcome`] messages back.
 //! - [`RemoteWorker`]: one sim and controller, built from the driver's plan; runs one task
-//!   message into an outcome message with [`trainer::pool::run_task`], the in-process pool's
+//!   message into an outcome message with [`rollouts::pool::run_task`], the in-process pool's
 //!   worker code.
 //!
 //! Messages are bincode (the checkpoints' format) of a tag, the task's index in its batch and
 //! the task or outcome; the index comes back with the outcome, so an outcome put in the wrong
 //! slot is refused instead of silently changing θ.
 
+use ars::search::{ArsConfig, FallScoring};
+use ars::train::{self, Progress, RunFolder, TrainError, TrainPlan, TrainState};
 use policy_runtime::{Controller, GaitConfig};
+use rollouts::pool::{
+    run_task, ControllerSetup, PoolError, RolloutBackend, RolloutOutcome, RolloutTask,
+};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use shared_types::config::SimConfig;
@@ -30,11 +35,6 @@ use shared_types::robot::{RobotDescription, BUNDLED_URDF_NAME};
 use shared_types::scenario::Terrain;
 use sim_server::Sim;
 use std::path::{Path, PathBuf};
-use trainer::ars::{ArsConfig, FallScoring};
-use trainer::pool::{
-    run_task, ControllerSetup, PoolError, RolloutBackend, RolloutOutcome, RolloutTask,
-};
-use trainer::train::{self, Progress, RunFolder, TrainError, TrainPlan, TrainState};
 
 /// First field of a task message.
 const TASK_TAG: u32 = u32::from_le_bytes(*b"QSRT");
@@ -379,7 +379,8 @@ impl Driver {
     }
 
     /// Runs the remaining iterations and the final evaluation (or stops after `stop_after`
-    /// completed iterations), checkpointing after each; then writes the curve's figures.
+    /// completed iterations), checkpointing after each. The curve is `curve.csv`: the wheel
+    /// links no plotting, so the figures are `trainer train`'s alone.
     pub fn run(
         &mut self,
         backend: &mut dyn RolloutBackend,
@@ -393,16 +394,6 @@ impl Driver {
             stop_after,
             on_progress,
         )?;
-        let label = self.state.plan.ars.obs.to_string();
-        if let Err(e) = trainer::report::training_figures(
-            &[(&label, &self.state.curve)],
-            &self.folder.dir,
-            "curve",
-        ) {
-            // As in `trainer train`: the run is complete and saved; a missing font only
-            // costs the figure.
-            eprintln!("note: curve.png/curve.svg not written: {e}");
-        }
         Ok(())
     }
 
@@ -427,7 +418,7 @@ impl Driver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use trainer::pool::InProcessPool;
+    use rollouts::pool::InProcessPool;
 
     fn small() -> TrainSettings {
         TrainSettings {

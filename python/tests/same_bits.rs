@@ -1,6 +1,6 @@
 //! The environment core gives `trainer rollout --via inproc`'s bits: stepping it with the
 //! linear policy's raw actions (computed from the env's f64 observation) ends in the state hash
-//! of `trainer::rollout::run_episode` on the same seed, for the three trained policies of
+//! of `rollouts::rollout::run_episode` on the same seed, for the three trained policies of
 //! `docs/reproduction/policies/` (non-zero θ and normalizer) and θ = 0; and the vector core
 //! gives every env the single env's episode, with 1 or 2 threads.
 
@@ -10,9 +10,9 @@ use common::{controller_and_sim, options, outputs, shipped_policy};
 use policy_runtime::{PolicyFile, NUM_ACTIONS};
 use quadsim_py::env::EnvCore;
 use quadsim_py::vector::VectorCore;
+use rollouts::rollout::{run_episode, EpisodeSpec};
 use shared_types::observation::ObservationSpace;
 use shared_types::scenario::{Scenario, Terrain};
-use trainer::rollout::{run_episode, EpisodeSpec};
 
 const STEPS: u64 = 300;
 

@@ -116,9 +116,9 @@ pub struct EpisodeResult {
     pub end: EpisodeEnd,
     /// Sum of the per-step rewards (eq. 4) divided by the steps taken: the paper's
     /// normalization ("reduces the penalty for abrupt failures following an otherwise
-    /// successful run"). Training may score falls differently (`trainer::ars::FallScoring`).
+    /// successful run"). Training may score falls differently (`ars::search::FallScoring`).
     pub return_per_step: f64,
-    /// The reward of the last step (for `trainer::ars::FallScoring::HoldLast`).
+    /// The reward of the last step (for `ars::search::FallScoring::HoldLast`).
     pub last_reward: f64,
     /// The sim's state hash at the end.
     pub state_hash: u64,

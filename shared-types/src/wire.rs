@@ -781,7 +781,7 @@ pub struct EpisodeStatsWire {
     /// Sum of the per-step rewards (paper eq. 4).
     pub total_reward: f64,
     /// The reward of the last step (a fallen episode's remaining steps score it, see
-    /// `trainer::rollout::return_per_step`).
+    /// `rollouts::rollout::return_per_step`).
     pub last_reward: f64,
     /// Base origin in the world frame at the last step (m): the distance walked is `[0]`.
     pub base_pos_f_world: [f64; 3],

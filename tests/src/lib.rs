@@ -213,7 +213,7 @@ impl Proc {
     }
 }
 
-/// The colour of a figure's first series (`trainer::plot`'s palette), RGB.
+/// The colour of a figure's first series (`evaluation::plot`'s palette), RGB.
 pub const FIRST_SERIES_RGB: [u8; 3] = [31, 119, 180];
 
 /// Checks that `stem.png` and `stem.svg` in `dir` are real figures: the PNG decodes, is at

@@ -342,7 +342,7 @@ fn the_open_loop_runs_the_policys_episodes_unless_told_not_to() {
 }
 
 /// The command applies the experiments' default sizes (all of them are held by
-/// `trainer::eval`'s `default_sizes_are_the_readmes`; these two are cheap enough to run).
+/// `evaluation::eval`'s `default_sizes_are_the_readmes`; these two are cheap enough to run).
 #[test]
 fn flat_and_push_run_their_default_sizes() {
     for (exp, episodes, steps) in [("flat", 1, 1000), ("push", 1, 800)] {

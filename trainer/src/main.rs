@@ -54,7 +54,7 @@ fn run() -> Result<()> {
     let cli =
         Cli::<Command>::parse_as("trainer", "quadsim's ARS trainer, rollouts and evaluations");
     quadsim_ipc::quiet_logging();
-    trainer::janitor::remove_orphaned_instances();
+    rollouts::janitor::remove_orphaned_instances();
     let common = &cli.common;
     let desc = common.robot().context("loading the robot")?;
     let cfg = common.sim_config().context("loading the config")?;

@@ -3,16 +3,17 @@
 //! (truncated, appended to, another format version, another kind of file) is refused with the
 //! file's name and what is wrong.
 
+use ars::checkpoint::CHECKPOINT;
 use policy_runtime::PolicyFile;
+use rollouts::container::{self, ContainerError};
+use rollouts::rollout::{run_episode, EpisodeSpec};
+use rollouts::trace::{self, Trace, TraceHeader, TraceStep, TRACE};
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::{RobotDescription, BUNDLED_URDF};
 use shared_types::scenario::{Scenario, Terrain};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use trainer::checkpoint::{self, ContainerError, CHECKPOINT};
-use trainer::rollout::{run_episode, EpisodeSpec};
-use trainer::trace::{self, Trace, TraceHeader, TraceStep, TRACE};
 
 /// A 150-step episode on the 0.104 m heightfield with a nonzero θ, so the sensors reach the
 /// actions and a replay must reproduce the observation path too.
@@ -159,7 +160,7 @@ fn every_kind_of_bad_trace_file_is_refused_with_its_name() {
         "{e}"
     );
     // A checkpoint is a container too, of another kind.
-    checkpoint::save(CHECKPOINT, &(1u64, 2u64), &path).expect("save checkpoint");
+    container::save(CHECKPOINT, &(1u64, 2u64), &path).expect("save checkpoint");
     let other = std::fs::read(&path).expect("read");
     let e = refused(&other);
     assert!(matches!(e, ContainerError::Foreign { .. }), "{e}");

@@ -2,15 +2,15 @@
 //! run resumes (it runs no rollout at all and writes the same report), and a larger
 //! `--iterations` extends the three trainings from their checkpoints instead of restarting them.
 
+use evaluation::reproduce::{self, ReproduceInputs, Scale};
+use rollouts::pool::{
+    ControllerSetup, InProcessPool, PoolError, RolloutBackend, RolloutOutcome, RolloutTask,
+};
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
 use std::cell::Cell;
 use std::path::Path;
 use std::rc::Rc;
-use trainer::pool::{
-    ControllerSetup, InProcessPool, PoolError, RolloutBackend, RolloutOutcome, RolloutTask,
-};
-use trainer::reproduce::{self, ReproduceInputs, Scale};
 
 /// Counts the batches the backends it wraps run.
 struct Counting {

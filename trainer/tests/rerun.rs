@@ -10,6 +10,7 @@
 //! that nobody reads back would prove nothing.
 
 use policy_runtime::PolicyFile;
+use rollouts::rollout::{run_episode, EpisodeSpec};
 use shared_types::config::SimConfig;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::robot::RobotDescription;
@@ -17,7 +18,6 @@ use shared_types::scenario::Scenario;
 use sim_server::Sim;
 use std::path::Path;
 use std::process::Command;
-use trainer::rollout::{run_episode, EpisodeSpec};
 
 const READBACK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../viewer/python/readback.py");
 
@@ -129,7 +129,7 @@ fn eval_and_replay_recordings_of_a_push_trace_read_back_with_the_traces_bits() {
         rrd_dir.to_str().unwrap(),
     ]);
     let trace_file = out.join("traces").join("push-episode-00000.trace");
-    let t = trainer::trace::load(&trace_file).expect("the trace eval wrote");
+    let t = rollouts::trace::load(&trace_file).expect("the trace eval wrote");
     let last = t.steps.last().expect("steps").sample.truth.base_pos_f_world;
     let seed = t.header.spec.seed;
     read_back(

@@ -1,6 +1,7 @@
 //! The in-process rollout: the open-loop gait walks, and a rollout is a pure function.
 
 use policy_runtime::{Controller, PolicyFile};
+use rollouts::rollout::{run_episode, EpisodeResult, EpisodeSpec};
 use shared_types::config::SimConfig;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
@@ -8,7 +9,6 @@ use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::terrain::TerrainLayout;
 use sim_server::Sim;
-use trainer::rollout::{run_episode, EpisodeResult, EpisodeSpec};
 
 fn rollout(space: ObservationSpace, terrain: Terrain, seed: u64, steps: u64) -> EpisodeResult {
     rollout_with(SimConfig::default(), space, terrain, seed, steps)
@@ -88,5 +88,5 @@ fn a_fall_ends_the_episode() {
         5000,
     );
     assert!(r.fallen && r.steps < 5000, "{r:?}");
-    assert_eq!(r.end, trainer::rollout::EpisodeEnd::Fallen);
+    assert_eq!(r.end, rollouts::rollout::EpisodeEnd::Fallen);
 }

@@ -1,12 +1,12 @@
 //! Training is deterministic whatever the worker count, survives a stop and resume, and learns.
 
+use ars::search::ArsConfig;
+use ars::train::{self, TrainPlan, TrainState};
+use rollouts::pool::{ControllerSetup, InProcessPool};
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::Terrain;
-use trainer::ars::ArsConfig;
-use trainer::pool::{ControllerSetup, InProcessPool};
-use trainer::train::{self, TrainPlan, TrainState};
 
 fn plan(iterations: u64) -> TrainPlan {
     TrainPlan {
@@ -127,8 +127,8 @@ fn stopped_and_resumed_run_equals_an_uninterrupted_one() {
 /// directly (no pool, no task list), to the bit; row 1 is the updated θ's.
 #[test]
 fn curve_row_0_is_the_open_loop_gait_on_the_evaluation_seeds() {
+    use rollouts::rollout::{run_episode, EpisodeSpec};
     use sim_server::Sim;
-    use trainer::rollout::{run_episode, EpisodeSpec};
     let d = dir("row0");
     let trained = train_with(1, 1, &d, None, false);
     let p = plan(1);
@@ -139,7 +139,7 @@ fn curve_row_0_is_the_open_loop_gait_on_the_evaluation_seeds() {
     for j in 0..n {
         let spec = EpisodeSpec {
             scenario: train::training_scenario(&p.ars),
-            seed: trainer::ars::evaluation_episode_seed(p.ars.seed, j),
+            seed: ars::search::evaluation_episode_seed(p.ars.seed, j),
             horizon_steps: p.ars.episode_steps,
             stop_at_distance_m: None,
         };

@@ -1,16 +1,16 @@
 //! `trainer bench`: one paper-sized ARS iteration timed with 1 and 2 workers, over IPC and in
-//! process (the harness is [`trainer::bench`]).
+//! process (the harness is [`rollouts::bench`]).
 
 use anyhow::Result;
+use ars::search::ArsConfig;
+use ars::train::{self, TrainPlan, TrainState};
+use rollouts::backend::make_backend;
+use rollouts::backend::PoolVia;
+use rollouts::bench;
+use rollouts::pool::ControllerSetup;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
-use trainer::ars::ArsConfig;
-use trainer::backend::make_backend;
-use trainer::backend::PoolVia;
-use trainer::bench;
-use trainer::pool::ControllerSetup;
-use trainer::train::{self, TrainPlan, TrainState};
 
 /// `trainer bench`.
 #[derive(clap::Args)]

@@ -1,22 +1,22 @@
 //! `trainer eval`: one of the paper's evaluations, with the open-loop gait beside the policy.
 
 use anyhow::{Context, Result};
+use evaluation::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary};
+use evaluation::progress::EpisodeProgress;
 use policy_runtime::PolicyFile;
+use rollouts::backend::{make_backend, PoolVia};
+use rollouts::pool::ControllerSetup;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use std::path::PathBuf;
-use trainer::backend::{make_backend, PoolVia};
-use trainer::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary};
-use trainer::pool::ControllerSetup;
-use trainer::progress::EpisodeProgress;
 
 /// `trainer eval`.
 #[derive(clap::Args)]
 pub struct EvalArgs {
     /// Which experiment.
-    pub experiment: trainer::eval::Experiment,
+    pub experiment: evaluation::eval::Experiment,
     /// `zero` or a policy file.
     #[arg(long, default_value = "zero")]
     pub policy: String,
@@ -40,7 +40,7 @@ pub struct EvalArgs {
     pub seed: u64,
     /// Run only the episodes with index ≡ k (mod n).
     #[arg(long)]
-    pub shard: Option<trainer::eval::Shard>,
+    pub shard: Option<evaluation::eval::Shard>,
     /// Write episodes.jsonl, summary.json and figures here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -78,11 +78,11 @@ fn summary_json(report: &EvalReport, open_loop: Option<&EvalReport>) -> String {
 }
 
 /// Prints an evaluation's summary: its table, or one JSON object.
-pub fn print_summary(report: &trainer::eval::EvalReport, json: bool) {
+pub fn print_summary(report: &evaluation::eval::EvalReport, json: bool) {
     if json {
         println!("{}", summary_json(report, None));
     } else {
-        println!("{}", trainer::report::summary_text(report));
+        println!("{}", evaluation::report::summary_text(report));
     }
 }
 
@@ -96,10 +96,10 @@ fn write_recordings(report: &EvalReport, dir: &std::path::Path) -> Result<()> {
         .filter_map(|r| r.trace_file.as_deref())
     {
         let path = std::path::Path::new(trace_file);
-        let t = trainer::trace::load(path)?;
+        let t = rollouts::trace::load(path)?;
         let stem = path.file_stem().unwrap_or_default().to_string_lossy();
         let out = dir.join(format!("{stem}.rrd"));
-        trainer::recording::write(&t, trace_file, &format!("trace `{trace_file}`"), &out)
+        evaluation::recording::write(&t, trace_file, &format!("trace `{trace_file}`"), &out)
             .with_context(|| format!("writing the recording {}", out.display()))?;
         written += 1;
     }
@@ -124,7 +124,7 @@ pub fn run(
     );
     anyhow::ensure!(args.workers > 0, "--workers 0: at least 1 worker is needed");
     if let Some(dir) = &args.rerun {
-        trainer::recording::ensure_available(dir)?;
+        evaluation::recording::ensure_available(dir)?;
         anyhow::ensure!(
             args.trace,
             "--rerun {}: recordings are made from the episodes' traces; add --trace",
@@ -197,7 +197,7 @@ pub fn run(
         let p = EpisodeProgress::new(&format!("{} open loop", exp.name()), episodes, args.json);
         Some(eval::run(backend.as_mut(), &ol_inputs, &|n| p.finished(n))?)
     };
-    let mut runs: Vec<(&str, &trainer::eval::EvalReport)> = vec![("policy", &report)];
+    let mut runs: Vec<(&str, &evaluation::eval::EvalReport)> = vec![("policy", &report)];
     if let Some(ol) = &open_loop {
         runs.push(("open loop", ol));
     }
@@ -209,12 +209,12 @@ pub fn run(
         if let Some(ol) = &open_loop {
             eval::write(ol, &out.join("open-loop"))?;
         }
-        trainer::report::figures(&runs, out)?;
+        evaluation::report::figures(&runs, out)?;
     }
     if args.json {
         println!("{}", summary_json(&report, open_loop.as_ref()));
     } else {
-        println!("{}", trainer::report::summary_text_of(&runs));
+        println!("{}", evaluation::report::summary_text_of(&runs));
     }
     Ok(())
 }

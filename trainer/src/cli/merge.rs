@@ -20,9 +20,9 @@ pub struct MergeArgs {
 /// Merges, writes the merged folder if asked, prints the summary.
 pub fn run(args: MergeArgs) -> Result<()> {
     let refs: Vec<&std::path::Path> = args.dirs.iter().map(|d| d.as_path()).collect();
-    let report = trainer::eval::merge(&refs)?;
+    let report = evaluation::eval::merge(&refs)?;
     if let Some(out) = &args.out {
-        trainer::eval::write(&report, out)?;
+        evaluation::eval::write(&report, out)?;
     }
     super::eval::print_summary(&report, args.json);
     Ok(())

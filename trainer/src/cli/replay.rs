@@ -30,7 +30,7 @@ pub fn run(args: ReplayArgs, common: &CommonArgs) -> Result<()> {
         rerun,
     } = args;
     if let Some(out) = &rerun {
-        trainer::recording::ensure_available(out)?;
+        evaluation::recording::ensure_available(out)?;
     }
     // The trace stores the robot and config it ran with; other ones would be ignored.
     if let Some(flag) = [("--urdf", &common.urdf), ("--config", &common.config)]
@@ -43,16 +43,16 @@ pub fn run(args: ReplayArgs, common: &CommonArgs) -> Result<()> {
         );
     }
     let name = file.display().to_string();
-    let t = trainer::trace::load(&file)?;
+    let t = rollouts::trace::load(&file)?;
     if let Some(out) = csv {
-        trainer::checkpoint::write_atomic(&out, trainer::trace::to_csv(&t).as_bytes())?;
+        rollouts::container::write_atomic(&out, rollouts::trace::to_csv(&t).as_bytes())?;
         println!("wrote {} steps to {}", t.steps.len(), out.display());
     }
-    let r = trainer::trace::replay(&t, &name)?;
-    println!("{name}: {}", trainer::trace::describe(&r));
+    let r = rollouts::trace::replay(&t, &name)?;
+    println!("{name}: {}", rollouts::trace::describe(&r));
     if let Some(out) = rerun {
         // From the trace's own steps, whatever the re-run gave.
-        let n = trainer::recording::write(&t, &name, &format!("trace `{name}`"), &out)
+        let n = evaluation::recording::write(&t, &name, &format!("trace `{name}`"), &out)
             .with_context(|| format!("writing the recording {}", out.display()))?;
         println!("wrote {n} steps to {}", out.display());
     }

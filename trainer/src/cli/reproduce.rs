@@ -1,13 +1,13 @@
 //! `trainer reproduce`: the three policies trained and evaluated, `report.md` written (the
-//! work is [`trainer::reproduce`]).
+//! work is [`evaluation::reproduce`]).
 
 use anyhow::Result;
+use evaluation::reproduce;
+use rollouts::backend::{make_backend, PoolVia};
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
 use std::path::PathBuf;
-use trainer::backend::{make_backend, PoolVia};
-use trainer::reproduce;
 
 /// `trainer reproduce`.
 #[derive(clap::Args)]
@@ -90,7 +90,7 @@ pub fn run(
     let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/reproduce-{}", scale.name)));
     let robot_urdf = common.robot_urdf_text()?;
     let args = common.child_args();
-    let mut backend = |setup: &trainer::pool::ControllerSetup| {
+    let mut backend = |setup: &rollouts::pool::ControllerSetup| {
         make_backend(via, setup, workers, args.clone(), None)
     };
     let started = std::time::Instant::now();

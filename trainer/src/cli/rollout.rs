@@ -3,6 +3,11 @@
 
 use anyhow::{bail, Context, Result};
 use policy_runtime::PolicyFile;
+use rollouts::ipc_link::{IpcLink, REQUEST_TIMEOUT};
+use rollouts::pool::{Record, Recorder};
+use rollouts::rollout::{run_episode, EpisodeResult, EpisodeSpec};
+use rollouts::runtime::run_episode_runtime;
+use rollouts::supervise::{self, SimWorker};
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::kinematics::RobotKinematics;
@@ -11,11 +16,6 @@ use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::Sim;
 use std::path::PathBuf;
-use trainer::ipc_link::{IpcLink, REQUEST_TIMEOUT};
-use trainer::pool::{Record, Recorder};
-use trainer::rollout::{run_episode, EpisodeResult, EpisodeSpec};
-use trainer::runtime::run_episode_runtime;
-use trainer::supervise::{self, SimWorker};
 
 /// `trainer rollout`.
 #[derive(clap::Args)]
@@ -90,7 +90,7 @@ pub fn run(
     } = args;
     anyhow::ensure!(steps > 0, "--steps 0: an episode needs at least 1 step");
     if let Some(out) = &rerun {
-        trainer::recording::ensure_available(out)?;
+        evaluation::recording::ensure_available(out)?;
         anyhow::ensure!(
             via != Via::Runtime,
             "--rerun with --via runtime: the samples stay in the sim-server and policy-runtime \
@@ -143,8 +143,8 @@ pub fn run(
         Via::Runtime => rollout_runtime(&policy, &file, &spec, common)?,
     };
     if let Some(out) = &rerun {
-        let trace = trainer::trace::Trace {
-            header: trainer::trace::TraceHeader::of_episode(
+        let trace = rollouts::trace::Trace {
+            header: rollouts::trace::TraceHeader::of_episode(
                 &file.to_json_string()?,
                 spec,
                 &sim_cfg,
@@ -158,7 +158,7 @@ pub fn run(
         let what = format!(
             "`trainer rollout --policy {policy} --terrain {terrain} --seed {seed} --steps {steps}`"
         );
-        let n = trainer::recording::write(&trace, "rollout", &what, out)
+        let n = evaluation::recording::write(&trace, "rollout", &what, out)
             .with_context(|| format!("writing the recording {}", out.display()))?;
         // On stderr, so that --json's stdout stays one JSON object.
         eprintln!("wrote {n} steps to {}", out.display());

@@ -1,18 +1,18 @@
 //! `trainer train`: an ARS run into a run folder, resumable.
 
 use anyhow::Result;
+use ars::search::ArsConfig;
+use ars::train::{self, TrainPlan};
 use indicatif::{ProgressBar, ProgressStyle};
+use rollouts::backend::{make_backend, PoolVia};
+use rollouts::ipc_pool::{CrashInjection, CrashVictim};
+use rollouts::pool::ControllerSetup;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::Terrain;
 use std::path::PathBuf;
-use trainer::ars::ArsConfig;
-use trainer::backend::{make_backend, PoolVia};
-use trainer::ipc_pool::{CrashInjection, CrashVictim};
-use trainer::pool::ControllerSetup;
-use trainer::train::{self, TrainPlan};
 
 /// `trainer train`.
 #[derive(clap::Args)]
@@ -56,7 +56,7 @@ pub struct TrainArgs {
     /// How a rollout that fell is scored: hold-last (its missing steps score the fall step's
     /// reward) or per-step-run (the paper's: reward sum / steps run).
     #[arg(long, value_enum, default_value = "hold-last")]
-    pub fall_scoring: trainer::ars::FallScoring,
+    pub fall_scoring: ars::search::FallScoring,
     /// Do not randomize masses and friction between episodes.
     #[arg(long)]
     pub no_randomize: bool,
@@ -214,7 +214,7 @@ pub fn run(
     let wall = started.elapsed().as_secs_f64();
     let label = plan.ars.obs.to_string();
     if let Err(e) =
-        trainer::report::training_figures(&[(&label, &state.curve)], &folder.dir, "curve")
+        evaluation::report::training_figures(&[(&label, &state.curve)], &folder.dir, "curve")
     {
         // The run itself is complete and saved; a missing font only costs the figure.
         eprintln!("note: curve.png/curve.svg not written: {e}");

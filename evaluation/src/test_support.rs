@@ -1,31 +1,7 @@
-//! Fixtures the unit tests share: synthetic episode results, records and reports.
+//! Fixtures the unit tests share: synthetic records and reports.
 
 use crate::eval::{EpisodeRecord, EvalPlan, EvalReport, Experiment};
-use crate::rollout::{EpisodeEnd, EpisodeResult};
-
-/// An episode that went `distance_m` in `steps` steps, fell or ran to the horizon.
-pub fn result(
-    distance_m: f64,
-    steps: u64,
-    fallen: bool,
-    return_per_step: f64,
-    last_reward: f64,
-) -> EpisodeResult {
-    EpisodeResult {
-        distance_m,
-        lateral_m: 0.0,
-        steps,
-        fallen,
-        end: if fallen {
-            EpisodeEnd::Fallen
-        } else {
-            EpisodeEnd::Horizon
-        },
-        return_per_step,
-        last_reward,
-        state_hash: 0,
-    }
-}
+use rollouts::fixtures::result;
 
 /// Episode `index` of `exp` (limit `max_steps`) with the given outcome.
 pub fn record(

@@ -6,7 +6,8 @@ use serde::Serialize;
 use std::ffi::OsString;
 
 /// Where a batch of rollouts runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum PoolVia {
     /// `sim-server serve` processes over iceoryx2, one per worker.

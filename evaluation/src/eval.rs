@@ -14,11 +14,11 @@
 //! runs those with `i ≡ k (mod n)` and [`merge`] joins shards into exactly the report an
 //! unsharded run gives.
 
-use crate::pool::{PoolError, Record, RolloutBackend, RolloutTask};
-use crate::rollout::{EpisodeResult, EpisodeSpec};
 use crate::table::{SurvivalBin, SurvivalTable, TableError};
-use crate::trace::{self, Trace, TraceHeader};
 use policy_runtime::PolicyFile;
+use rollouts::pool::{PoolError, Record, RolloutBackend, RolloutTask};
+use rollouts::rollout::{EpisodeResult, EpisodeSpec};
+use rollouts::trace::{self, Trace, TraceHeader};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::hash;
@@ -635,11 +635,11 @@ pub fn write(report: &EvalReport, dir: &Path) -> Result<(), EvalError> {
         lines += &(serde_json::to_string(r).map_err(|e| file_err(dir, e))? + "\n");
     }
     let p = dir.join("episodes.jsonl");
-    crate::checkpoint::write_atomic(&p, lines.as_bytes()).map_err(|e| file_err(&p, e))?;
+    rollouts::container::write_atomic(&p, lines.as_bytes()).map_err(|e| file_err(&p, e))?;
     let s = dir.join("summary.json");
     let text =
         serde_json::to_string_pretty(&EvalSummary::of(report)).map_err(|e| file_err(&s, e))?;
-    crate::checkpoint::write_atomic(&s, text.as_bytes()).map_err(|e| file_err(&s, e))?;
+    rollouts::container::write_atomic(&s, text.as_bytes()).map_err(|e| file_err(&s, e))?;
     Ok(())
 }
 

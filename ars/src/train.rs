@@ -15,11 +15,12 @@
 //! in the same batch as the iteration's 2 × directions exploration rollouts; a last batch
 //! evaluates θ_N. The best iteration is the one with the highest mean evaluation return.
 
-use crate::ars::{self, ArsConfig, DirectionReturns, UpdateStats};
-use crate::checkpoint::{self, ContainerError, CHECKPOINT};
-use crate::pool::{PoolError, Record, RolloutBackend, RolloutTask};
-use crate::rollout::{EpisodeResult, EpisodeSpec};
+use crate::checkpoint::{self, CHECKPOINT};
+use crate::search::{self, ArsConfig, DirectionReturns, UpdateStats};
 use policy_runtime::{GaitConfig, LinearPolicy, Normalizer, Policy, PolicyFile, Provenance};
+use rollouts::container::{self, ContainerError};
+use rollouts::pool::{PoolError, Record, RolloutBackend, RolloutTask};
+use rollouts::rollout::{EpisodeResult, EpisodeSpec};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::scenario::{DynamicsRandomization, Scenario};
@@ -48,7 +49,7 @@ pub struct TrainPlan {
 pub struct CurveRow {
     /// θ_i has had `iteration` updates.
     pub iteration: u64,
-    /// Evaluation return per step of θ_i as training scores it ([`crate::ars::FallScoring`]):
+    /// Evaluation return per step of θ_i as training scores it ([`crate::search::FallScoring`]):
     /// the mean over the run's evaluation seeds.
     pub eval_return_per_step: f64,
     /// Evaluation distance (m): the mean over the evaluation seeds.
@@ -102,7 +103,7 @@ pub struct TrainState {
 pub enum TrainError {
     /// Bad settings.
     #[error(transparent)]
-    Config(#[from] ars::ArsConfigError),
+    Config(#[from] search::ArsConfigError),
     /// The run folder is in the way or unusable.
     #[error("{path}: {message}")]
     Folder {
@@ -240,7 +241,7 @@ pub fn open(
     };
     let ckpt = folder.checkpoint();
     if resume {
-        let state: TrainState = checkpoint::load(CHECKPOINT, &ckpt)?;
+        let state: TrainState = container::load(CHECKPOINT, &ckpt)?;
         let old = &state.plan;
         let mut what = Vec::new();
         checkpoint::name_differences(&mut what, "ARS settings", &old.ars, &plan.ars);
@@ -287,7 +288,7 @@ pub fn open(
         path: folder.file("config.json"),
         message: e.to_string(),
     })?;
-    checkpoint::write_atomic(&folder.file("config.json"), &config)?;
+    container::write_atomic(&folder.file("config.json"), &config)?;
     Ok((folder, TrainState::new(plan)))
 }
 
@@ -310,7 +311,7 @@ pub fn iteration_tasks(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, 
         .map(|j| RolloutTask {
             theta: theta.clone(),
             normalizer: normalizer.clone(),
-            spec: spec(ars::evaluation_episode_seed(ars.seed, j)),
+            spec: spec(search::evaluation_episode_seed(ars.seed, j)),
             record_observations: false,
             record: Record::Nothing,
         })
@@ -319,8 +320,8 @@ pub fn iteration_tasks(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, 
     if explore {
         for k in 0..ars.directions as u64 {
             let mut delta = vec![0.0; state.theta.len()];
-            ars::direction_noise(ars.seed, it, k, &mut delta);
-            let seed = ars::direction_episode_seed(ars.seed, it, k);
+            search::direction_noise(ars.seed, it, k, &mut delta);
+            let seed = search::direction_episode_seed(ars.seed, it, k);
             for sign in [1.0, -1.0] {
                 let theta: Vec<f64> = state
                     .theta
@@ -343,17 +344,17 @@ pub fn iteration_tasks(state: &TrainState, explore: bool) -> (Vec<RolloutTask>, 
 }
 
 fn save_files(folder: &RunFolder, state: &TrainState) -> Result<(), TrainError> {
-    checkpoint::save(CHECKPOINT, state, &folder.checkpoint())?;
+    container::save(CHECKPOINT, state, &folder.checkpoint())?;
     let last = state.policy_file(&state.theta, &state.normalizer, state.iterations_done);
-    checkpoint::write_atomic(
+    container::write_atomic(
         &folder.file("policy.json"),
         last.to_json_string()?.as_bytes(),
     )?;
     if let Some(b) = &state.best {
         let best = state.policy_file(&b.theta, &b.normalizer, b.iteration);
-        checkpoint::write_atomic(&folder.file("best.json"), best.to_json_string()?.as_bytes())?;
+        container::write_atomic(&folder.file("best.json"), best.to_json_string()?.as_bytes())?;
     }
-    checkpoint::write_atomic(
+    container::write_atomic(
         &folder.file("curve.csv"),
         curve_csv(&state.curve).as_bytes(),
     )?;
@@ -439,9 +440,9 @@ pub fn run(
                 })
                 .collect();
             let stats: UpdateStats =
-                ars::update(&state.plan.ars, &mut state.theta, &noise, &returns);
+                search::update(&state.plan.ars, &mut state.theta, &noise, &returns);
             let batch: Vec<Normalizer> = explored.iter().map(|o| o.observations.clone()).collect();
-            ars::merge_observations(&mut state.normalizer, &batch);
+            search::merge_observations(&mut state.normalizer, &batch);
             row.mean_return_per_step = stats.mean_return;
             row.max_return_per_step = stats.max_return;
             state.iterations_done += 1;

@@ -6,7 +6,7 @@
 use crate::eval::{EvalError, EvalReport, EvalSummary, Experiment, PUSH_TIME_S};
 use crate::plot::{self, ReferenceLine, Series, SortedOptions, SortedSeries};
 use crate::table::{self, SurvivalTable};
-use crate::train::CurveRow;
+use ars::train::CurveRow;
 use std::path::Path;
 
 fn plot_err(e: plot::PlotError) -> EvalError {

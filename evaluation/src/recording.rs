@@ -19,13 +19,13 @@
 //! The conversion is plain data ([`quadsim_viewer::model`]) and always built; writing the
 //! `.rrd` file needs the `rerun` cargo feature.
 
-use crate::trace::{self, ReplayError, Trace};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use policy_runtime::ControllerError;
 use quadsim_viewer::{
     GeometryRole, LinkGeometry, LinkShape, Pose, RecordingInfo, RobotLink, RobotModel, StepFrame,
     TerrainMesh, NUM_FEET,
 };
+use rollouts::trace::{self, ReplayError, Trace};
 use shared_types::episode::SimEndpoint;
 use shared_types::robot::{RobotDescription, Shape};
 use shared_types::sample::SensorSample;
@@ -482,9 +482,9 @@ pub fn write(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rollout::run_episode;
-    use crate::trace::{TraceHeader, TraceStep};
     use policy_runtime::PolicyFile;
+    use rollouts::rollout::run_episode;
+    use rollouts::trace::{TraceHeader, TraceStep};
     use shared_types::config::SimConfig;
     use shared_types::episode::EpisodeSpec;
     use shared_types::observation::ObservationSpace;

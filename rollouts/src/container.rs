@@ -1,5 +1,5 @@
 //! Files that must never be half-written: atomic writes, and the checksummed bincode container
-//! used for training checkpoints (and episode traces).
+//! of episode traces ([`crate::trace::TRACE`]) and training checkpoints (the ARS crate's kind).
 //!
 //! Container layout, all little-endian:
 //! `magic (8 bytes) | format version u32 | payload length u64 | FNV-1a 64 of payload u64 |
@@ -111,14 +111,6 @@ pub struct Kind {
     /// Largest file read (a device or a runaway file fails fast instead of filling memory).
     pub max_bytes: u64,
 }
-
-/// Training checkpoints.
-pub const CHECKPOINT: Kind = Kind {
-    magic: *b"QSIMCKPT",
-    version: 2,
-    name: "checkpoint",
-    max_bytes: 256 << 20,
-};
 
 /// Writes `bytes` to `path` atomically: a uniquely named temporary file in the same folder
 /// (`tempfile`: two writers of one path never share it), fsync, rename over the target, fsync
@@ -245,62 +237,6 @@ pub fn decode<T: DeserializeOwned>(
     Ok(value)
 }
 
-/// The leaves where two JSON values differ, as `path: checkpoint A, now B` (at most 8, then a
-/// count), for messages that must name the setting and both values.
-pub fn differences(old: &serde_json::Value, new: &serde_json::Value) -> Vec<String> {
-    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
-        use serde_json::Value;
-        match (a, b) {
-            (Value::Object(x), Value::Object(y)) => {
-                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
-                keys.sort();
-                keys.dedup();
-                for k in keys {
-                    let p = if path.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{path}.{k}")
-                    };
-                    walk(
-                        &p,
-                        x.get(k).unwrap_or(&Value::Null),
-                        y.get(k).unwrap_or(&Value::Null),
-                        out,
-                    );
-                }
-            }
-            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
-                for (i, (u, v)) in x.iter().zip(y).enumerate() {
-                    walk(&format!("{path}[{i}]"), u, v, out);
-                }
-            }
-            _ if a != b => {
-                let name = if path.is_empty() { "value" } else { path };
-                out.push(format!("{name}: checkpoint {a}, now {b}"));
-            }
-            _ => {}
-        }
-    }
-    let mut out = Vec::new();
-    walk("", old, new, &mut out);
-    if out.len() > 8 {
-        let more = out.len() - 8;
-        out.truncate(8);
-        out.push(format!("and {more} more"));
-    }
-    out
-}
-
-/// Pushes `name: <differences>` onto `what` when `old` and `new` differ (see
-/// [`differences`]).
-pub fn name_differences<T: Serialize>(what: &mut Vec<String>, name: &str, old: &T, new: &T) {
-    let json = |v: &T| serde_json::to_value(v).unwrap_or(serde_json::Value::Null);
-    let d = differences(&json(old), &json(new));
-    if !d.is_empty() {
-        what.push(format!("{name}: {}", d.join("; ")));
-    }
-}
-
 /// Writes a container file atomically.
 pub fn save<T: Serialize>(kind: Kind, value: &T, path: &Path) -> Result<(), ContainerError> {
     write_atomic(path, &encode(kind, value, path)?)
@@ -323,6 +259,14 @@ pub fn load<T: DeserializeOwned>(kind: Kind, path: &Path) -> Result<T, Container
 mod tests {
     use super::*;
 
+    /// A kind for the tests alone.
+    const TEST: Kind = Kind {
+        magic: *b"QSIMTEST",
+        version: 2,
+        name: "test",
+        max_bytes: 1 << 20,
+    };
+
     fn tmp(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("quadsim-ckpt-{name}-{}", std::process::id()));
         let _ = std::fs::create_dir_all(&d);
@@ -333,77 +277,44 @@ mod tests {
     fn round_trip_and_every_corruption_is_named() {
         let p = tmp("rt");
         let v: (u64, Vec<f64>) = (7, vec![1.5, -0.0, 3.25]);
-        save(CHECKPOINT, &v, &p).unwrap();
-        let back: (u64, Vec<f64>) = load(CHECKPOINT, &p).unwrap();
+        save(TEST, &v, &p).unwrap();
+        let back: (u64, Vec<f64>) = load(TEST, &p).unwrap();
         assert_eq!(back.1[1].to_bits(), (-0.0f64).to_bits());
         assert_eq!(back, v);
 
         let bytes = std::fs::read(&p).unwrap();
-        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, &bytes[..bytes.len() - 3], &p).unwrap_err();
+        let e = decode::<(u64, Vec<f64>)>(TEST, &bytes[..bytes.len() - 3], &p).unwrap_err();
         assert!(matches!(e, ContainerError::Truncated { .. }), "{e}");
         let mut flipped = bytes.clone();
         let last = flipped.len() - 1;
         flipped[last] ^= 0x01;
-        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, &flipped, &p).unwrap_err();
+        let e = decode::<(u64, Vec<f64>)>(TEST, &flipped, &p).unwrap_err();
         assert!(matches!(e, ContainerError::Checksum { .. }), "{e}");
         let mut longer = bytes.clone();
         longer.push(0xaa);
-        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, &longer, &p).unwrap_err();
+        let e = decode::<(u64, Vec<f64>)>(TEST, &longer, &p).unwrap_err();
         assert!(
             matches!(e, ContainerError::Trailing { extra: 1, .. }),
             "{e}"
         );
         for short in [&b""[..], &bytes[..4]] {
-            let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, short, &p).unwrap_err();
+            let e = decode::<(u64, Vec<f64>)>(TEST, short, &p).unwrap_err();
             assert!(matches!(e, ContainerError::Truncated { .. }), "{e}");
         }
-        let e = decode::<(u64, Vec<f64>)>(CHECKPOINT, b"{\"json\": true}", &p).unwrap_err();
+        let e = decode::<(u64, Vec<f64>)>(TEST, b"{\"json\": true}", &p).unwrap_err();
         assert!(matches!(e, ContainerError::Foreign { .. }), "{e}");
         assert!(e.to_string().contains("x.bin"));
         let _ = std::fs::remove_dir_all(p.parent().unwrap());
-    }
-
-    #[test]
-    fn differences_name_each_leaf_with_both_values() {
-        use serde_json::json;
-        let d = |a, b| differences(&a, &b);
-        assert_eq!(
-            d(
-                json!({"ars": {"seed": 1, "noise": 0.03}, "obs": "imu"}),
-                json!({"ars": {"seed": 2, "noise": 0.03}, "obs": "imu"})
-            ),
-            ["ars.seed: checkpoint 1, now 2"]
-        );
-        assert_eq!(
-            d(json!({"q": [1, 2, 3]}), json!({"q": [1, 5, 3]})),
-            ["q[1]: checkpoint 2, now 5"]
-        );
-        // Arrays of other lengths differ as a whole; a missing key is null.
-        assert_eq!(
-            d(json!({"q": [1]}), json!({"q": [1, 2]})),
-            ["q: checkpoint [1], now [1,2]"]
-        );
-        assert_eq!(d(json!({"a": 1}), json!({})), ["a: checkpoint 1, now null"]);
-        assert_eq!(d(json!(1), json!(2)), ["value: checkpoint 1, now 2"]);
-        assert!(d(json!({"a": [1, {"b": 2}]}), json!({"a": [1, {"b": 2}]})).is_empty());
-        // At most 8, then a count.
-        let many = |n: u64, v: u64| {
-            serde_json::Value::Object((0..n).map(|i| (format!("k{i}"), json!(v))).collect())
-        };
-        assert_eq!(d(many(8, 0), many(8, 1)).len(), 8);
-        let ten = d(many(10, 0), many(10, 1));
-        assert_eq!(ten.len(), 9);
-        assert_eq!(ten[8], "and 2 more");
     }
 
     /// Every length at a boundary of the header, and a short file of another kind.
     #[test]
     fn cut_files_are_truncated_at_every_boundary_and_short_foreign_ones_foreign() {
         let p = tmp("cut");
-        let bytes = encode(CHECKPOINT, &(7u64, vec![1.5f64]), &p).unwrap();
+        let bytes = encode(TEST, &(7u64, vec![1.5f64]), &p).unwrap();
         let full = bytes.len() as u64;
         let header = HEADER_LEN as u64;
-        let decode_err = |b: &[u8]| decode::<(u64, Vec<f64>)>(CHECKPOINT, b, &p).unwrap_err();
+        let decode_err = |b: &[u8]| decode::<(u64, Vec<f64>)>(TEST, b, &p).unwrap_err();
         let truncated = |b: &[u8]| match decode_err(b) {
             ContainerError::Truncated { got, want, .. } => (got, want),
             e => panic!("{} bytes: {e}", b.len()),

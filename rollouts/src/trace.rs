@@ -1,12 +1,12 @@
 //! Episode traces: every step's sample and joint targets, with the inputs that reproduce them.
 //!
-//! A trace file is a checksummed container (see [`crate::checkpoint`]) of kind `trace`: format
+//! A trace file is a checksummed container (see [`ars::checkpoint`]) of kind `trace`: format
 //! version and payload hash in the container header, and in the payload a [`TraceHeader`] with
 //! the episode's inputs (the policy file itself, its hash, scenario, seed, config, robot) and
 //! the final state hash. [`replay`] re-runs the episode from the header alone and compares every
 //! step and the final hash bit for bit.
 
-use crate::checkpoint::{self, ContainerError, Kind};
+use crate::container::{self, ContainerError, Kind};
 use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
 use policy_runtime::{Controller, PolicyFile};
 use serde::{Deserialize, Serialize};
@@ -193,7 +193,7 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
 }
 
 /// Whether two samples are the same bits (what a bit-identical replay compares).
-pub(crate) fn bits_equal(a: &SensorSample, b: &SensorSample) -> bool {
+pub fn bits_equal(a: &SensorSample, b: &SensorSample) -> bool {
     // Compare through the serialized bits: every f64 by its bit pattern, so -0.0 ≠ 0.0 and
     // NaN == NaN, as a bit-identical replay means.
     let enc = |s: &SensorSample| {
@@ -204,12 +204,12 @@ pub(crate) fn bits_equal(a: &SensorSample, b: &SensorSample) -> bool {
 
 /// Saves a trace atomically.
 pub fn save(trace: &Trace, path: &Path) -> Result<(), ContainerError> {
-    checkpoint::save(TRACE, trace, path)
+    container::save(TRACE, trace, path)
 }
 
 /// Loads a trace, refusing a truncated, altered or foreign file.
 pub fn load(path: &Path) -> Result<Trace, ContainerError> {
-    checkpoint::load(TRACE, path)
+    container::load(TRACE, path)
 }
 
 /// The trace as CSV: one row per step with time, IMU, joint angles, targets, GRFs, contacts,

@@ -8,21 +8,22 @@
 //! 4. θ ← θ + α / (b σ_R) Σ_k (r_k+ − r_k−) δ_k (α = `step_size`);
 //! 5. merge every rollout's observation statistics into N, in (direction, sign) order.
 //!
-//! Every random draw is keyed by `(base seed, iteration, direction)` (see [`crate::ars`]'s
+//! Every random draw is keyed by `(base seed, iteration, direction)` (see [`crate::search`]'s
 //! seed functions): which worker ran a rollout, when it finished, or whether the run was resumed
 //! in between changes nothing. The two rollouts of a direction share their episode seed — the
 //! same terrain and dynamics — so that r_k+ − r_k− measures the policy, not the ground.
 
-use crate::rollout::EpisodeResult;
 use policy_runtime::{Normalizer, NUM_ACTIONS};
 use rand::RngExt;
+use rollouts::rollout::EpisodeResult;
 use serde::{Deserialize, Serialize};
 use shared_types::observation::ObservationSpace;
 use shared_types::scenario::Terrain;
 use shared_types::seed::{self, Stream};
 
 /// How a training rollout that fell is scored.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum FallScoring {
     /// The paper's: the reward sum divided by the steps the episode ran, whether it fell or
@@ -274,11 +275,11 @@ pub fn merge_observations(running: &mut Normalizer, batch: &[Normalizer]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rollout::EpisodeEnd;
+    use rollouts::rollout::EpisodeEnd;
 
     /// `steps` steps, fell or not, at `return_per_step`, the last step scoring `last_reward`.
     fn result(steps: u64, fallen: bool, return_per_step: f64, last_reward: f64) -> EpisodeResult {
-        crate::test_support::result(0.0, steps, fallen, return_per_step, last_reward)
+        rollouts::fixtures::result(0.0, steps, fallen, return_per_step, last_reward)
     }
 
     #[test]

@@ -2,14 +2,14 @@
 //! the three policies trained (Fig. 4), every evaluation on each (Tables III–IV, Figs. 5–9) —
 //! and a `report.md` that puts our numbers beside the paper's.
 
-use crate::ars::ArsConfig;
-use crate::backend::BackendFactory;
 use crate::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary, Experiment};
-use crate::pool::{ControllerSetup, PoolError};
 use crate::report;
 use crate::table::{self, SurvivalTable};
-use crate::train::{self, TrainPlan};
+use ars::search::ArsConfig;
+use ars::train::{self, TrainPlan};
 use policy_runtime::PolicyFile;
+use rollouts::backend::BackendFactory;
+use rollouts::pool::{ControllerSetup, PoolError};
 use shared_types::config::{ForwardTerm, RateAxes, SimConfig};
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
@@ -115,7 +115,7 @@ pub enum ReproduceError {
     Sim(#[from] sim_server::sim::CreateError),
     /// A training failed.
     #[error(transparent)]
-    Train(#[from] crate::train::TrainError),
+    Train(#[from] ars::train::TrainError),
     /// A rollout backend failed.
     #[error(transparent)]
     Pool(#[from] PoolError),
@@ -130,7 +130,7 @@ pub enum ReproduceError {
     Policy(#[from] policy_runtime::PolicyFileError),
     /// A file could not be written atomically.
     #[error(transparent)]
-    File(#[from] crate::checkpoint::ContainerError),
+    File(#[from] rollouts::container::ContainerError),
 }
 
 /// Everything a reproduction needs.
@@ -452,7 +452,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
         .and_then(|v| v["wall_s"].as_f64())
         .unwrap_or(0.0);
     let wall_s = before + started.elapsed().as_secs_f64();
-    crate::checkpoint::write_atomic(
+    rollouts::container::write_atomic(
         &wall_file,
         serde_json::json!({ "wall_s": wall_s })
             .to_string()
@@ -466,7 +466,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
         total_steps as f64 / wall_s.max(1e-9)
     );
     let path = out.join("report.md");
-    crate::checkpoint::write_atomic(&path, md.as_bytes())?;
+    rollouts::container::write_atomic(&path, md.as_bytes())?;
     Ok(path)
 }
 
