@@ -4,14 +4,14 @@
 //! sim writes it straight into shared memory and the controller reads it in place.
 
 use bytemuck::{Pod, Zeroable};
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 /// The IMU of paper §IV: roll and pitch from the base orientation, angular velocity in the base
 /// frame and its finite difference over one control step.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[repr(C)]
 pub struct Imu {
     /// Roll about the base x axis (rad).
@@ -29,9 +29,8 @@ pub struct Imu {
 }
 
 /// What the simulator knows and a real robot would not; for rewards, logs and cross-checks.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[repr(C)]
 pub struct GroundTruth {
     /// Per-leg force of the ground on the foot from the narrow phase's contact impulses, in the
@@ -50,9 +49,8 @@ pub struct GroundTruth {
 }
 
 /// One control step's sensor sample.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[repr(C)]
 pub struct SensorSample {
     /// Control steps taken since reset (0 right after reset).

@@ -23,6 +23,7 @@
 //! [`ControlResponse::validate`] refuse bad samples with a [`SampleError`].
 
 use bytemuck::{Pod, Zeroable};
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
@@ -192,7 +193,8 @@ impl Done {
 }
 
 /// One control step's observation, published by the sim after it stepped (or reset).
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[type_name("quadsim::ObservationSample")]
 #[repr(C)]
 pub struct ObservationSample {
@@ -265,7 +267,8 @@ pub struct Observed {
 }
 
 /// The joint position targets that answer one observation.
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[type_name("quadsim::ActionSample")]
 #[repr(C)]
 pub struct ActionSample {
@@ -454,7 +457,8 @@ pub mod scenario_flag {
 /// A [`Scenario`] as plain data. `From<&Scenario>` and `TryFrom<&ScenarioWire>` are lossless
 /// inverses: every `f64` is carried bit for bit, and fields that the tag or flags leave unused
 /// must be zero (bit pattern) so that no wire value maps to the same scenario as another.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[type_name("quadsim::ScenarioWire")]
 #[repr(C)]
 pub struct ScenarioWire {
@@ -626,7 +630,8 @@ impl ControlKind {
 }
 
 /// A control request, policy side → sim (iceoryx2 request-response).
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[type_name("quadsim::ControlRequest")]
 #[repr(C)]
 pub struct ControlRequest {
@@ -766,7 +771,8 @@ impl ControlErrorCode {
 }
 
 /// The statistics of one episode, as the sim counted them.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[type_name("quadsim::EpisodeStatsWire")]
 #[repr(C)]
 pub struct EpisodeStatsWire {
@@ -801,7 +807,8 @@ pub struct EpisodeStatsWire {
 }
 
 /// The answer to a [`ControlRequest`], sim → policy side.
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
 #[type_name("quadsim::ControlResponse")]
 #[repr(C)]
 pub struct ControlResponse {
