@@ -83,9 +83,10 @@ impl Experiment {
         }
     }
 
-    /// Default step limit: the paper's 50 000 for survival/adapt; 6 000 (60 s) for the 3 m slope
-    /// course, which an episode that has not finished by then will not finish; 1 000 (10 s) for
-    /// flat and 800 (8 s, impact at 3 s) for push.
+    /// Default step limit (seconds at the default `control_dt_s`, 0.01 s): the paper's 50 000
+    /// for survival/adapt; 6 000 (60 s) for the 3 m slope course, which an episode that has
+    /// not finished by then will not finish; 1 000 (10 s) for flat and 800 (8 s, impact at
+    /// 3.1 s) for push.
     pub fn default_max_steps(self) -> u64 {
         match self {
             Experiment::Survival | Experiment::Adapt => 50_000,
@@ -209,6 +210,8 @@ pub struct EvalPlan {
     pub policy_hash: String,
     /// FNV-1a of the sim config's JSON.
     pub config_hash: String,
+    /// The sim config's control period (s): one attitude sample per control step.
+    pub control_dt_s: f64,
 }
 
 /// Attitude figures of one episode (degrees: a report's unit).
@@ -278,6 +281,9 @@ pub enum EvalError {
         /// What is wrong.
         message: String,
     },
+    /// A plan that does not fit its inputs.
+    #[error("evaluation plan: {0}")]
+    Plan(String),
     /// Shards that do not belong together.
     #[error("{file}: {message}")]
     Merge {
@@ -337,6 +343,12 @@ pub fn run(
     finished: &(dyn Fn(usize) + Sync),
 ) -> Result<EvalReport, EvalError> {
     let plan = &inputs.plan;
+    if plan.control_dt_s.to_bits() != inputs.sim.control_dt_s.to_bits() {
+        return Err(EvalError::Plan(format!(
+            "the plan's control period {} s is not the sim config's {} s",
+            plan.control_dt_s, inputs.sim.control_dt_s
+        )));
+    }
     let policy = inputs
         .policy
         .to_policy("policy")
@@ -396,7 +408,8 @@ pub fn run(
             index: i,
             spec: task.spec,
             result: o.result,
-            attitude: attitude.then(|| attitude_metrics(plan.experiment, &series, task.spec)),
+            attitude: attitude
+                .then(|| attitude_metrics(plan.experiment, &series, task.spec, plan.control_dt_s)),
             attitude_series_deg: if attitude { series } else { Vec::new() },
             trace_file,
         });
@@ -407,15 +420,28 @@ pub fn run(
     })
 }
 
-/// RMS, peaks and (push) recovery of an attitude series (degrees).
+/// The stretch before a push's impact whose attitude peak sets the recovery band (s).
+pub const PRE_IMPACT_WINDOW_S: f64 = 1.0;
+
+/// How long roll and pitch must stay inside the band to count as recovered (s).
+pub const RECOVERY_HOLD_S: f64 = 0.5;
+
+/// Control steps in `duration_s` at `control_dt_s`, to the nearest step.
+pub fn steps_in(duration_s: f64, control_dt_s: f64) -> usize {
+    (duration_s / control_dt_s).round() as usize
+}
+
+/// RMS, peaks and (push) recovery of an attitude series (degrees), one sample per control
+/// step of `control_dt_s` seconds.
 pub fn attitude_metrics(
     experiment: Experiment,
     series_deg: &[[f64; 2]],
     spec: EpisodeSpec,
+    control_dt_s: f64,
 ) -> AttitudeMetrics {
     let n = series_deg.len().max(1) as f64;
     let rms = |k: usize| (series_deg.iter().map(|a| a[k] * a[k]).sum::<f64>() / n).sqrt();
-    let dt = 0.01;
+    let dt = control_dt_s;
     let mut m = AttitudeMetrics {
         roll_rms_deg: rms(0),
         pitch_rms_deg: rms(1),
@@ -427,13 +453,13 @@ pub fn attitude_metrics(
     if experiment == Experiment::Push {
         if let Some(ball) = spec.scenario.ball {
             // Step index of the impact: release plus flight time.
-            let impact = ((ball.time_s + ball.distance_m / ball.speed_m_s) / dt).round() as usize;
+            let impact = steps_in(ball.impact_time_s(), dt);
             if series_deg.len() <= impact {
                 // Nothing after the impact to measure: say so rather than report 0° peaks.
                 m.ended_before_impact = true;
                 return m;
             }
-            let before = impact.saturating_sub(100)..impact;
+            let before = impact.saturating_sub(steps_in(PRE_IMPACT_WINDOW_S, dt))..impact;
             let pre_peak = series_deg[before]
                 .iter()
                 .map(|a| a[0].abs().max(a[1].abs()))
@@ -442,7 +468,7 @@ pub fn attitude_metrics(
             let after = &series_deg[impact..];
             m.roll_peak_deg = after.iter().map(|a| a[0].abs()).fold(0.0, f64::max);
             m.pitch_peak_deg = after.iter().map(|a| a[1].abs()).fold(0.0, f64::max);
-            let hold = 50;
+            let hold = steps_in(RECOVERY_HOLD_S, dt);
             m.recovery_s = (0..after.len().saturating_sub(hold))
                 .find(|&k| {
                     after[k..k + hold]
@@ -753,6 +779,11 @@ pub fn merge(dirs: &[&Path]) -> Result<EvalReport, EvalError> {
 mod tests {
     use super::*;
 
+    /// The default control period (s).
+    fn dt() -> f64 {
+        SimConfig::default().control_dt_s
+    }
+
     fn push_spec(horizon_steps: u64) -> EpisodeSpec {
         Experiment::Push.episode(0, 0, horizon_steps)
     }
@@ -817,13 +848,13 @@ mod tests {
     fn push_that_ended_before_the_impact_is_said_so() {
         // Impact at (3.0 + 0.4 / 3.5) s = step 311; a series of 250 steps never saw it.
         let series = vec![[1.0, -1.0]; 250];
-        let m = attitude_metrics(Experiment::Push, &series, push_spec(800));
+        let m = attitude_metrics(Experiment::Push, &series, push_spec(800), dt());
         assert!(m.ended_before_impact);
         assert_eq!(m.recovery_s, None);
         // A series that runs past the impact is measured from it.
         let mut series = vec![[1.0, -1.0]; 800];
         series[320] = [12.0, 0.0];
-        let m = attitude_metrics(Experiment::Push, &series, push_spec(800));
+        let m = attitude_metrics(Experiment::Push, &series, push_spec(800), dt());
         assert!(!m.ended_before_impact);
         assert_eq!(m.roll_peak_deg, 12.0);
         assert!(m.recovery_s.is_some_and(|s| s > 0.0), "{m:?}");

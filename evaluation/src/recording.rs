@@ -228,11 +228,14 @@ pub fn terrain_mesh(
 ) -> TerrainMesh {
     let model = TerrainModel::build(scenario.terrain, layout, seed);
     match (&model.terrain, &model.grid) {
-        (_, Some(g)) => {
+        (Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. }, Some(g)) => {
             grid_mesh(g, x_m, y_m).unwrap_or_else(|| TerrainMesh::incline(x_m, y_m, 0.0))
         }
-        (Terrain::Incline { slope_rad }, None) => TerrainMesh::incline(x_m, y_m, *slope_rad),
-        _ => TerrainMesh::incline(x_m, y_m, 0.0),
+        (Terrain::Incline { slope_rad }, _) => TerrainMesh::incline(x_m, y_m, *slope_rad),
+        // `build` gives every heightfield terrain its grid.
+        (Terrain::Flat | Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. }, _) => {
+            TerrainMesh::incline(x_m, y_m, 0.0)
+        }
     }
 }
 

@@ -3,7 +3,7 @@
 //! Every figure function takes a list of `(label, data)` so that one evaluation run draws one
 //! series and a reproduction draws the paper's three policies on one chart.
 
-use crate::eval::{EvalError, EvalReport, EvalSummary, Experiment, PUSH_TIME_S};
+use crate::eval::{EvalError, EvalReport, EvalSummary, Experiment, PRE_IMPACT_WINDOW_S};
 use crate::plot::{self, ReferenceLine, Series, SortedOptions, SortedSeries};
 use crate::table::{self, SurvivalTable};
 use ars::train::CurveRow;
@@ -195,10 +195,14 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                     .map(|e| e.attitude_series_deg.clone())
                     .unwrap_or_default()
             };
-            let t0 = if exp == Experiment::Push {
-                PUSH_TIME_S - 1.0
-            } else {
-                0.0
+            // The push's figure starts a second before the release; its title names the impact.
+            let ball = runs
+                .first()
+                .and_then(|(_, r)| r.records.first())
+                .and_then(|e| e.spec.scenario.ball);
+            let t0 = match (exp, ball) {
+                (Experiment::Push, Some(b)) => b.time_s - PRE_IMPACT_WINDOW_S,
+                _ => 0.0,
             };
             for (axis, label) in [(0usize, "roll"), (1, "pitch")] {
                 let series: Vec<Series> = runs
@@ -207,19 +211,19 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                         let pts = window(r)
                             .iter()
                             .enumerate()
-                            .map(|(k, a)| ((k + 1) as f64 * 0.01, a[axis]))
+                            .map(|(k, a)| ((k + 1) as f64 * r.plan.control_dt_s, a[axis]))
                             .filter(|(t, _)| *t >= t0)
                             .collect();
                         Series::new(*l, pts)
                     })
                     .collect();
-                let title = if exp == Experiment::Push {
-                    format!(
+                let title = match (exp, ball) {
+                    (Experiment::Push, Some(b)) => format!(
                         "push: {label} around the ball impact at {:.2} s",
-                        PUSH_TIME_S + 0.4 / 3.5
-                    )
-                } else {
-                    format!("flat ground: {label} while walking")
+                        b.impact_time_s()
+                    ),
+                    (Experiment::Push, None) => format!("push: {label} (no ball in the episode)"),
+                    _ => format!("flat ground: {label} while walking"),
                 };
                 plot::line_chart(
                     dir,

@@ -393,6 +393,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
                     policy_json.as_bytes(),
                 )),
                 config_hash: eval::config_hash(&inp.sim),
+                control_dt_s: inp.sim.control_dt_s,
             };
             let dir = out.join("eval").join(exp.name()).join(name);
             if let Ok(done) = eval::read(&dir) {

@@ -2,6 +2,7 @@
 
 use crate::eval::{EpisodeRecord, EvalPlan, EvalReport, Experiment};
 use rollouts::fixtures::result;
+use shared_types::config::SimConfig;
 
 /// Episode `index` of `exp` (limit `max_steps`) with the given outcome.
 pub fn record(
@@ -32,6 +33,7 @@ pub fn report(exp: Experiment, max_steps: u64, records: Vec<EpisodeRecord>) -> E
             seed: 7,
             policy_hash: "00ff".into(),
             config_hash: "abcd".into(),
+            control_dt_s: SimConfig::default().control_dt_s,
         },
         records,
     }

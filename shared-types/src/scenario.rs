@@ -52,6 +52,14 @@ pub struct BallLaunch {
     pub aim_height_m: f64,
 }
 
+impl BallLaunch {
+    /// Sim time at which the ball reaches the base (s): release plus the flight over
+    /// `distance_m` at `speed_m_s`.
+    pub fn impact_time_s(&self) -> f64 {
+        self.time_s + self.distance_m / self.speed_m_s
+    }
+}
+
 impl Default for BallLaunch {
     fn default() -> Self {
         Self {
@@ -118,11 +126,20 @@ impl Scenario {
     }
 }
 
+/// Every spelling [`Terrain`]'s `FromStr` accepts: the one list that error messages and the
+/// binaries' help texts print.
+pub const TERRAIN_SPELLINGS: &str = "flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M or incline:DEG";
+
+impl Terrain {
+    /// A `--terrain` help text: `what`, then the spellings and their units.
+    pub fn help(what: &str) -> String {
+        format!("{what}: {TERRAIN_SPELLINGS} (heights in metres, the incline in degrees)")
+    }
+}
+
 /// A terrain spec on the command line could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error(
-    "terrain '{spec}': {reason} (expected flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M or incline:DEG)"
-)]
+#[error("terrain '{spec}': {reason} (expected {})", TERRAIN_SPELLINGS)]
 pub struct TerrainParseError {
     /// What was given.
     pub spec: String,

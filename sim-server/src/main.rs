@@ -77,9 +77,11 @@ enum Command {
         /// lockstep: step when the step's action arrives (deterministic); realtime: wall clock.
         #[arg(long, value_enum, default_value = "lockstep")]
         mode: sim_server::serve::Pacing,
-        /// Realtime control rate (Hz).
-        #[arg(long, default_value_t = 100.0)]
-        rate_hz: f64,
+        /// Realtime control rate (Hz). Default: one step per the config's `control_dt_s`
+        /// (100 Hz by default), so sim time keeps pace with the wall clock; another rate runs
+        /// the sim faster or slower than real time.
+        #[arg(long)]
+        rate_hz: Option<f64>,
         /// Lockstep: seconds without an action before the peer counts as lost.
         #[arg(long, default_value_t = 5.0)]
         peer_timeout_s: f64,
@@ -93,8 +95,13 @@ enum Command {
         /// policy side (e.g. `policy-runtime run`) is attached, then exit.
         #[arg(long)]
         episodes: Option<u64>,
-        /// Self-driving: terrain of the episodes (flat, slope, rough:HEIGHT_M, incline:DEG).
-        #[arg(long, default_value = "flat", requires = "episodes")]
+        // The help text lists the spellings from `shared_types::scenario::TERRAIN_SPELLINGS`.
+        #[arg(
+            long,
+            default_value = "flat",
+            requires = "episodes",
+            help = Terrain::help("Self-driving: terrain of the episodes")
+        )]
         terrain: Terrain,
         /// Self-driving: seed of the first episode; episode i uses SEED + i.
         #[arg(long, default_value_t = 0, requires = "episodes")]
@@ -125,8 +132,8 @@ enum Command {
         /// Control steps.
         #[arg(long, default_value_t = 2000)]
         steps: u64,
-        /// flat, slope, rough:HEIGHT_M or incline:DEG.
-        #[arg(long, default_value = "flat")]
+        // The help text lists the spellings from `shared_types::scenario::TERRAIN_SPELLINGS`.
+        #[arg(long, default_value = "flat", help = Terrain::help("Terrain"))]
         terrain: Terrain,
         /// Print one JSON object.
         #[arg(long)]
@@ -400,10 +407,12 @@ fn main() -> Result<()> {
             steps,
             attach_timeout_s,
         } => {
-            anyhow::ensure!(
-                rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 10_000.0,
-                "--rate-hz {rate_hz}: must be in (0, 10000]"
-            );
+            if let Some(rate_hz) = rate_hz {
+                anyhow::ensure!(
+                    rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 10_000.0,
+                    "--rate-hz {rate_hz}: must be in (0, 10000]"
+                );
+            }
             anyhow::ensure!(
                 peer_timeout_s.is_finite() && peer_timeout_s > 0.0,
                 "--peer-timeout-s {peer_timeout_s}: must be > 0"
@@ -419,6 +428,7 @@ fn main() -> Result<()> {
             quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
             quadsim_ipc::quiet_logging();
             let mut sim = load(&cli.common)?;
+            let rate_hz = rate_hz.unwrap_or(1.0 / sim.config().control_dt_s);
             let opts = sim_server::serve::ServeOptions {
                 instance: instance.clone(),
                 pacing: mode,

@@ -517,7 +517,9 @@ fn build_world(
         Terrain::Incline { slope_rad } => {
             UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -slope_rad)
         }
-        _ => UnitQuaternion::identity(),
+        Terrain::Flat | Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. } => {
+            UnitQuaternion::identity()
+        }
     };
     let lowest_foot_f_base = kin
         .legs

@@ -138,8 +138,14 @@ impl TerrainModel {
     pub fn height_at(&self, x: f64, y: f64) -> f64 {
         match (&self.terrain, &self.grid) {
             (Terrain::Incline { slope_rad }, _) => x * slope_rad.tan(),
-            (_, Some(g)) => g.height_at(x, y),
-            _ => 0.0,
+            (Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. }, Some(g)) => {
+                g.height_at(x, y)
+            }
+            // `build` gives every heightfield terrain its grid.
+            (
+                Terrain::Flat | Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. },
+                _,
+            ) => 0.0,
         }
     }
 
@@ -154,14 +160,20 @@ impl TerrainModel {
                     Vector::new(-s, 0.0, c).normalize(),
                 ))]
             }
-            (_, Some(g)) => vec![
+            (Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. }, Some(g)) => vec![
                 g.collider(),
                 ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
                     .position(Pose::from_translation(Vector::new(0.0, 0.0, -0.002))),
             ],
-            _ => vec![ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(
-                Vector::Z,
-            ))],
+            // `build` gives every heightfield terrain its grid.
+            (
+                Terrain::Flat | Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. },
+                _,
+            ) => {
+                vec![ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(
+                    Vector::Z,
+                ))]
+            }
         }
     }
 }

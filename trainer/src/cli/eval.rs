@@ -141,6 +141,7 @@ pub fn run(
         seed: args.seed,
         policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(policy_json.as_bytes())),
         config_hash: eval::config_hash(&cfg),
+        control_dt_s: cfg.control_dt_s,
     };
     let robot_urdf = common.robot_urdf_text()?;
     let trace_dir = if args.trace {

@@ -29,11 +29,11 @@ pub struct RolloutArgs {
     /// Episode seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Control steps (100 per second).
+    /// Control steps, one per the config's `control_dt_s` (0.01 s by default).
     #[arg(long, default_value_t = 1000)]
     pub steps: u64,
-    /// flat, slope, rough:HEIGHT_M or incline:DEG.
-    #[arg(long, default_value = "flat")]
+    // The help text lists the spellings from `shared_types::scenario::TERRAIN_SPELLINGS`.
+    #[arg(long, default_value = "flat", help = Terrain::help("Terrain"))]
     pub terrain: Terrain,
     /// inproc: sim and controller here; ipc: a sim-server process, the controller here;
     /// runtime: a sim-server and a policy-runtime process. All three give the same hash.

@@ -29,8 +29,8 @@ pub struct TrainArgs {
     /// Base seed: the run's result depends on it and the settings, not on --workers.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Control steps per training episode (paper: 5000 = 50 s; the default 2000 keeps the
-    /// README's main job near 2 minutes on 2 cores).
+    /// Control steps per training episode (paper: 5000, 50 s at the default `control_dt_s`;
+    /// the default 2000 keeps the README's main job near 2 minutes on 2 cores).
     #[arg(long, default_value_t = 2000)]
     pub episode_steps: u64,
     /// Perturbation directions per iteration (paper: 16).
@@ -45,9 +45,8 @@ pub struct TrainArgs {
     /// Exploration noise ν (paper: 0.05).
     #[arg(long, default_value_t = 0.05)]
     pub noise: f64,
-    /// Training terrain: rough:HEIGHT_M (the paper's 0.104 m heightfield), blocks:HEIGHT_M
-    /// (ref. [9]'s), flat, slope or incline:DEG.
-    #[arg(long, default_value = "rough:0.104")]
+    // rough:0.104 is the paper's heightfield, blocks:HEIGHT_M ref. [9]'s.
+    #[arg(long, default_value = "rough:0.104", help = Terrain::help("Training terrain"))]
     pub terrain: Terrain,
     /// Evaluation episodes per iteration, on fixed seeds; the curve and the best iteration
     /// use their mean.
