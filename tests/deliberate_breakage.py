@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Deliberate breakage (issue 16, b1-b4): for each, apply one bug, run the tests that should
+"""Deliberate breakage (the review's b1-b4): for each, apply one bug, run the tests that should
 catch it (and one that should not care), print PASSED/FAILED, restore the file.
 Usage: tests/deliberate_breakage.py [b1 b2 b3 b4]   (from a clean tree; about 3 minutes)."""
 import subprocess, sys, os

@@ -25,7 +25,7 @@ pub enum GrfMode {
 #[serde(rename_all = "kebab-case")]
 pub enum JointLayout {
     /// One multibody rooted at the base, 18 dofs (6 free + 12 revolute). Exact chains; the
-    /// dense 18×18 mass matrix is most of the step's cost. The default until issue 10; with
+    /// dense 18×18 mass matrix is most of the step's cost. The default of the v1 physics; with
     /// [`SolverConfig::v1`] it is the old default physics (`configs/v1-single-multibody.json`).
     SingleMultibody,
     /// The base is a plain rigid body; each leg is its own multibody rooted at the hip link
@@ -82,7 +82,7 @@ impl Default for SolverConfig {
 }
 
 impl SolverConfig {
-    /// The solver settings before issue 10: 4 substeps, layout-dependent PGS iterations, 1
+    /// The v1 physics' solver settings: 4 substeps, layout-dependent PGS iterations, 1
     /// stabilization iteration, 300 Hz contacts, hip stiffness factor 2.
     pub fn v1() -> Self {
         Self {
@@ -278,7 +278,7 @@ pub struct SimConfig {
     /// Solver settings.
     pub solver: SolverConfig,
     /// Joint layout of the robot in rapier (default `per-leg-multibody`; `single-multibody`
-    /// with [`SolverConfig::v1`] is the physics before issue 10, see `sim_server::robot`).
+    /// with [`SolverConfig::v1`] is the v1 physics, see `sim_server::robot`).
     pub joint_layout: JointLayout,
     /// Servo settings.
     pub servo: ServoConfig,
@@ -370,7 +370,7 @@ impl ConfigError {
 }
 
 impl SimConfig {
-    /// The default physics before issue 10: one multibody, [`SolverConfig::v1`]
+    /// The v1 default physics: one multibody, [`SolverConfig::v1`]
     /// (`sim-server/configs/v1-single-multibody.json` is the same as a file).
     pub fn v1() -> Self {
         Self {

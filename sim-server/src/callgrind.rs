@@ -1,7 +1,7 @@
 //! Instructions per control step, counted by valgrind's callgrind: the noise-free figure of a
 //! step's cost on a shared machine.
 //!
-//! Method (issue 10): run the same benchmark for two step counts under callgrind and divide
+//! Method: run the same benchmark for two step counts under callgrind and divide
 //! the difference of the instruction totals by the difference of the step counts, so that
 //! process start-up, URDF parsing and world building cancel. Each terrain runs in its own child
 //! (`sim-server bench --only TERRAIN --steps N`), so flat and rough are reported apart; their

@@ -1,4 +1,4 @@
-//! The walking GRF check (issue 10): the foot-joint GRF sensor against the contact-impulse
+//! The walking GRF check: the foot-joint GRF sensor against the contact-impulse
 //! truth while the robot walks, not only while it stands (Tables I–II).
 //!
 //! The open-loop Bezier gait (θ = 0, the same controller `trainer rollout --policy zero` runs)

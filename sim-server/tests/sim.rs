@@ -356,7 +356,7 @@ fn randomized_dynamics_draw_friction_per_episode() {
     assert_eq!(f, vec![0.8; f.len()]);
 }
 
-/// The walking GRF check (issue 10): while the open-loop gait walks 1000 steps on flat ground,
+/// The walking GRF check: while the open-loop gait walks 1000 steps on flat ground,
 /// the foot-joint GRF sensor stays close to the contact truth. Measured RMS |F_joint −
 /// F_contact| (base frame): 4.84 % of the weight with the default physics, 9.26 % with the v1
 /// physics (its joint reading is the last of 4 substeps, the contact truth the whole step).

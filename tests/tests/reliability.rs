@@ -1,4 +1,4 @@
-//! Issue 11 over real processes: signals stop every binary cleanly, instances are private and
+//! Reliability over real processes: signals stop every binary cleanly, instances are private and
 //! listed, a run folder has one writer, and bad inputs are refused with what is wrong.
 //!
 //! Timing bounds are generous (the machine is shared and loaded): each states what was measured

@@ -87,7 +87,7 @@ pub fn run(
     let r = bench::run(&tasks, o.repeats, backends, &mut make)?;
     if o.json {
         let mut v = serde_json::to_value(&r)?;
-        // The keys of the IPC-only bench before issue 10, kept for scripts.
+        // The keys of the older, IPC-only bench output, kept for scripts.
         if let (Some(a), Some(b)) = (r.get(PoolVia::Ipc, 1), r.get(PoolVia::Ipc, 2)) {
             v["iteration_s_1_worker"] = a.iteration_s.median.into();
             v["iteration_s_2_workers"] = b.iteration_s.median.into();
