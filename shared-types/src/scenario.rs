@@ -31,6 +31,15 @@ pub enum Terrain {
         /// Highest terrain point above z = 0 (m).
         max_height_m: f64,
     },
+    /// Ref. [9]'s terrain as PyBullet builds it (`sim_server::terrain`): overlaid fields of
+    /// 2 × 2-vertex blocks over a 17.85 m square centred at the start, each with heights
+    /// uniform over a range of `height_m` and re-centred on that range (so within ±height_m/2
+    /// of z = 0), on a ground plane at z = 0 that hides everything below it.
+    Ref9 {
+        /// Height range of one field: ref. [9]'s perturbation range times its mesh z scale
+        /// (the paper's 0.104 m = 0.065 × 1.6) (m).
+        height_m: f64,
+    },
 }
 
 /// A ball launched at the robot's base (paper §V-D: 0.5 kg at 3.5 m/s along +y).
@@ -121,7 +130,7 @@ impl Scenario {
 /// A terrain spec on the command line could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "terrain '{spec}': {reason} (expected flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M or incline:DEG)"
+    "terrain '{spec}': {reason} (expected flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M, ref9:HEIGHT_M or incline:DEG)"
 )]
 pub struct TerrainParseError {
     /// What was given.
@@ -149,7 +158,11 @@ impl Terrain {
                     Err("angle must be below 45 degrees")
                 }
             }
-            Terrain::Rough { max_height_m } | Terrain::Blocks { max_height_m } => {
+            Terrain::Rough { max_height_m }
+            | Terrain::Blocks { max_height_m }
+            | Terrain::Ref9 {
+                height_m: max_height_m,
+            } => {
                 if max_height_m.is_finite() && (0.0..=MAX_TERRAIN_HEIGHT_M).contains(&max_height_m)
                 {
                     Ok(())
@@ -164,7 +177,8 @@ impl Terrain {
 impl std::str::FromStr for Terrain {
     type Err = TerrainParseError;
 
-    /// `flat`, `slope`, `rough:HEIGHT_M`, `blocks:HEIGHT_M` (metres) or `incline:DEG` (degrees:
+    /// `flat`, `slope`, `rough:HEIGHT_M`, `blocks:HEIGHT_M`, `ref9:HEIGHT_M` (metres) or
+    /// `incline:DEG` (degrees:
     /// the CLI's unit).
     fn from_str(spec: &str) -> Result<Self, Self::Err> {
         let err = |reason| TerrainParseError {
@@ -193,6 +207,9 @@ impl std::str::FromStr for Terrain {
             "blocks" => Terrain::Blocks {
                 max_height_m: number(arg)?,
             },
+            "ref9" => Terrain::Ref9 {
+                height_m: number(arg)?,
+            },
             "incline" => Terrain::Incline {
                 slope_rad: number(arg)?.to_radians(),
             },
@@ -211,6 +228,7 @@ impl std::fmt::Display for Terrain {
             Terrain::Slope => write!(f, "slope"),
             Terrain::Rough { max_height_m } => write!(f, "rough:{max_height_m}"),
             Terrain::Blocks { max_height_m } => write!(f, "blocks:{max_height_m}"),
+            Terrain::Ref9 { height_m } => write!(f, "ref9:{height_m}"),
             Terrain::Incline { slope_rad } => write!(f, "incline:{}", slope_rad.to_degrees()),
         }
     }
@@ -222,7 +240,7 @@ mod tests {
 
     #[test]
     fn terrain_specs_round_trip() {
-        for s in ["flat", "slope", "rough:0.104", "blocks:0.08", "incline:5"] {
+        for s in ["flat", "slope", "rough:0.104", "blocks:0.08", "ref9:0.104", "incline:5"] {
             let t: Terrain = s.parse().unwrap();
             assert_eq!(t.to_string().parse::<Terrain>().unwrap(), t);
         }
@@ -234,6 +252,12 @@ mod tests {
         );
         let e = "rough:abc".parse::<Terrain>().unwrap_err().to_string();
         assert!(e.contains("rough:abc") && e.contains("not a number"), "{e}");
+        assert_eq!(
+            "ref9:0.104".parse::<Terrain>().unwrap(),
+            Terrain::Ref9 { height_m: 0.104 }
+        );
+        let e = "ref9:0.9".parse::<Terrain>().unwrap_err().to_string();
+        assert!(e.contains("ref9:0.9") && e.contains("within"), "{e}");
         assert!("hills".parse::<Terrain>().is_err());
     }
 }

@@ -439,6 +439,8 @@ pub mod terrain_tag {
     pub const SLOPE: u32 = 3;
     /// [`crate::scenario::Terrain::Blocks`]; `terrain_param` is `max_height_m`.
     pub const BLOCKS: u32 = 4;
+    /// [`crate::scenario::Terrain::Ref9`]; `terrain_param` is `height_m`.
+    pub const REF9: u32 = 5;
 }
 
 /// Bits of [`ScenarioWire::flags`].
@@ -490,6 +492,7 @@ impl From<&Scenario> for ScenarioWire {
             Terrain::Rough { max_height_m } => (terrain_tag::ROUGH, max_height_m),
             Terrain::Slope => (terrain_tag::SLOPE, 0.0),
             Terrain::Blocks { max_height_m } => (terrain_tag::BLOCKS, max_height_m),
+            Terrain::Ref9 { height_m } => (terrain_tag::REF9, height_m),
         };
         let mut w = ScenarioWire {
             terrain,
@@ -554,6 +557,9 @@ impl TryFrom<&ScenarioWire> for Scenario {
             }
             terrain_tag::BLOCKS => Terrain::Blocks {
                 max_height_m: w.terrain_param,
+            },
+            terrain_tag::REF9 => Terrain::Ref9 {
+                height_m: w.terrain_param,
             },
             other => return Err(SampleError::UnknownTerrain(other)),
         };
@@ -951,6 +957,7 @@ mod tests {
             }),
             Scenario::on(Terrain::Slope),
             Scenario::on(Terrain::Blocks { max_height_m: 0.08 }),
+            Scenario::on(Terrain::Ref9 { height_m: 0.104 }),
             Scenario {
                 terrain: Terrain::Flat,
                 ball: Some(ball),

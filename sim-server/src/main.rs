@@ -93,7 +93,8 @@ enum Command {
         /// policy side (e.g. `policy-runtime run`) is attached, then exit.
         #[arg(long)]
         episodes: Option<u64>,
-        /// Self-driving: terrain of the episodes (flat, slope, rough:HEIGHT_M, incline:DEG).
+        /// Self-driving: terrain of the episodes (flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M,
+        /// ref9:HEIGHT_M, incline:DEG).
         #[arg(long, default_value = "flat", requires = "episodes")]
         terrain: Terrain,
         /// Self-driving: seed of the first episode; episode i uses SEED + i.
@@ -125,7 +126,7 @@ enum Command {
         /// Control steps.
         #[arg(long, default_value_t = 2000)]
         steps: u64,
-        /// flat, slope, rough:HEIGHT_M or incline:DEG.
+        /// flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M, ref9:HEIGHT_M or incline:DEG.
         #[arg(long, default_value = "flat")]
         terrain: Terrain,
         /// Print one JSON object.

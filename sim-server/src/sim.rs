@@ -529,7 +529,7 @@ fn build_world(
         })
         .fold(f64::INFINITY, f64::min);
     let clearance = -lowest_foot_f_base + DROP_GAP_M;
-    let ground_z = terrain.height_at(0.0, 0.0);
+    let ground_z = terrain.spawn_height();
     let root = Isometry3::from_parts(
         Translation3::from(tilt * Vector3::new(0.0, 0.0, clearance) + Vector3::z() * ground_z),
         tilt,

@@ -24,6 +24,17 @@ const SLOPE_PEAK_M: f64 = 1.5;
 const SLOPE_DOWN_END_M: f64 = 2.0;
 const SLOPE_COURSE_RAD: f64 = 8.0 * std::f64::consts::PI / 180.0;
 
+/// Ref. [9]'s terrain (`spotmicro/heightfield.py`, `spotmicro/spot_gym_env.py`): vertices per
+/// side of one field (`numHeightfieldRows = numHeightfieldColumns = 256`)...
+const REF9_VERTICES: usize = 256;
+/// ... their spacing (m, `meshScale=[.07, .07, …]`)...
+const REF9_SPACING_M: f64 = 0.07;
+/// ... and how many fields are overlaid (`height_field_iters=2`, each its own body).
+const REF9_FIELDS: u64 = 2;
+/// Half the footprint the robot is dropped onto at the start, along x and y (m): the standing
+/// feet (x ±0.115 m, y ±0.093 m, radius 0.011 m) with a block's width to spare.
+const SPAWN_HALF_FOOTPRINT_M: [f64; 2] = [0.2, 0.17];
+
 /// A heightfield grid over world (x, y).
 #[derive(Clone, Debug, PartialEq)]
 pub struct HeightGrid {
@@ -85,6 +96,23 @@ impl HeightGrid {
         a * (1.0 - ty) + b * ty
     }
 
+    /// Highest grid height within |x| ≤ half[0], |y| ≤ half[1] of the origin, counting the
+    /// vertices just outside so the cells under the rectangle are covered; 0 off the grid (m).
+    fn max_within(&self, half: [f64; 2]) -> f64 {
+        let range = |v0: f64, n: usize, h: f64| {
+            let lo = ((-h - v0) / self.step_m).floor().max(0.0) as usize;
+            let hi = (((h - v0) / self.step_m).ceil().max(0.0) as usize).min(n - 1);
+            lo..=hi
+        };
+        let mut top = 0.0f64;
+        for iy in range(self.y0_m, self.ny, half[1]) {
+            for ix in range(self.x0_m, self.nx, half[0]) {
+                top = top.max(self.heights_m[iy * self.nx + ix]);
+            }
+        }
+        top
+    }
+
     fn collider(&self) -> ColliderBuilder {
         // parry wants rows along its local z; local z = −world y, so row i is world row ny−1−i.
         let mut data = vec![0.0f32; self.nx * self.ny];
@@ -116,13 +144,27 @@ impl HeightGrid {
 pub struct TerrainModel {
     /// What was asked for.
     pub terrain: Terrain,
-    /// The heightfield, for `Rough` and `Slope`.
+    /// The heightfield, for `Rough`, `Blocks` and `Slope`; for `Ref9` the top surface (at each
+    /// vertex the highest of the fields and the plane), for readings and drawing.
     pub grid: Option<HeightGrid>,
+    /// For `Ref9`, the overlaid fields as Bullet places them, one collider each; else empty.
+    pub fields: Vec<HeightGrid>,
 }
 
 impl TerrainModel {
     /// Builds the terrain for an episode seed.
     pub fn build(terrain: Terrain, layout: &TerrainLayout, episode_seed: u64) -> Self {
+        if let Terrain::Ref9 { height_m } = terrain {
+            let fields: Vec<HeightGrid> = (0..REF9_FIELDS)
+                .map(|k| ref9_field(height_m, episode_seed, k))
+                .collect();
+            let top = top_surface(&fields);
+            return Self {
+                terrain,
+                grid: Some(top),
+                fields,
+            };
+        }
         let grid = match terrain {
             Terrain::Flat | Terrain::Incline { .. } => None,
             Terrain::Slope => Some(HeightGrid::filled(layout, |x, _| slope_course_height(x))),
@@ -130,8 +172,23 @@ impl TerrainModel {
             Terrain::Blocks { max_height_m } => {
                 Some(blocks_grid(layout, max_height_m, episode_seed))
             }
+            Terrain::Ref9 { .. } => unreachable!("built above"),
         };
-        Self { terrain, grid }
+        Self {
+            terrain,
+            grid,
+            fields: Vec::new(),
+        }
+    }
+
+    /// Ground height the robot is dropped onto at the start (m): the ground under the origin,
+    /// except on `Ref9`, which has no start pad, where it is the highest ground under the
+    /// standing footprint so that no foot starts inside a block.
+    pub fn spawn_height(&self) -> f64 {
+        match (&self.terrain, &self.grid) {
+            (Terrain::Ref9 { .. }, Some(g)) => g.max_within(SPAWN_HALF_FOOTPRINT_M),
+            _ => self.height_at(0.0, 0.0),
+        }
     }
 
     /// Ground height at world (x, y) (m).
@@ -153,6 +210,16 @@ impl TerrainModel {
                 vec![ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(
                     Vector::new(-s, 0.0, c).normalize(),
                 ))]
+            }
+            (Terrain::Ref9 { .. }, _) => {
+                // Each field is its own static body, as in PyBullet; the plane's top is z = 0
+                // (ref. [9] loads `plane.urdf`), so the parts of the fields below 0 are hidden.
+                let mut c: Vec<ColliderBuilder> =
+                    self.fields.iter().map(HeightGrid::collider).collect();
+                c.push(ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(
+                    Vector::Z,
+                )));
+                c
             }
             (_, Some(g)) => vec![
                 g.collider(),
@@ -229,6 +296,56 @@ fn blocks_grid(layout: &TerrainLayout, max_height_m: f64, episode_seed: u64) -> 
             blocks[(iy / 2) * bx + ix / 2]
         }
     })
+}
+
+/// Field `k` of ref. [9]'s terrain, as PyBullet places it. `heightfield.py` draws one height
+/// per 2 × 2 block of vertices, `random.uniform(0, range)`, blocks in order of j (along y)
+/// then i (along x), and stores it at vertices (2i, 2j), (2i+1, 2j), (2i, 2j+1), (2i+1, 2j+1)
+/// of a 256 × 256 grid; the mesh z scale multiplies it, so the heights span [0, `height_m`).
+/// `btHeightfieldTerrainShape` puts the shape's origin at the centre of its AABB: x and y
+/// centred on the grid (vertices at (−255/2 + i) × 0.07 m), z at the middle of the height
+/// range it was given (the data's minimum and maximum); the body sits at the world origin. So
+/// a vertex's world height is its drawn height minus (min + max) / 2.
+fn ref9_field(height_m: f64, episode_seed: u64, k: u64) -> HeightGrid {
+    let mut rng = seed::rng(episode_seed, Stream::Terrain, &[k]);
+    let n = REF9_VERTICES;
+    let blocks = n / 2;
+    let drawn: Vec<f64> = (0..blocks * blocks)
+        .map(|_| rng.random_range(0.0..1.0) * height_m)
+        .collect();
+    let (lo, hi) = drawn
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &h| {
+            (lo.min(h), hi.max(h))
+        });
+    let centre = 0.5 * (lo + hi);
+    let mut heights_m = Vec::with_capacity(n * n);
+    for iy in 0..n {
+        for ix in 0..n {
+            heights_m.push(drawn[(iy / 2) * blocks + ix / 2] - centre);
+        }
+    }
+    let half_extent = 0.5 * (n - 1) as f64 * REF9_SPACING_M;
+    HeightGrid {
+        x0_m: -half_extent,
+        y0_m: -half_extent,
+        step_m: REF9_SPACING_M,
+        nx: n,
+        ny: n,
+        heights_m,
+    }
+}
+
+/// The surface a foot meets on overlaid fields over a plane at z = 0: at each vertex the
+/// highest of them. Exact on every block's plateau; on the one-spacing slopes between blocks,
+/// where two fields' triangles can cross, a vertex-wise maximum interpolated is a reading, not
+/// the collision surface.
+fn top_surface(fields: &[HeightGrid]) -> HeightGrid {
+    let mut top = fields[0].clone();
+    for (i, h) in top.heights_m.iter_mut().enumerate() {
+        *h = fields.iter().map(|f| f.heights_m[i]).fold(0.0, f64::max);
+    }
+    top
 }
 
 #[cfg(test)]
@@ -379,5 +496,112 @@ mod tests {
         assert_eq!(h(ix, iy), h(ix + 1, iy + 1));
         assert_ne!(h(ix, iy), h(ix + 2, iy));
         assert_eq!(a.height_at(0.0, 0.0), 0.0);
+    }
+
+    /// `ref9:H` is PyBullet's build of ref. [9]'s terrain: two fields of 2 × 2-vertex blocks,
+    /// each re-centred on its height range, over a plane at z = 0. Checked on the colliders
+    /// themselves (rays from above): blocks protrude at most H/2, nothing below the plane is
+    /// reachable, the surface on each plateau is the higher field's, and beyond the 17.85 m
+    /// patch there is only the plane.
+    #[test]
+    fn ref9_is_pybullets_overlaid_centred_patch_on_a_plane() {
+        use rapier3d::parry::query::Ray;
+        let h = 0.104;
+        let t = Terrain::Ref9 { height_m: h };
+        let l = TerrainLayout::default();
+        let a = TerrainModel::build(t, &l, 21);
+        assert_eq!(a, TerrainModel::build(t, &l, 21));
+        assert_ne!(a, TerrainModel::build(t, &l, 22));
+        assert_eq!(a.fields.len(), 2);
+        assert_ne!(a.fields[0].heights_m, a.fields[1].heights_m);
+        for f in &a.fields {
+            assert_eq!((f.nx, f.ny), (256, 256));
+            assert!((f.step_m - 0.07).abs() < 1e-15);
+            assert!((f.x0_m + 8.925).abs() < 1e-12 && (f.y0_m + 8.925).abs() < 1e-12);
+            // Centred on the range of what was drawn: lowest and highest are ±range/2, and
+            // with 16 384 draws in [0, H) the range is H but for a few parts in 10⁴.
+            let lo = f.heights_m.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = f.heights_m.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert!((lo + hi).abs() < 1e-15, "centred: {lo} {hi}");
+            assert!(hi < h / 2.0 && hi > 0.499 * h, "{hi}");
+            // One height per 2 × 2 block of vertices.
+            let v = |ix: usize, iy: usize| f.heights_m[iy * f.nx + ix];
+            for (ix, iy) in [(0, 0), (10, 40), (254, 254)] {
+                assert_eq!(v(ix, iy), v(ix + 1, iy));
+                assert_eq!(v(ix, iy), v(ix, iy + 1));
+                assert_eq!(v(ix, iy), v(ix + 1, iy + 1));
+            }
+            assert_ne!(v(10, 40), v(12, 40));
+        }
+        let colliders: Vec<_> = a.colliders().into_iter().map(|c| c.build()).collect();
+        assert_eq!(colliders.len(), 3, "two fields and the plane");
+        let surface_z = |x: f64, y: f64| {
+            let ray = Ray::new(
+                Vector::new(x as f32, y as f32, 1.0),
+                Vector::new(0.0, 0.0, -1.0),
+            );
+            let toi = colliders
+                .iter()
+                .filter_map(|c| c.shape().cast_ray(c.position(), &ray, 10.0, true))
+                .fold(f32::INFINITY, f32::min);
+            f64::from(1.0 - toi)
+        };
+        // On each plateau (the middle of a block) the surface is the higher of the two
+        // fields' blocks, or the plane where both are below it.
+        let block_z = |f: &HeightGrid, i: usize, j: usize| f.heights_m[2 * j * f.nx + 2 * i];
+        let (mut protruding, mut plane, mut top) = (0, 0, 0.0f64);
+        for j in (0..128).step_by(3) {
+            for i in (0..128).step_by(3) {
+                let x = a.fields[0].x0_m + (2 * i) as f64 * 0.07 + 0.035;
+                let y = a.fields[0].y0_m + (2 * j) as f64 * 0.07 + 0.035;
+                let want = block_z(&a.fields[0], i, j)
+                    .max(block_z(&a.fields[1], i, j))
+                    .max(0.0);
+                let z = surface_z(x, y);
+                assert!((z - want).abs() < 2e-6, "block ({i}, {j}): {z} vs {want}");
+                assert!(z >= -1e-6, "nothing below the plane");
+                if want > 0.0 {
+                    protruding += 1;
+                } else {
+                    plane += 1;
+                }
+                top = top.max(z);
+            }
+        }
+        // Both fields below 0 on a quarter of the blocks; the highest protrusion is H/2.
+        let share = plane as f64 / (plane + protruding) as f64;
+        assert!((0.2..0.3).contains(&share), "{share} of plateaus on the plane");
+        assert!(top <= h / 2.0 + 1e-6 && top > 0.45 * h, "{top}");
+        // The readings' grid agrees with the colliders on plateaus.
+        let g = a.grid.as_ref().unwrap();
+        assert!((a.height_at(g.x0_m + 0.035, g.y0_m + 0.035) - surface_z(g.x0_m + 0.035, g.y0_m + 0.035)).abs() < 2e-6);
+        // The patch ends at ±8.925 m: just inside, blocks; beyond, only the plane.
+        let inside = (0..40)
+            .filter(|k| surface_z(8.89, -2.0 + 0.1 * *k as f64) > 1e-4)
+            .count();
+        assert!(inside > 20, "{inside} of 40 points just inside the edge are on blocks");
+        for (x, y) in [(8.96, 0.0), (9.5, 3.0), (-9.0, 0.0), (0.0, 8.96), (0.0, -20.0), (50.0, 0.0)] {
+            assert!(surface_z(x, y).abs() < 1e-6, "({x}, {y}): {}", surface_z(x, y));
+            assert_eq!(a.height_at(x, y), 0.0);
+        }
+        // No start pad: the robot is dropped onto the highest ground under its feet.
+        assert!(a.spawn_height() >= a.height_at(0.0, 0.0));
+        assert!(a.spawn_height() <= h / 2.0);
+    }
+
+    /// Every terrain but `ref9` drops the robot onto the ground under the origin, as before.
+    #[test]
+    fn spawn_height_is_the_origins_off_ref9() {
+        let l = TerrainLayout::default();
+        for t in [
+            Terrain::Flat,
+            Terrain::Rough { max_height_m: 0.104 },
+            Terrain::Blocks { max_height_m: 0.08 },
+            Terrain::Slope,
+        ] {
+            let m = TerrainModel::build(t, &l, 4);
+            assert_eq!(m.spawn_height().to_bits(), m.height_at(0.0, 0.0).to_bits());
+            assert!(m.fields.is_empty());
+        }
     }
 }

@@ -32,7 +32,7 @@ pub struct RolloutArgs {
     /// Control steps (100 per second).
     #[arg(long, default_value_t = 1000)]
     pub steps: u64,
-    /// flat, slope, rough:HEIGHT_M or incline:DEG.
+    /// flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M, ref9:HEIGHT_M or incline:DEG.
     #[arg(long, default_value = "flat")]
     pub terrain: Terrain,
     /// inproc: sim and controller here; ipc: a sim-server process, the controller here;

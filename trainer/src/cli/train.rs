@@ -46,7 +46,8 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0.05)]
     pub noise: f64,
     /// Training terrain: rough:HEIGHT_M (the paper's 0.104 m heightfield), blocks:HEIGHT_M
-    /// (ref. [9]'s), flat, slope or incline:DEG.
+    /// (ref. [9]'s blocks on a long course), ref9:HEIGHT_M (ref. [9]'s terrain as PyBullet
+    /// builds it), flat, slope or incline:DEG.
     #[arg(long, default_value = "rough:0.104")]
     pub terrain: Terrain,
     /// Evaluation episodes per iteration, on fixed seeds; the curve and the best iteration
