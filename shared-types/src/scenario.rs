@@ -240,7 +240,14 @@ mod tests {
 
     #[test]
     fn terrain_specs_round_trip() {
-        for s in ["flat", "slope", "rough:0.104", "blocks:0.08", "ref9:0.104", "incline:5"] {
+        for s in [
+            "flat",
+            "slope",
+            "rough:0.104",
+            "blocks:0.08",
+            "ref9:0.104",
+            "incline:5",
+        ] {
             let t: Terrain = s.parse().unwrap();
             assert_eq!(t.to_string().parse::<Terrain>().unwrap(), t);
         }

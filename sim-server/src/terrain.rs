@@ -521,7 +521,11 @@ mod tests {
             // Centred on the range of what was drawn: lowest and highest are ±range/2, and
             // with 16 384 draws in [0, H) the range is H but for a few parts in 10⁴.
             let lo = f.heights_m.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = f.heights_m.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let hi = f
+                .heights_m
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max);
             assert!((lo + hi).abs() < 1e-15, "centred: {lo} {hi}");
             assert!(hi < h / 2.0 && hi > 0.499 * h, "{hi}");
             // One height per 2 × 2 block of vertices.
@@ -570,18 +574,40 @@ mod tests {
         }
         // Both fields below 0 on a quarter of the blocks; the highest protrusion is H/2.
         let share = plane as f64 / (plane + protruding) as f64;
-        assert!((0.2..0.3).contains(&share), "{share} of plateaus on the plane");
+        assert!(
+            (0.2..0.3).contains(&share),
+            "{share} of plateaus on the plane"
+        );
         assert!(top <= h / 2.0 + 1e-6 && top > 0.45 * h, "{top}");
         // The readings' grid agrees with the colliders on plateaus.
         let g = a.grid.as_ref().unwrap();
-        assert!((a.height_at(g.x0_m + 0.035, g.y0_m + 0.035) - surface_z(g.x0_m + 0.035, g.y0_m + 0.035)).abs() < 2e-6);
+        assert!(
+            (a.height_at(g.x0_m + 0.035, g.y0_m + 0.035)
+                - surface_z(g.x0_m + 0.035, g.y0_m + 0.035))
+            .abs()
+                < 2e-6
+        );
         // The patch ends at ±8.925 m: just inside, blocks; beyond, only the plane.
         let inside = (0..40)
             .filter(|k| surface_z(8.89, -2.0 + 0.1 * *k as f64) > 1e-4)
             .count();
-        assert!(inside > 20, "{inside} of 40 points just inside the edge are on blocks");
-        for (x, y) in [(8.96, 0.0), (9.5, 3.0), (-9.0, 0.0), (0.0, 8.96), (0.0, -20.0), (50.0, 0.0)] {
-            assert!(surface_z(x, y).abs() < 1e-6, "({x}, {y}): {}", surface_z(x, y));
+        assert!(
+            inside > 20,
+            "{inside} of 40 points just inside the edge are on blocks"
+        );
+        for (x, y) in [
+            (8.96, 0.0),
+            (9.5, 3.0),
+            (-9.0, 0.0),
+            (0.0, 8.96),
+            (0.0, -20.0),
+            (50.0, 0.0),
+        ] {
+            assert!(
+                surface_z(x, y).abs() < 1e-6,
+                "({x}, {y}): {}",
+                surface_z(x, y)
+            );
             assert_eq!(a.height_at(x, y), 0.0);
         }
         // No start pad: the robot is dropped onto the highest ground under its feet.
@@ -595,7 +621,9 @@ mod tests {
         let l = TerrainLayout::default();
         for t in [
             Terrain::Flat,
-            Terrain::Rough { max_height_m: 0.104 },
+            Terrain::Rough {
+                max_height_m: 0.104,
+            },
             Terrain::Blocks { max_height_m: 0.08 },
             Terrain::Slope,
         ] {
