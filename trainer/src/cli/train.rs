@@ -45,7 +45,8 @@ pub struct TrainArgs {
     /// Exploration noise ν (paper: 0.05).
     #[arg(long, default_value_t = 0.05)]
     pub noise: f64,
-    // rough:0.104 is the paper's heightfield, blocks:HEIGHT_M ref. [9]'s.
+    // rough:0.104 is the paper's heightfield; blocks:HEIGHT_M and ref9:HEIGHT_M (as PyBullet
+    // builds it) are ref. [9]'s.
     #[arg(long, default_value = "rough:0.104", help = Terrain::help("Training terrain"))]
     pub terrain: Terrain,
     /// Evaluation episodes per iteration, on fixed seeds; the curve and the best iteration
