@@ -49,6 +49,19 @@ enum Command {
         /// The two step counts --callgrind subtracts.
         #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [100u64, 300])]
         callgrind_steps: Vec<u64>,
+        /// Hold the callgrind count to this committed reference (implies --callgrind): exit 1
+        /// when the mean instructions per step exceed this build profile's entry by more
+        /// than --max-growth. CI runs it on the test build with
+        /// `sim-server/callgrind-reference.json`.
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// The growth --reference allows, in percent.
+        #[arg(long, default_value_t = 3.0, value_parser = parse_growth_percent)]
+        max_growth_percent: f64,
+        /// Write this run's count into --reference as this build profile's entry (after a
+        /// change that is meant to move it), instead of checking against it.
+        #[arg(long, requires = "reference")]
+        update_reference: bool,
         /// Compare against this config (B; A is --config or the default): timings interleaved
         /// A B A B …, each ratio B/A reported as median and spread.
         #[arg(long)]
@@ -199,10 +212,28 @@ fn instances(clean: bool, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// `--max-growth-percent`: a finite, non-negative percentage.
+fn parse_growth_percent(text: &str) -> Result<f64, String> {
+    let v: f64 = text.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a percentage >= 0"))
+    }
+}
+
+/// What `--reference` asks of the callgrind count.
+struct ReferenceArgs<'a> {
+    path: &'a Path,
+    max_growth_percent: f64,
+    update: bool,
+}
+
 struct BenchArgs<'a> {
     steps: u64,
     callgrind: bool,
     callgrind_steps: [u64; 2],
+    reference: Option<ReferenceArgs<'a>>,
     compare: Option<&'a Path>,
     repeats: usize,
     json: bool,
@@ -273,6 +304,35 @@ fn run_bench(common: &CommonArgs, sim: &mut Sim, args: BenchArgs) -> Result<()> 
             a.mean / 1e6
         );
         timed.insert("instructions_per_step".into(), serde_json::json!(a));
+        if let Some(r) = &args.reference {
+            let mut reference = callgrind::Reference::read(r.path)?;
+            if r.update {
+                *reference.entry_mut(callgrind::PROFILE) = Some(a.clone());
+                reference.write(r.path)?;
+                text += &format!(
+                    "  recorded as the {} entry of {}\n",
+                    callgrind::PROFILE,
+                    r.path.display()
+                );
+            } else {
+                let c = callgrind::check(
+                    &a,
+                    &reference,
+                    r.path,
+                    callgrind::PROFILE,
+                    r.max_growth_percent / 100.0,
+                )?;
+                text += &format!(
+                    "  reference ({}, {} build): mean {:.3} M; this run / reference {:.4} (at most {:.4})\n",
+                    r.path.display(),
+                    callgrind::PROFILE,
+                    c.reference / 1e6,
+                    c.ratio,
+                    1.0 + r.max_growth_percent / 100.0
+                );
+                timed.insert("reference".into(), serde_json::json!(c));
+            }
+        }
         if let Some(path) = args.compare {
             let b = callgrind::per_step(&exe, Some(path), args.callgrind_steps)?;
             text += &format!(
@@ -366,6 +426,9 @@ fn main() -> Result<()> {
             only,
             callgrind,
             callgrind_steps,
+            reference,
+            max_growth_percent,
+            update_reference,
             compare,
             repeats,
             json,
@@ -380,8 +443,13 @@ fn main() -> Result<()> {
                 &mut sim,
                 BenchArgs {
                     steps,
-                    callgrind,
+                    callgrind: callgrind || reference.is_some(),
                     callgrind_steps: [callgrind_steps[0], callgrind_steps[1]],
+                    reference: reference.as_deref().map(|path| ReferenceArgs {
+                        path,
+                        max_growth_percent,
+                        update: update_reference,
+                    }),
                     compare: compare.as_deref(),
                     repeats,
                     json,
