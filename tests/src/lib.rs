@@ -2,7 +2,10 @@
 //! them, and parse their JSON.
 //!
 //! The binaries are built by invoking the same cargo, with the same profile, that is running
-//! the tests: `cargo test` alone then suffices, and a stale binary is never tested.
+//! the tests: `cargo test` alone then suffices, and a stale binary is never tested. The build
+//! is `cargo test --workspace --no-run`, the build `cargo test --workspace` has just made:
+//! there it is a no-op, where `cargo build -p …` of the three binaries would resolve the
+//! dependencies' features anew and rebuild most of the stack (276 units, minutes of CI).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -30,14 +33,14 @@ fn build_binaries() -> Result<(), String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
     let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--quiet", "--manifest-path", manifest]);
-    for p in [
-        "quadsim-sim-server",
-        "quadsim-policy-runtime",
-        "quadsim-trainer",
-    ] {
-        cmd.args(["-p", p]);
-    }
+    cmd.args([
+        "test",
+        "--workspace",
+        "--no-run",
+        "--quiet",
+        "--manifest-path",
+        manifest,
+    ]);
     match profile.as_str() {
         "debug" => {}
         "release" => {
