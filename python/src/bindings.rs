@@ -14,11 +14,13 @@ use crate::env::{observation_bounds, ActionMode, EnvCore, EnvError, EnvOptions};
 use crate::remote::{CallbackBackend, Driver, RemoteError, RemoteWorker, TrainSettings};
 use crate::vector::{ObsElement, Outputs, VectorCore, VectorError};
 use numpy::prelude::*;
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyReadwriteArray1};
+use crate::view::EnvView;
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArray3, PyArrayLikeDyn, PyReadwriteArray1};
 use policy_runtime::{GaitConfig, Policy, PolicyFile, Provenance, NUM_ACTIONS};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList, PyTuple};
+use quadsim_render::RenderOptions;
 use shared_types::config::SimConfig;
 use shared_types::hash;
 use shared_types::observation::ObservationSpace;
@@ -340,6 +342,22 @@ impl PyPolicy {
         self.file.to_json_string().map_err(value_error)
     }
 
+    /// A policy from a policy file's JSON text; `name` names it in errors.
+    #[staticmethod]
+    fn from_json(text: &str, name: &str) -> PyResult<Self> {
+        let file = PolicyFile::from_json_str(text, name).map_err(value_error)?;
+        Self::from_file(file, name.to_string())
+    }
+
+    /// Pickling: the policy file's JSON text (shortest round-trip floats: the same bits back).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let me = slf.get();
+        let from_json = py.get_type::<PyPolicy>().getattr("from_json")?;
+        let args = (me.file.to_json_string().map_err(value_error)?, me.name.clone());
+        (from_json, args).into_pyobject(py)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "quadsim.Policy({}, obs={}, iteration {})",
@@ -353,6 +371,8 @@ impl PyPolicy {
 pub struct PyEnv {
     core: EnvCore,
     obs_f64: bool,
+    /// The renderer, with `render_mode="rgb_array"` only: without it nothing is drawn or held.
+    view: Option<EnvView>,
 }
 
 impl PyEnv {
@@ -393,11 +413,94 @@ impl PyEnv {
 #[pymethods]
 impl PyEnv {
     /// See `quadsim.QuadrupedEnv`.
+    /// `render_size`: (width, height) of the pictures `render` draws (px), or None to draw none.
     #[new]
-    fn new(py: Python<'_>, options: &PyEnvOptions, obs_f64: bool) -> PyResult<Self> {
+    #[pyo3(signature = (options, obs_f64, render_size = None))]
+    fn new(
+        py: Python<'_>,
+        options: &PyEnvOptions,
+        obs_f64: bool,
+        render_size: Option<(u32, u32)>,
+    ) -> PyResult<Self> {
         let opts = options.0.clone();
+        let view = render_size
+            .map(|(width, height)| {
+                let o = RenderOptions {
+                    width,
+                    height,
+                    ..RenderOptions::default()
+                };
+                EnvView::new(&opts.robot, o)
+            })
+            .transpose()
+            .map_err(value_error)?;
         let core = py.detach(|| EnvCore::new(opts)).map_err(env_error)?;
-        Ok(Self { core, obs_f64 })
+        Ok(Self {
+            core,
+            obs_f64,
+            view,
+        })
+    }
+
+    /// The picture of the current step: a (height, width, 3) uint8 RGB array, drawn with the
+    /// GIL released. The sim is only read.
+    fn render<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let Some(view) = self.view.as_mut() else {
+            return Err(PyRuntimeError::new_err(
+                "render: this env was made without render_mode='rgb_array'",
+            ));
+        };
+        let core = &self.core;
+        let (w, h) = view.size();
+        let px = py.detach(|| view.render(core).map(|p| p.to_vec())).map_err(value_error)?;
+        PyArray1::from_vec(py, px).reshape([h as usize, w as usize, 3])
+    }
+
+    /// The picture of the current step as PNG bytes.
+    fn render_png<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        self.render(py)?;
+        let png = self.view.as_ref().map(EnvView::png).transpose().map_err(value_error)?;
+        Ok(PyBytes::new(py, &png.unwrap_or_default()))
+    }
+
+    /// The actions of this episode's steps, a (steps, action_dim) float64 array (a copy).
+    fn actions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let dim = self.core.action_mode().dim();
+        let a = self.core.actions();
+        PyArray1::from_slice(py, a).reshape([a.len() / dim, dim])
+    }
+
+    /// Resets to `seed` and takes the steps of `actions` ((steps, action_dim), as `actions()`
+    /// gives them), with the GIL released: the episode where it was, to the bit.
+    fn replay(
+        &mut self,
+        py: Python<'_>,
+        seed: u64,
+        actions: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    ) -> PyResult<()> {
+        let dim = self.core.action_mode().dim();
+        let shape = actions.shape().to_vec();
+        if shape.len() != 2 || shape[1] != dim {
+            return Err(value_error(format!(
+                "actions to replay have shape {}; expected (steps, {dim})",
+                shape_str(&shape)
+            )));
+        }
+        let a: Vec<f64> = actions.as_array().iter().copied().collect();
+        let core = &mut self.core;
+        py.detach(|| core.replay(seed, &a)).map_err(env_error)
+    }
+
+    /// The current episode's seed.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.core.seed()
+    }
+
+    /// Steps taken since reset.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.core.steps()
     }
 
     /// Starts the episode of `seed`; returns (observation, info).

@@ -144,6 +144,14 @@ pub enum EnvError {
         /// The value.
         value: f64,
     },
+    /// Actions to replay that are not whole steps.
+    #[error("{values} actions to replay: not a whole number of steps of {want} values")]
+    ActionLog {
+        /// Values given.
+        values: usize,
+        /// Values per step.
+        want: usize,
+    },
     /// `step` after the episode ended.
     #[error("the episode ended at step {step} ({end:?}): call reset() before stepping again")]
     EpisodeOver {
@@ -202,7 +210,14 @@ pub struct EnvCore {
     end: Option<EpisodeEnd>,
     action_low: [f64; NUM_ACTIONS],
     action_high: [f64; NUM_ACTIONS],
+    /// The actions of this episode's steps, `steps() · mode.dim()` values: with the seed they
+    /// rebuild the episode ([`EnvCore::replay`]), which is how an env is copied.
+    actions: Vec<f64>,
 }
+
+/// Steps whose actions [`EnvCore::new`] reserves room for, so that logging them allocates
+/// nothing per step (longer episodes grow the log, rarely: it doubles).
+const ACTION_LOG_RESERVE_STEPS: u64 = 1 << 16;
 
 impl EnvCore {
     /// Builds the sim and the controller and resets to seed 0.
@@ -239,6 +254,9 @@ impl EnvCore {
             end: None,
             action_low,
             action_high,
+            actions: Vec::with_capacity(
+                opts.horizon_steps.min(ACTION_LOG_RESERVE_STEPS) as usize * opts.action_mode.dim(),
+            ),
         };
         env.reset(0)?;
         Ok(env)
@@ -253,8 +271,37 @@ impl EnvCore {
         self.start_f_world = self.sample.truth.base_pos_f_world;
         self.reward_sum = 0.0;
         self.end = None;
+        self.actions.clear();
         self.obs = self.controller.observe(&self.sample)?;
         Ok(())
+    }
+
+    /// Resets to `seed` and takes the steps of `actions` (`mode.dim()` values each, as
+    /// [`EnvCore::actions`] gives them): the episode where it was, to the bit, since the sim
+    /// and the controller are deterministic.
+    pub fn replay(&mut self, seed: u64, actions: &[f64]) -> Result<(), EnvError> {
+        let dim = self.mode.dim();
+        if actions.len() % dim != 0 {
+            return Err(EnvError::ActionLog {
+                values: actions.len(),
+                want: dim,
+            });
+        }
+        self.reset(seed)?;
+        for a in actions.chunks_exact(dim) {
+            self.step(a)?;
+        }
+        Ok(())
+    }
+
+    /// The actions of this episode's steps so far, in order, `mode.dim()` values per step.
+    pub fn actions(&self) -> &[f64] {
+        &self.actions
+    }
+
+    /// The sim (for drawing it).
+    pub fn sim(&self) -> &Sim {
+        &self.sim
     }
 
     /// One control step with `action` (see the module's "Actions"). On an error nothing was
@@ -290,6 +337,7 @@ impl EnvCore {
             }
         };
         self.sample = *self.sim.step(&targets)?;
+        self.actions.extend_from_slice(action);
         self.reward_sum += self.sample.reward;
         self.end = if self.sample.has_fallen() {
             Some(EpisodeEnd::Fallen)
@@ -493,6 +541,31 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_replay_of_the_logged_actions_is_the_episode_to_the_bit() {
+        let mut e = env(ObservationSpace::ImuContacts, ActionMode::Policy, 100);
+        e.reset(4).unwrap();
+        for k in 0..60 {
+            let a: Vec<f64> = (0..14).map(|i| 0.9 * ((k * 7 + i * 3) % 11) as f64 / 5.0 - 0.9).collect();
+            e.step(&a).unwrap();
+        }
+        assert_eq!(e.actions().len(), 60 * 14);
+        let mut copy = env(ObservationSpace::ImuContacts, ActionMode::Policy, 100);
+        copy.replay(e.seed(), e.actions()).unwrap();
+        assert_eq!(copy.state_hash(), e.state_hash());
+        assert_eq!(copy.steps(), 60);
+        assert_eq!(copy.observation(), e.observation());
+        assert_eq!(copy.actions(), e.actions());
+        copy.reset(4).unwrap();
+        assert!(copy.actions().is_empty());
+        assert_ne!(copy.state_hash(), e.state_hash());
+        let err = copy.replay(4, &[0.0; 15]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "15 actions to replay: not a whole number of steps of 14 values"
+        );
     }
 
     #[test]

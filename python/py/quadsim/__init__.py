@@ -24,6 +24,8 @@ read as float64; never cast them to float32). Then the episode is ``trainer roll
 from __future__ import annotations
 
 import os
+import dataclasses
+import math
 from typing import Any
 
 import gymnasium
@@ -34,7 +36,7 @@ from gymnasium.vector.utils import batch_space
 from ._quadsim import NUM_ACTIONS, Policy, _Env, _EnvOptions, _VectorEnv, __version__
 from ._quadsim import bench_rust_rollout as _bench_rust_rollout
 
-__all__ = ["QuadrupedEnv", "VectorEnv", "Policy", "NUM_ACTIONS", "ENV_ID", "__version__"]
+__all__ = ["QuadrupedEnv", "VectorEnv", "Policy", "ResetNeeded", "NUM_ACTIONS", "ENV_ID", "__version__"]
 
 #: The registered id.
 ENV_ID = "quadsim/Quadruped-v0"
@@ -49,13 +51,22 @@ def _obs_dtype(obs_dtype: Any) -> np.dtype:
     return dtype
 
 
-def _env_options(obs, terrain, horizon, action, gait_from, urdf, config, render_mode) -> _EnvOptions:
+def _env_options(obs, terrain, horizon, action, gait_from, urdf, config) -> _EnvOptions:
     """The checked options of QuadrupedEnv and VectorEnv (Rust checks the rest, by name)."""
-    if render_mode is not None:
-        raise ValueError(f"render_mode: {render_mode!r}; this env renders nothing (Rerun recordings: viewer/)")
     if int(horizon) < 1:
         raise ValueError(f"horizon: {horizon}; an episode needs at least 1 step")
     return _EnvOptions(obs, terrain, int(horizon), action, gait_from, urdf, config)
+
+
+class ResetNeeded(gymnasium.error.ResetNeeded, RuntimeError):
+    """``step`` before the first ``reset``, or after the episode ended (Gymnasium's
+    ``ResetNeeded``; also a ``RuntimeError``)."""
+
+
+def _closed(what: str) -> gymnasium.error.ClosedEnvironmentError:
+    return gymnasium.error.ClosedEnvironmentError(
+        f"{what}: this env was closed (close() released its sim); make a new one"
+    )
 
 
 def _spaces(core: Any, dtype: np.dtype) -> tuple[spaces.Box, spaces.Box]:
@@ -108,6 +119,14 @@ class QuadrupedEnv(gymnasium.Env):
         info_hash: whether ``info`` carries ``state_hash`` at every step; by default (False) it
             does at ``reset`` and at an episode's last step only, because hashing the world
             costs about a tenth of a step (``env.unwrapped.state_hash()`` gives it any time).
+        render_mode: None (default: nothing is drawn or held) or ``"rgb_array"``: ``render()``
+            returns the current step as a (height, width, 3) uint8 picture, drawn in software
+            (no GPU, no display): the URDF collision shapes, the ground around the robot as a
+            shaded heightfield, each foot's contact (green: stance, grey: swing; also the
+            squares top left, FL FR over BL BR) and its GRF as a red arrow (6 mm per N). The
+            camera follows the base from behind, left and above. ``metadata["render_fps"]`` is
+            the control rate (100).
+        width, height: the picture's size (px; default 480 × 360).
 
     Observation (unnormalized; units as sensed; base frame x forward, y left, z up): slots 0-1
     roll, pitch (rad; Box bounds [-π, π] and [-π/2, π/2]); 2-4 angular velocity ω (rad/s); 5-7
@@ -119,6 +138,9 @@ class QuadrupedEnv(gymnasium.Env):
 
     Reward: the sim's per-step reward (paper eq. 4 with the configured forward term; with the
     default config, forward displacement from the start − 10(|roll| + |pitch|) − 0.03 Σ|ω|).
+    Its range is (−∞, ∞) (``reward_range``): the forward term (metres from the start) and the
+    rate term have no fixed bound. Until the fall detector ends an episode (1 rad of tilt by
+    default) |roll| + |pitch| stays below 1.5 rad, so the tilt term stays above −15.
     ``terminated``: the robot fell. ``truncated``: ``horizon`` steps without a fall.
 
     ``info``: ``step``, ``seed``, ``distance_m`` and ``lateral_m`` (base displacement along
@@ -130,9 +152,23 @@ class QuadrupedEnv(gymnasium.Env):
     Seeds: ``reset(seed=s)`` runs the episode of ``trainer rollout --seed s`` (terrain and
     dynamics keyed by ``s``); ``reset()`` without a seed runs the previous episode's seed + 1
     (0 first).
+
+    Spec: made by ``gymnasium.make``, ``env.spec.max_episode_steps`` is ``horizon`` and
+    ``gymnasium.make(env.spec)`` builds the same env (``spec.kwargs`` are the arguments given).
+
+    Lifecycle: ``step`` before the first ``reset``, or after the episode ended, raises
+    ``quadsim.ResetNeeded`` (Gymnasium's ``ResetNeeded``, also a ``RuntimeError``); ``close()``
+    releases the sim, after which every call but ``close`` raises Gymnasium's
+    ``ClosedEnvironmentError``. ``copy.deepcopy(env)`` and ``pickle`` rebuild the env from its
+    construction arguments and replay the current episode's seed and actions: the copy is at
+    the same step with the same state hash (a ``urdf=``/``config=`` file is read again).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    #: The per-step reward has no fixed bound (see "Reward" above): Gymnasium 1.x dropped
+    #: ``Env.reward_range``; it is kept for tools that still read it.
+    reward_range = (-math.inf, math.inf)
 
     def __init__(
         self,
@@ -146,46 +182,129 @@ class QuadrupedEnv(gymnasium.Env):
         obs_dtype: Any = np.float32,
         info_hash: bool = False,
         render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
     ) -> None:
-        options = _env_options(obs, terrain, horizon, action, gait_from, urdf, config, render_mode)
+        # Kept for copies and pickles: an env is rebuilt from them, then replayed.
+        self._kwargs = dict(
+            obs=obs, terrain=terrain, horizon=horizon, action=action, gait_from=gait_from,
+            urdf=urdf, config=config, obs_dtype=obs_dtype, info_hash=info_hash,
+            render_mode=render_mode, width=width, height=height,
+        )
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: {render_mode!r}; None or 'rgb_array'")
+        options = _env_options(obs, terrain, horizon, action, gait_from, urdf, config)
         dtype = _obs_dtype(obs_dtype)
-        self._core = _Env(options, dtype == np.float64)
+        size = (int(width), int(height)) if render_mode == "rgb_array" else None
+        self._core = _Env(options, dtype == np.float64, size)
         self.observation_space, self.action_space = _spaces(self._core, dtype)
         self._info_hash = bool(info_hash)
         self._next_seed = 0
-        self.render_mode = None
+        self._needs_reset = True
+        self.render_mode = render_mode
+        # One picture per control step.
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self._core.control_dt_s}
+
+    @property
+    def spec(self) -> gymnasium.envs.registration.EnvSpec | None:
+        """The spec ``gymnasium.make`` gave, with ``max_episode_steps`` = ``horizon`` (the env
+        truncates there itself; ``gymnasium.make(env.spec)`` rebuilds this env)."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: gymnasium.envs.registration.EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.horizon)
+        self._spec = value
+
+    def _live(self, what: str) -> Any:
+        if self._core is None:
+            raise _closed(what)
+        return self._core
 
     @property
     def slot_names(self) -> list[str]:
         """The name of each observation slot."""
-        return self._core.slot_names
+        return self._live("slot_names").slot_names
 
     @property
     def horizon(self) -> int:
         """Steps per episode at most."""
-        return self._core.horizon
+        return int(self._kwargs["horizon"])
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        core = self._live("reset")
         s = self._next_seed if seed is None else _seed(seed)
         _check_options(options)
         super().reset(seed=seed)
-        obs, info = self._core.reset(s)
+        obs, info = core.reset(s)
         self._next_seed = (s + 1) % _U64
+        self._needs_reset = False
         return obs, info
 
     def step(self, action):
-        return self._core.step(action, self._info_hash)
+        core = self._core
+        if core is None:
+            raise _closed("step")
+        if self._needs_reset:
+            raise ResetNeeded("step before reset(): call reset() to start an episode")
+        try:
+            return core.step(action, self._info_hash)
+        except RuntimeError as e:
+            raise ResetNeeded(str(e)) from None
+
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``: the picture of the current step, a (height, width,
+        3) uint8 array (a software rendering in Rust; the sim is only read, so the state hash
+        is the same with or without pictures). Otherwise None, with Gymnasium's warning."""
+        core = self._live("render")
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                "Make the env with render_mode='rgb_array'."
+            )
+            return None
+        return core.render()
+
+    def render_png(self) -> bytes:
+        """The picture of the current step as PNG bytes (``render_mode="rgb_array"``)."""
+        return self._live("render_png").render_png()
 
     def state_hash(self) -> str:
         """The sim's state hash now (16 hex digits)."""
-        return self._core.state_hash()
+        return self._live("state_hash").state_hash()
 
     def observation_f64(self) -> np.ndarray:
         """The current observation in float64, whatever ``obs_dtype`` is."""
-        return self._core.observation_f64()
+        return self._live("observation_f64").observation_f64()
 
     def close(self) -> None:
-        pass
+        """Releases the sim; later calls but ``close`` raise ``ClosedEnvironmentError``."""
+        self._core = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The construction arguments, the episode's seed and the actions of its steps: enough
+        to rebuild the env where it is, to the bit (``copy.deepcopy``, ``pickle``)."""
+        state = {
+            "kwargs": self._kwargs, "spec": self.spec, "next_seed": self._next_seed,
+            "needs_reset": self._needs_reset, "np_random": self._np_random,
+            "np_random_seed": self._np_random_seed, "closed": self._core is None,
+        }
+        if self._core is not None:
+            state["seed"], state["actions"] = self._core.seed, self._core.actions()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])
+        if state["closed"]:
+            self._core = None
+        elif not state["needs_reset"]:
+            self._core.replay(state["seed"], state["actions"])
+        self.spec = state["spec"]
+        self._next_seed = state["next_seed"]
+        self._needs_reset = state["needs_reset"]
+        self._np_random = state["np_random"]
+        self._np_random_seed = state["np_random_seed"]
 
 
 class VectorEnv(gymnasium.vector.VectorEnv):
@@ -230,7 +349,9 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         n = int(num_envs)
         if n < 1:
             raise ValueError(f"num_envs: {num_envs}; at least 1")
-        options = _env_options(obs, terrain, horizon, action, gait_from, urdf, config, render_mode)
+        if render_mode is not None:
+            raise ValueError(f"render_mode: {render_mode!r}; the vector env renders nothing (QuadrupedEnv does)")
+        options = _env_options(obs, terrain, horizon, action, gait_from, urdf, config)
         threads = min(n, os.cpu_count() or 1) if threads is None else int(threads)
         dtype = _obs_dtype(obs_dtype)
         self._core = _VectorEnv(n, threads, options)
