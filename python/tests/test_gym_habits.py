@@ -5,6 +5,7 @@ and render_mode="rgb_array" (check_env, frames, state hashes unchanged by drawin
 from __future__ import annotations
 
 import copy
+import dataclasses
 import pickle
 import warnings
 
@@ -85,7 +86,10 @@ def test_a_copy_is_at_the_same_step_with_the_same_state_hash(how):
     assert twin is not env and twin._core is not env._core
     assert twin.state_hash() == env.state_hash()
     assert np.array_equal(twin.observation_f64(), env.observation_f64())
-    assert twin.spec == env.spec and twin.horizon == 400
+    # The same spec, its policy a copy (policies compare by identity; theirs are the same file).
+    assert twin.spec.kwargs["gait_from"].to_json() == policy.to_json()
+    same = lambda spec: dataclasses.replace(spec, kwargs={**spec.kwargs, "gait_from": None})
+    assert same(twin.spec) == same(env.spec) and twin.horizon == 400
     # Both go on alike: the same next steps give the same hashes.
     for e in (env, twin):
         obs = e.observation_f64()
