@@ -13,8 +13,8 @@
 use crate::env::{observation_bounds, ActionMode, EnvCore, EnvError, EnvOptions};
 use crate::remote::{CallbackBackend, Driver, RemoteError, RemoteWorker, TrainSettings};
 use crate::vector::{ObsElement, Outputs, VectorCore, VectorError};
-use numpy::prelude::*;
 use crate::view::EnvView;
+use numpy::prelude::*;
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArray3, PyArrayLikeDyn, PyReadwriteArray1};
 use policy_runtime::{GaitConfig, Policy, PolicyFile, Provenance, NUM_ACTIONS};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -354,7 +354,10 @@ impl PyPolicy {
         let py = slf.py();
         let me = slf.get();
         let from_json = py.get_type::<PyPolicy>().getattr("from_json")?;
-        let args = (me.file.to_json_string().map_err(value_error)?, me.name.clone());
+        let args = (
+            me.file.to_json_string().map_err(value_error)?,
+            me.name.clone(),
+        );
         (from_json, args).into_pyobject(py)
     }
 
@@ -452,14 +455,21 @@ impl PyEnv {
         };
         let core = &self.core;
         let (w, h) = view.size();
-        let px = py.detach(|| view.render(core).map(|p| p.to_vec())).map_err(value_error)?;
+        let px = py
+            .detach(|| view.render(core).map(|p| p.to_vec()))
+            .map_err(value_error)?;
         PyArray1::from_vec(py, px).reshape([h as usize, w as usize, 3])
     }
 
     /// The picture of the current step as PNG bytes.
     fn render_png<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
         self.render(py)?;
-        let png = self.view.as_ref().map(EnvView::png).transpose().map_err(value_error)?;
+        let png = self
+            .view
+            .as_ref()
+            .map(EnvView::png)
+            .transpose()
+            .map_err(value_error)?;
         Ok(PyBytes::new(py, &png.unwrap_or_default()))
     }
 

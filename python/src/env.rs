@@ -548,7 +548,9 @@ mod tests {
         let mut e = env(ObservationSpace::ImuContacts, ActionMode::Policy, 100);
         e.reset(4).unwrap();
         for k in 0..60 {
-            let a: Vec<f64> = (0..14).map(|i| 0.9 * ((k * 7 + i * 3) % 11) as f64 / 5.0 - 0.9).collect();
+            let a: Vec<f64> = (0..14)
+                .map(|i| 0.9 * ((k * 7 + i * 3) % 11) as f64 / 5.0 - 0.9)
+                .collect();
             e.step(&a).unwrap();
         }
         assert_eq!(e.actions().len(), 60 * 14);

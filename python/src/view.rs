@@ -139,7 +139,8 @@ mod tests {
         let (mut plain, mut drawn) = (env(rough), env(rough));
         plain.reset(3).unwrap();
         drawn.reset(3).unwrap();
-        let mut view = EnvView::new(&RobotDescription::bundled(), RenderOptions::default()).unwrap();
+        let mut view =
+            EnvView::new(&RobotDescription::bundled(), RenderOptions::default()).unwrap();
         let mut first = Vec::new();
         for k in 0..150 {
             plain.step(&[0.0; 14]).unwrap();
@@ -161,7 +162,8 @@ mod tests {
         for _ in 0..30 {
             e.step(&[0.0; 14]).unwrap();
         }
-        let mut view = EnvView::new(&RobotDescription::bundled(), RenderOptions::default()).unwrap();
+        let mut view =
+            EnvView::new(&RobotDescription::bundled(), RenderOptions::default()).unwrap();
         let px = view.render(&e).unwrap();
         let at = |x: usize, y: usize| {
             let i = (y * 480 + x) * 3;
@@ -169,11 +171,21 @@ mod tests {
         };
         // The contact panel's squares (FL FR over BL BR) are the sample's contact states.
         for (f, &c) in e.sample().contact.iter().enumerate() {
-            let want = if c != 0 { [40, 190, 60] } else { [140, 140, 140] };
+            let want = if c != 0 {
+                [40, 190, 60]
+            } else {
+                [140, 140, 140]
+            };
             assert_eq!(at(17 + 18 * (f % 2), 17 + 18 * (f / 2)), want, "foot {f}");
         }
-        assert!(e.sample().contact.iter().any(|&c| c != 0), "a trot keeps feet down");
-        let orange = px.chunks_exact(3).filter(|p| p[0] > 150 && p[1] < 150 && p[2] < 80).count();
+        assert!(
+            e.sample().contact.iter().any(|&c| c != 0),
+            "a trot keeps feet down"
+        );
+        let orange = px
+            .chunks_exact(3)
+            .filter(|p| p[0] > 150 && p[1] < 150 && p[2] < 80)
+            .count();
         assert!(orange > 1000, "the base: {orange} pixels");
         // The image's middle is the base (the camera looks at it); its bottom row is ground.
         let [r, g, b] = at(240, 180);

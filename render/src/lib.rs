@@ -94,8 +94,7 @@ impl Default for RenderOptions {
 
 impl RenderOptions {
     fn check(&self) -> Result<(), RenderError> {
-        if !(1..=MAX_SIDE_PX).contains(&self.width) || !(1..=MAX_SIDE_PX).contains(&self.height)
-        {
+        if !(1..=MAX_SIDE_PX).contains(&self.width) || !(1..=MAX_SIDE_PX).contains(&self.height) {
             return Err(RenderError::Size {
                 width: self.width,
                 height: self.height,
@@ -222,7 +221,11 @@ impl Renderer {
                 links: robot.links.len(),
             });
         }
-        let root = robot.links.iter().position(|l| l.parent.is_none()).unwrap_or(0);
+        let root = robot
+            .links
+            .iter()
+            .position(|l| l.parent.is_none())
+            .unwrap_or(0);
         let target = poses.get(root).map_or([0.0; 3], |p| p.translation_m);
         let o = self.opts;
         let cam = Camera::look_at(
@@ -372,13 +375,23 @@ impl Renderer {
     /// seen from above with the front up: FL FR over BL BR (green: stance, grey: swing).
     fn contact_panel(&mut self, contact: &[bool; NUM_FEET]) {
         let (size, gap, margin) = (14, 4, 10);
-        self.canvas
-            .rect(margin - 3, margin - 3, 2 * size + gap + 6, 2 * size + gap + 6, [40, 40, 40]);
+        self.canvas.rect(
+            margin - 3,
+            margin - 3,
+            2 * size + gap + 6,
+            2 * size + gap + 6,
+            [40, 40, 40],
+        );
         for (f, &on) in contact.iter().enumerate() {
             let (col, row) = (f % 2, f / 2);
             let c = if on { STANCE } else { SWING };
-            self.canvas
-                .rect(margin + col * (size + gap), margin + row * (size + gap), size, size, c);
+            self.canvas.rect(
+                margin + col * (size + gap),
+                margin + row * (size + gap),
+                size,
+                size,
+                c,
+            );
         }
     }
 }
@@ -414,7 +427,12 @@ mod tests {
             step: 0,
             time_s: 0.0,
             link_poses_f_world: poses,
-            foot_pos_f_world: [foot(0.1, 0.09), foot(0.1, -0.09), foot(-0.1, 0.09), foot(-0.1, -0.09)],
+            foot_pos_f_world: [
+                foot(0.1, 0.09),
+                foot(0.1, -0.09),
+                foot(-0.1, 0.09),
+                foot(-0.1, -0.09),
+            ],
             grf_f_world_n: [[0.0, 0.0, 7.0]; 4],
             contact,
             foot_target_f_world: [[0.0; 3]; 4],
@@ -444,13 +462,22 @@ mod tests {
             step_m: 0.1,
         };
         let mut r = Renderer::new(RenderOptions::default()).unwrap();
-        let a = r.render(&robot(), &frame(&poses, [true; 4]), &ground).unwrap().to_vec();
+        let a = r
+            .render(&robot(), &frame(&poses, [true; 4]), &ground)
+            .unwrap()
+            .to_vec();
         assert_eq!(a.len(), 480 * 360 * 3);
         let mut fresh = Renderer::new(RenderOptions::default()).unwrap();
-        let b = fresh.render(&robot(), &frame(&poses, [true; 4]), &ground).unwrap().to_vec();
+        let b = fresh
+            .render(&robot(), &frame(&poses, [true; 4]), &ground)
+            .unwrap()
+            .to_vec();
         assert_eq!(a, b);
         let moved = [Pose::from_translation([0.05, 0.0, 0.19])];
-        let c = r.render(&robot(), &frame(&moved, [true; 4]), &ground).unwrap().to_vec();
+        let c = r
+            .render(&robot(), &frame(&moved, [true; 4]), &ground)
+            .unwrap()
+            .to_vec();
         assert_ne!(a, c, "the ground passes under a moving robot");
     }
 
@@ -468,20 +495,37 @@ mod tests {
             [px[i], px[i + 1], px[i + 2]]
         };
         let mut r = Renderer::new(RenderOptions::default()).unwrap();
-        let stance = r.render(&robot(), &frame(&poses, [true; 4]), &ground).unwrap().to_vec();
+        let stance = r
+            .render(&robot(), &frame(&poses, [true; 4]), &ground)
+            .unwrap()
+            .to_vec();
         assert!(count(&stance, GRF) > 50, "GRF arrows drawn");
         assert!((0..4).all(|f| square(&stance, f) == STANCE));
-        let swing = r.render(&robot(), &frame(&poses, [false, true, true, false]), &ground).unwrap();
+        let swing = r
+            .render(
+                &robot(),
+                &frame(&poses, [false, true, true, false]),
+                &ground,
+            )
+            .unwrap();
         let seen: Vec<Rgb> = (0..4).map(|f| square(swing, f)).collect();
         assert_eq!(seen, [SWING, STANCE, STANCE, SWING]);
-        let base_pixels = stance.chunks_exact(3).filter(|p| p[0] > 150 && p[2] < 80 && p[1] < 150).count();
-        assert!(base_pixels > 500, "the orange base fills part of the picture: {base_pixels}");
+        let base_pixels = stance
+            .chunks_exact(3)
+            .filter(|p| p[0] > 150 && p[2] < 80 && p[1] < 150)
+            .count();
+        assert!(
+            base_pixels > 500,
+            "the orange base fills part of the picture: {base_pixels}"
+        );
         let without = RenderOptions {
             grf_m_per_n: 0.0,
             ..RenderOptions::default()
         };
         let mut r = Renderer::new(without).unwrap();
-        let px = r.render(&robot(), &frame(&poses, [true; 4]), &ground).unwrap();
+        let px = r
+            .render(&robot(), &frame(&poses, [true; 4]), &ground)
+            .unwrap();
         assert_eq!(count(px, GRF), 0, "no arrows of zero length");
     }
 
@@ -493,21 +537,30 @@ mod tests {
         })
         .err()
         .unwrap();
-        assert_eq!(e.to_string(), "render size 0 × 360: each side must be 1 to 8192 pixels");
+        assert_eq!(
+            e.to_string(),
+            "render size 0 × 360: each side must be 1 to 8192 pixels"
+        );
         let e = Renderer::new(RenderOptions {
             fov_y_rad: f64::NAN,
             ..RenderOptions::default()
         })
         .err()
         .unwrap();
-        assert!(e.to_string().starts_with("render option fov_y_rad = NaN"), "{e}");
+        assert!(
+            e.to_string().starts_with("render option fov_y_rad = NaN"),
+            "{e}"
+        );
         let mut r = Renderer::new(RenderOptions::default()).unwrap();
         let poses = [Pose::IDENTITY, Pose::IDENTITY];
         let ground = Ground {
             height_at: &flat,
             step_m: 0.1,
         };
-        let e = r.render(&robot(), &frame(&poses, [true; 4]), &ground).err().unwrap();
+        let e = r
+            .render(&robot(), &frame(&poses, [true; 4]), &ground)
+            .err()
+            .unwrap();
         assert_eq!(e.to_string(), "the frame poses 2 links; the robot has 1");
     }
 
@@ -524,9 +577,14 @@ mod tests {
             height_at: &flat,
             step_m: 0.1,
         };
-        let px = r.render(&robot(), &frame(&poses, [true; 4]), &ground).unwrap().to_vec();
+        let px = r
+            .render(&robot(), &frame(&poses, [true; 4]), &ground)
+            .unwrap()
+            .to_vec();
         let bytes = r.png().unwrap();
-        let mut dec = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+        let mut dec = png::Decoder::new(std::io::Cursor::new(bytes))
+            .read_info()
+            .unwrap();
         let mut buf = vec![0; dec.output_buffer_size()];
         let info = dec.next_frame(&mut buf).unwrap();
         assert_eq!((info.width, info.height), (64, 48));

@@ -50,7 +50,12 @@ impl Canvas {
         let inside = v.map(|p| p[2] >= NEAR_M);
         match inside.iter().filter(|&&i| i).count() {
             0 => {}
-            3 => self.fill(cam.project_view(v[0]), cam.project_view(v[1]), cam.project_view(v[2]), c),
+            3 => self.fill(
+                cam.project_view(v[0]),
+                cam.project_view(v[1]),
+                cam.project_view(v[2]),
+                c,
+            ),
             _ => {
                 // Sutherland–Hodgman against the near plane: at most a quad.
                 let mut poly = [[0.0; 3]; 4];
@@ -92,12 +97,18 @@ impl Canvas {
             return;
         }
         let inv = [1.0 / a[2], 1.0 / b[2], 1.0 / c[2]];
-        let edge = |p: Vec3, q: Vec3, x: f64, y: f64| (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0]);
+        let edge = |p: Vec3, q: Vec3, x: f64, y: f64| {
+            (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0])
+        };
         for py in y0 as usize..y1 as usize {
             let y = py as f64 + 0.5;
             for px in x0 as usize..x1 as usize {
                 let x = px as f64 + 0.5;
-                let (wa, wb, wc) = (edge(b, c, x, y) / area, edge(c, a, x, y) / area, edge(a, b, x, y) / area);
+                let (wa, wb, wc) = (
+                    edge(b, c, x, y) / area,
+                    edge(c, a, x, y) / area,
+                    edge(a, b, x, y) / area,
+                );
                 if wa < 0.0 || wb < 0.0 || wc < 0.0 {
                     continue;
                 }

@@ -34,9 +34,27 @@ fn cube() -> Vec<[Vec3; 3]> {
     let mut t = Vec::with_capacity(12);
     let v = |x: f64, y: f64, z: f64| [x, y, z];
     for s in [-1.0, 1.0] {
-        quad(&mut t, v(s, -1.0, -1.0), v(s, 1.0, -1.0), v(s, 1.0, 1.0), v(s, -1.0, 1.0));
-        quad(&mut t, v(-1.0, s, -1.0), v(1.0, s, -1.0), v(1.0, s, 1.0), v(-1.0, s, 1.0));
-        quad(&mut t, v(-1.0, -1.0, s), v(1.0, -1.0, s), v(1.0, 1.0, s), v(-1.0, 1.0, s));
+        quad(
+            &mut t,
+            v(s, -1.0, -1.0),
+            v(s, 1.0, -1.0),
+            v(s, 1.0, 1.0),
+            v(s, -1.0, 1.0),
+        );
+        quad(
+            &mut t,
+            v(-1.0, s, -1.0),
+            v(1.0, s, -1.0),
+            v(1.0, s, 1.0),
+            v(-1.0, s, 1.0),
+        );
+        quad(
+            &mut t,
+            v(-1.0, -1.0, s),
+            v(1.0, -1.0, s),
+            v(1.0, 1.0, s),
+            v(-1.0, 1.0, s),
+        );
     }
     t
 }
@@ -51,7 +69,13 @@ fn cylinder() -> Vec<[Vec3; 3]> {
     for k in 0..SEGMENTS {
         let (c0, s0) = circle(k);
         let (c1, s1) = circle(k + 1);
-        quad(&mut t, [c0, s0, -1.0], [c1, s1, -1.0], [c1, s1, 1.0], [c0, s0, 1.0]);
+        quad(
+            &mut t,
+            [c0, s0, -1.0],
+            [c1, s1, -1.0],
+            [c1, s1, 1.0],
+            [c0, s0, 1.0],
+        );
         t.push([[0.0, 0.0, 1.0], [c0, s0, 1.0], [c1, s1, 1.0]]);
         t.push([[0.0, 0.0, -1.0], [c1, s1, -1.0], [c0, s0, -1.0]]);
     }
@@ -89,9 +113,9 @@ mod tests {
         let m = UnitMeshes::new();
         assert_eq!(m.cube.len(), 12);
         let inside = |tris: &[[Vec3; 3]], r: f64| {
-            tris.iter()
-                .flatten()
-                .all(|v| v.iter().all(|c| c.abs() <= 1.0 + 1e-12) && (v[0] * v[0] + v[1] * v[1]).sqrt() <= r)
+            tris.iter().flatten().all(|v| {
+                v.iter().all(|c| c.abs() <= 1.0 + 1e-12) && (v[0] * v[0] + v[1] * v[1]).sqrt() <= r
+            })
         };
         assert!(inside(&m.cylinder, 1.0 + 1e-12));
         assert!(inside(&m.sphere, 1.0 + 1e-12));
