@@ -281,7 +281,7 @@ impl EnvCore {
     /// and the controller are deterministic.
     pub fn replay(&mut self, seed: u64, actions: &[f64]) -> Result<(), EnvError> {
         let dim = self.mode.dim();
-        if actions.len() % dim != 0 {
+        if !actions.len().is_multiple_of(dim) {
             return Err(EnvError::ActionLog {
                 values: actions.len(),
                 want: dim,

@@ -79,7 +79,7 @@ impl Camera {
     }
 
     /// A world point in camera coordinates: (right, up, depth along the view axis), m.
-    pub(crate) fn to_view(&self, p: Vec3) -> Vec3 {
+    pub(crate) fn view_of(&self, p: Vec3) -> Vec3 {
         let d = sub(p, self.eye);
         [dot(d, self.right), dot(d, self.up), dot(d, self.forward)]
     }
@@ -95,7 +95,7 @@ impl Camera {
 
     /// A world point as pixel x, y and depth, or `None` behind the near plane.
     pub fn project(&self, p: Vec3) -> Option<Vec3> {
-        let v = self.to_view(p);
+        let v = self.view_of(p);
         (v[2] >= NEAR_M).then(|| self.project_view(v))
     }
 }

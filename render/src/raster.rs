@@ -46,7 +46,7 @@ impl Canvas {
 
     /// A world triangle in one colour, clipped at the near plane, depth-tested.
     pub fn triangle(&mut self, cam: &Camera, tri: [Vec3; 3], c: Rgb) {
-        let v = tri.map(|p| cam.to_view(p));
+        let v = tri.map(|p| cam.view_of(p));
         let inside = v.map(|p| p[2] >= NEAR_M);
         match inside.iter().filter(|&&i| i).count() {
             0 => {}
