@@ -51,7 +51,7 @@ def main() -> None:
             Path(args.png).write_bytes(env.unwrapped.render_png())
     env.close()
     videos = sorted(Path(args.out).glob("*.mp4"))
-    print(f"wrote {', '.join(map(str, videos))} ({info['step']} frames at {env.metadata['render_fps']:g} fps)")
+    print(f"wrote {', '.join(map(str, videos))} (a {info['step']}-step episode at {env.metadata['render_fps']:g} fps)")
     print(
         f"{args.policy} on {args.terrain}, seed {args.seed}: {info['step']} steps, "
         f"{info['distance_m']:.3f} m forward, fallen {info['fallen']}, state hash {info['state_hash']}"
