@@ -7,13 +7,13 @@
 //! distance, reward, |GRF|, contact and the 14 policy actions, on a `step` and a `sim_time`
 //! timeline, with a default layout.
 //!
-//! The input is plain data ([`model`]) in SI units and radians in the world frame (x forward,
+//! The input is plain data ([`model`], the `quadsim-scene` crate) in SI units and radians in the world frame (x forward,
 //! y left, z up, gravity −z), independent of quadsim's own types. Without the feature the
 //! crate is just that data model and the [`layout`] constants — no Rerun in the build, which
 //! costs about 20 CPU-minutes on a cold cache (see the README).
 
 pub mod layout;
-pub mod model;
+pub use quadsim_scene::model;
 
 /// The `rerun` crate's SDK surface (its `sdk` feature is exactly this re-export), built from
 /// `re_sdk` and `re_sdk_types` directly: the `rerun` crate would add rustls, aws-lc-sys and

@@ -1,4 +1,5 @@
-//! Plain-data input of a recording: what the simulator hands the [`Recorder`](crate::Recorder).
+//! Plain-data scene of an episode: what the simulator hands a Rerun recorder or the software
+//! renderer.
 //!
 //! # Frames and units
 //!
@@ -26,7 +27,7 @@ pub const NUM_ACTIONS: usize = 14;
 /// Series names of the 14 actions, matching quadsim's action layout (`policy-runtime`'s
 /// module table): 0 clearance height, 1 penetration depth, 2 + 3k + i the residual of foot k
 /// (FL, FR, BL, BR) along base axis i (x, y, z). Override with
-/// [`RecorderOptions::action_names`](crate::RecorderOptions::action_names).
+/// the viewer's `RecorderOptions::action_names`.
 pub const DEFAULT_ACTION_NAMES: [&str; NUM_ACTIONS] = [
     "clearance",
     "penetration",
@@ -156,7 +157,7 @@ pub struct RobotLink {
     /// The URDF link name; becomes the entity `world/robot/<name>`. Unique, not empty.
     pub name: String,
     /// Its URDF parent link (`None` for the root). Not used for the transforms — each link is
-    /// posed directly in `f_world` from the simulator's poses, see [`Recorder`](crate::Recorder)
+    /// posed directly in `f_world` from the simulator's poses, see the viewer's `Recorder`
     /// — but recorded so a reader of the file can rebuild the kinematic tree.
     pub parent: Option<String>,
     /// Geometry to draw; may be empty (e.g. a hip link with no URDF geometry still gets its
@@ -302,7 +303,7 @@ pub struct StepFrame<'a> {
     pub reward: f64,
     /// The raw policy outputs of this step (unit-less, before clipping/scaling).
     pub actions: [f64; NUM_ACTIONS],
-    /// World pose of the ball, if the recording has one ([`RecorderOptions::ball`](crate::RecorderOptions::ball)).
+    /// World pose of the ball, if the recording has one (the viewer's `RecorderOptions::ball`).
     pub ball_pose_f_world: Option<Pose>,
 }
 
