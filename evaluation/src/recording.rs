@@ -19,15 +19,14 @@
 //! The conversion is plain data ([`quadsim_viewer::model`]) and always built; writing the
 //! `.rrd` file needs the `rerun` cargo feature.
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use policy_runtime::ControllerError;
-use quadsim_scene::robot::pose_of;
+use quadsim_scene::robot::{base_f_world, pose_of};
 use quadsim_scene::robot_model;
 use quadsim_viewer::{Pose, RecordingInfo, RobotModel, StepFrame, TerrainMesh, NUM_FEET};
 use rollouts::trace::{self, ReplayError, Trace};
 use shared_types::episode::SimEndpoint;
 use shared_types::robot::RobotDescription;
-use shared_types::sample::SensorSample;
 use shared_types::scenario::{Scenario, Terrain};
 use sim_server::terrain::{HeightGrid, TerrainModel};
 use sim_server::StepError;
@@ -126,18 +125,6 @@ pub fn ensure_available(path: &Path) -> Result<(), RecordingError> {
             path: path.display().to_string(),
         })
     }
-}
-
-/// The base pose of a sample, base → world.
-fn base_f_world(s: &SensorSample) -> Isometry3<f64> {
-    let p = s.truth.base_pos_f_world;
-    let [x, y, z, w] = s.truth.base_quat_f_world;
-    // Unchecked: the sim's quaternion is unit to its precision, and normalising it again would
-    // change the bits a recording promises to show.
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::new_unchecked(Quaternion::new(w, x, y, z)),
-    )
 }
 
 /// The terrain of `scenario` under `seed` as a mesh over the rectangle `[x0, x1] × [y0, y1]`

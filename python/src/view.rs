@@ -7,8 +7,9 @@
 //! (and how often) frames are drawn.
 
 use crate::env::EnvCore;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use quadsim_render::{Ground, RenderError, RenderOptions, Renderer};
+use quadsim_scene::robot::{base_f_world, pose_of};
 use quadsim_scene::{Pose, RobotModel, StepFrame, NUM_FEET};
 use shared_types::robot::RobotDescription;
 
@@ -50,22 +51,13 @@ impl EnvView {
         let sim = env.sim();
         let desc = sim.description();
         let s = env.sample();
-        let p = s.truth.base_pos_f_world;
-        let [x, y, z, w] = s.truth.base_quat_f_world;
-        // Unchecked: the sim's quaternion is unit to its precision (as the recordings take it).
-        let base = Isometry3::from_parts(
-            Translation3::new(p[0], p[1], p[2]),
-            UnitQuaternion::new_unchecked(Quaternion::new(w, x, y, z)),
-        );
+        let base = base_f_world(s);
         let q_index = &self.q_index;
         let links = sim_server::robot::link_poses_f_world(desc, &base, |j| {
             q_index[j].map_or(0.0, |i| s.q_joint[i])
         });
         self.poses.clear();
-        self.poses.extend(links.iter().map(|l| {
-            let (t, r) = (l.translation.vector, l.rotation.coords);
-            Pose::new([t.x, t.y, t.z], [r.x, r.y, r.z, r.w])
-        }));
+        self.poses.extend(links.iter().map(pose_of));
         let v3 = |v: Vector3<f64>| [v.x, v.y, v.z];
         let frame = StepFrame {
             step: s.step,

@@ -2,8 +2,9 @@
 //! collision shapes as scene primitives.
 
 use crate::model::{GeometryRole, LinkGeometry, LinkShape, Pose, RobotLink, RobotModel};
-use nalgebra::{Isometry3, Translation3};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use shared_types::robot::{RobotDescription, Shape};
+use shared_types::sample::SensorSample;
 
 /// The robot as the viewer draws it: its links in description order with their collision
 /// shapes (the URDF's `<visual>` elements are not parsed by quadsim), parents from the joints.
@@ -80,6 +81,18 @@ pub fn pose_of(p: &Isometry3<f64>) -> Pose {
     let t = p.translation.vector;
     let q = p.rotation.coords;
     Pose::new([t.x, t.y, t.z], [q.x, q.y, q.z, q.w])
+}
+
+/// The base pose of a sample, base → world.
+pub fn base_f_world(s: &SensorSample) -> Isometry3<f64> {
+    let p = s.truth.base_pos_f_world;
+    let [x, y, z, w] = s.truth.base_quat_f_world;
+    // Unchecked: the sim's quaternion is unit to its precision, and normalising it again would
+    // change the bits a recording promises to show.
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::new_unchecked(Quaternion::new(w, x, y, z)),
+    )
 }
 
 #[cfg(test)]
