@@ -350,7 +350,8 @@ pub fn for_each_frame(
             }),
             contact: s.contact.map(|c| c != 0),
             // A base-frame point: drawn with the base where this step left it, as the feet are.
-            foot_target_f_world: feet_f_base.map(|p| v3((base * nalgebra::Point3::from(p)).coords)),
+            foot_target_f_world: feet_f_base
+                .map(|p| v3((base * nalgebra::Point3::from(p.to_array())).coords)),
             roll_rad: s.imu.roll_rad,
             pitch_rad: s.imu.pitch_rad,
             base_height_m: s.truth.base_height_m,

@@ -1,15 +1,12 @@
-//! The controller as it runs on the robot's embedded computer: one sensor sample in, 12 joint
-//! position targets out, every control step.
+//! The controller as it runs in every quadsim process: the controller core
+//! ([`quadsim_controller::Controller`], the code a robot runs, in f64) with what training and
+//! the tools need around it — the policy's host form (θ in a `Vec`, the normalizer's running
+//! statistics), the recording of observation statistics, the wire sample in.
 //!
-//! Per step:
-//!
-//! 1. time `t = sample.step × control_dt_s` (no clock: a replay gives the same bits);
-//! 2. gait phases S(t) and the observation o_t of the policy's space;
-//! 3. actions `a = θ · normalize(o_t)`, clipped and scaled ([`crate::policy`]);
-//! 4. per foot, in the base frame (m): target = nominal stance point + Bezier offset (with the
-//!    policy's clearance and penetration) + the heading hold's turning sweep (yaw-rate command
-//!    ∝ −yaw from the IMU heading, see [`crate::gait`]) + residual Δ;
-//! 5. IK per leg → `[hip, upper, lower]` (rad), clamped to the joint limits.
+//! Per step (the core's): time `t = sample.step × control_dt_s` (no clock: a replay gives the
+//! same bits); gait phases and the observation o_t; actions `a = θ · normalize(o_t)`, clipped
+//! and scaled; per foot, in the base frame (m), nominal stance point + Bezier offset + the
+//! heading hold's turning sweep + residual Δ; IK per leg → `[hip, upper, lower]` (rad).
 //!
 //! The nominal stance points are computed once, at construction, by forward kinematics of a
 //! standing pose (by default `SimConfig::default().stand_q_joint`, the pose the sim resets to).
@@ -17,105 +14,57 @@
 //! # Invalid samples
 //!
 //! A sample with a NaN or infinite value in any sensor field (time, IMU, joint angles, GRFs) is
-//! refused with [`ControllerError::NonFiniteSample`] naming the field; the caller decides what to
-//! do (the real-time binary holds the last targets and counts it). Every field is checked, not
-//! only those the observation space reads, because a NaN in any sensor means the sensor chain is
-//! broken. The ground truth and the reward are not checked: they do not exist on a real robot,
-//! and the controller never reads them. The step never returns NaN targets.
+//! refused with [`CoreError::NonFiniteSample`] naming the field; the caller decides what to
+//! do (the real-time binary holds the last targets and counts it). The ground truth and the
+//! reward are not checked: they do not exist on a real robot, and the controller never reads
+//! them. The step never returns NaN targets.
 //!
 //! # Allocation
 //!
-//! [`Controller::step`] allocates nothing: every buffer is sized at construction. It is the
-//! composition of three stages that callers may also run apart ([`Controller::observe`],
-//! [`Controller::policy_actions`], [`Controller::targets_from_actions`]); none allocates.
+//! [`Controller::step`] allocates nothing. It is the composition of three stages that callers
+//! may also run apart ([`Controller::observe`], [`Controller::policy_actions`],
+//! [`Controller::targets_from_actions`]); none allocates.
 
-use crate::gait::{BezierGait, GaitConfig, GaitError};
-use crate::ik::{IkError, RobotIk};
+use crate::gait::{BezierGait, GaitConfig};
 use crate::observation::Observation;
-use crate::policy::{Normalizer, Policy, PolicyError, NUM_ACTIONS};
-use nalgebra::Vector3;
+use crate::policy::{validate_scaling, Normalizer, Policy, PolicyError, NUM_ACTIONS};
+use quadsim_controller::Vec3;
 use shared_types::config::SimConfig;
-use shared_types::observation::ObservationSpace;
+use shared_types::observation::{ObservationSpace, MAX_OBS_DIM};
 use shared_types::sample::SensorSample;
 use shared_types::{RobotDescription, RobotKinematics, NUM_JOINTS, NUM_LEGS};
+
+pub use quadsim_controller::{ControllerCounters, ControllerError as CoreError, NominalStance};
 
 /// Why the controller cannot be built or cannot act on a sample.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ControllerError {
-    /// The gait configuration is invalid.
-    #[error(transparent)]
-    Gait(#[from] GaitError),
-    /// The legs cannot be inverted.
-    #[error(transparent)]
-    Ik(#[from] IkError),
+    /// The controller core refused (bad gait, kinematics, control period, stance; a
+    /// non-finite sample or action).
+    #[error("{0}")]
+    Core(CoreError),
     /// The policy's parts disagree.
     #[error(transparent)]
     Policy(#[from] PolicyError),
-    /// The control period is not a positive finite number.
-    #[error("control_dt_s = {0}: must be finite and > 0")]
-    ControlDt(f64),
-    /// The standing pose or the nominal foot points are not finite.
-    #[error("nominal stance: {0}")]
-    Stance(&'static str),
-    /// A sensor field holds NaN or ±∞.
-    #[error("sample at step {step}: {field}[{index}] is {value}")]
-    NonFiniteSample {
-        /// The sample's step.
-        step: u64,
-        /// The field (`time_s`, `imu.roll_rad`, `q_joint`, `grf_f_base`, ...).
-        field: &'static str,
-        /// Index in the field (0 for scalars; `3 · leg + axis` for GRFs).
-        index: usize,
-        /// The value.
-        value: f64,
-    },
-    /// The policy produced a non-finite action (θ set to NaN by its owner).
-    #[error("step {step}: action {index} is not finite")]
-    NonFiniteAction {
-        /// The sample's step.
-        step: u64,
-        /// Action index.
-        index: usize,
-    },
 }
 
-/// Where the feet stand when the gait offset and the residual are 0.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum NominalStance {
-    /// FK of these `[hip, upper, lower]` angles (rad), the same for every leg.
-    JointAngles([f64; 3]),
-    /// Foot centres in the base frame (m), `[FL, FR, BL, BR]`.
-    FeetFBase([[f64; 3]; NUM_LEGS]),
-}
-
-impl Default for NominalStance {
-    fn default() -> Self {
-        NominalStance::JointAngles(SimConfig::default().stand_q_joint)
+impl From<CoreError> for ControllerError {
+    fn from(e: CoreError) -> Self {
+        ControllerError::Core(e)
     }
 }
 
-/// Counters since construction or the last [`Controller::reset`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct ControllerCounters {
-    /// Steps that produced targets.
-    pub steps: u64,
-    /// Samples refused (non-finite sensor values or actions).
-    pub rejected_samples: u64,
-    /// Leg solutions that were out of reach or hit a joint limit (one per leg per step).
-    pub ik_clamps: u64,
-    /// Raw actions outside [−1, 1] that were clipped.
-    pub action_clips: u64,
+/// The standing pose the sim resets to, as the nominal stance.
+pub fn default_stance() -> NominalStance {
+    NominalStance::JointAngles(SimConfig::default().stand_q_joint)
 }
 
 /// The controller.
 #[derive(Clone, Debug)]
 pub struct Controller {
-    ik: RobotIk,
-    gait: BezierGait,
+    core: quadsim_controller::Controller<f64>,
     policy: Policy,
-    control_dt_s: f64,
-    nominal_foot_f_base: [Vector3<f64>; NUM_LEGS],
-    counters: ControllerCounters,
+    gait_config: GaitConfig,
     /// Statistics of the raw observations seen, for the trainer's normalizer update.
     observation_stats: Normalizer,
     record_observations: bool,
@@ -129,13 +78,7 @@ impl Controller {
         gait: GaitConfig,
         control_dt_s: f64,
     ) -> Result<Self, ControllerError> {
-        Self::with_stance(
-            kinematics,
-            policy,
-            gait,
-            control_dt_s,
-            NominalStance::default(),
-        )
+        Self::with_stance(kinematics, policy, gait, control_dt_s, default_stance())
     }
 
     /// A controller with an explicit nominal stance.
@@ -146,44 +89,62 @@ impl Controller {
         control_dt_s: f64,
         stance: NominalStance,
     ) -> Result<Self, ControllerError> {
-        if !(control_dt_s.is_finite() && control_dt_s > 0.0) {
-            return Err(ControllerError::ControlDt(control_dt_s));
-        }
-        let gait = BezierGait::new(gait)?;
-        let ik = RobotIk::new(kinematics)?;
-        policy.normalizer.validate(policy.space())?;
-        policy.scaling.validate()?;
-        let nominal_foot_f_base = match stance {
-            NominalStance::JointAngles(q) => {
-                if !q.iter().all(|v| v.is_finite()) {
-                    return Err(ControllerError::Stance("joint angles must be finite"));
-                }
-                kinematics.legs.map(|chain| chain.foot_f_base(&q))
-            }
-            NominalStance::FeetFBase(p) => {
-                if !p.iter().flatten().all(|v| v.is_finite()) {
-                    return Err(ControllerError::Stance("foot points must be finite"));
-                }
-                p.map(Vector3::from)
-            }
-        };
-        let dim = policy.space().dim();
-        Ok(Self {
-            ik,
-            gait,
-            policy,
+        let space = policy.space();
+        let core = quadsim_controller::Controller::new(
+            kinematics,
+            space,
+            &gait,
+            &policy.scaling,
             control_dt_s,
-            nominal_foot_f_base,
-            counters: ControllerCounters::default(),
-            observation_stats: Normalizer::new(dim),
+            stance,
+        )?;
+        policy.normalizer.validate(space)?;
+        validate_scaling(&policy.scaling)?;
+        let mut c = Self {
+            core,
+            policy: Policy::zero(space),
+            gait_config: gait,
+            observation_stats: Normalizer::new(space.dim()),
             record_observations: false,
-        })
+        };
+        c.set_theta(policy.linear.theta())?;
+        c.set_normalizer(&policy.normalizer)?;
+        c.policy.scaling = policy.scaling;
+        Ok(c)
+    }
+
+    /// Replaces θ without allocating (the trainer perturbs θ every rollout).
+    pub fn set_theta(&mut self, theta: &[f64]) -> Result<(), PolicyError> {
+        self.policy.linear.set_theta(theta)?;
+        self.core
+            .set_theta(theta)
+            .map_err(|_| PolicyError::Invalid {
+                field: "theta",
+                reason: "every value must be finite",
+            })
+    }
+
+    /// Replaces the normalizer (frozen while the controller runs).
+    pub fn set_normalizer(&mut self, normalizer: &Normalizer) -> Result<(), PolicyError> {
+        let space = self.space();
+        normalizer.validate(space)?;
+        let n = space.dim();
+        let mut std = [1.0; MAX_OBS_DIM];
+        normalizer.stds(&mut std[..n]);
+        self.core
+            .set_normalization(&normalizer.mean, &std[..n])
+            .map_err(|_| PolicyError::Invalid {
+                field: "normalizer",
+                reason: "mean and divisors must be finite, divisors > 0",
+            })?;
+        self.policy.normalizer.clone_from(normalizer);
+        Ok(())
     }
 
     /// Clears the counters and the recorded observation statistics (start of an episode). The
     /// gait restarts by itself: its time comes from the sample's step, which the sim resets.
     pub fn reset(&mut self) {
-        self.counters = ControllerCounters::default();
+        self.core.reset();
         self.observation_stats.clear();
     }
 
@@ -203,13 +164,19 @@ impl Controller {
     /// policy's space at the gait time `t = sample.step × control_dt_s`; records it into
     /// [`Controller::observation_stats`] when recording is on. Allocates nothing.
     pub fn observe(&mut self, sample: &SensorSample) -> Result<Observation, ControllerError> {
-        if let Err(e) = check_sample(sample) {
-            self.counters.rejected_samples += 1;
-            return Err(e);
+        if !sample.time_s.is_finite() {
+            // The core never sees the wire's time (it counts steps); a broken clock is refused
+            // here like any other broken sensor, and counted the same way.
+            self.core.count_rejected();
+            return Err(CoreError::NonFiniteSample {
+                step: sample.step,
+                field: "time_s",
+                index: 0,
+                value: sample.time_s,
+            }
+            .into());
         }
-        let t_s = sample.step as f64 * self.control_dt_s;
-        let phases = self.gait.phases(t_s);
-        let obs = Observation::from_sample(self.policy.space(), sample, &phases);
+        let obs = self.core.observe(&sample.sensors())?;
         if self.record_observations {
             self.observation_stats.push(obs.as_slice());
         }
@@ -223,37 +190,20 @@ impl Controller {
         step: u64,
         obs: &Observation,
     ) -> Result<[f64; NUM_ACTIONS], ControllerError> {
-        let mut raw = [0.0; NUM_ACTIONS];
-        self.policy.raw_actions(obs.as_slice(), &mut raw);
-        self.check_actions(step, &raw)?;
-        Ok(raw)
+        Ok(self.core.policy_actions(step, obs)?)
     }
 
     /// Stage 3: 14 raw actions (the policy's, or anyone's: clipped to [−1, 1] and scaled by the
     /// policy's [`crate::ActionScaling`], see [`crate::policy`]) → the Bezier gait with the
     /// heading hold at the sample's step and yaw → residuals → IK → 12 joint targets (rad).
     /// `sample` must be one [`Controller::observe`] accepted. A non-finite action is refused
-    /// with [`ControllerError::NonFiniteAction`] naming its index and counted.
+    /// with [`CoreError::NonFiniteAction`] naming its index and counted.
     pub fn targets_from_actions(
         &mut self,
         sample: &SensorSample,
         raw: &[f64; NUM_ACTIONS],
     ) -> Result<[f64; NUM_JOINTS], ControllerError> {
-        self.check_actions(sample.step, raw)?;
-        let (feet_f_base, clipped) = self.feet_from_actions(sample, raw);
-        let mut targets = [0.0; NUM_JOINTS];
-        let mut clamps = 0;
-        for (leg, foot_f_base) in feet_f_base.iter().enumerate() {
-            // Finite by construction (finite sample, actions and scaling); the error arm is
-            // kept for the type's sake and reported rather than hidden.
-            let sol = self.ik.legs[leg].solve(foot_f_base)?;
-            clamps += u64::from(sol.clamped);
-            targets[3 * leg..3 * leg + 3].copy_from_slice(&sol.q_joint);
-        }
-        self.counters.steps += 1;
-        self.counters.ik_clamps += clamps;
-        self.counters.action_clips += u64::from(clipped);
-        Ok(targets)
+        Ok(self.core.targets_from_actions(&sample.sensors(), raw)?)
     }
 
     /// The foot targets `[FL, FR, BL, BR]` in the base frame (m) that
@@ -264,47 +214,13 @@ impl Controller {
         &self,
         sample: &SensorSample,
         raw: &[f64; NUM_ACTIONS],
-    ) -> [Vector3<f64>; NUM_LEGS] {
-        self.feet_from_actions(sample, raw).0
-    }
-
-    /// The foot targets and how many raw actions were clipped; allocates nothing.
-    fn feet_from_actions(
-        &self,
-        sample: &SensorSample,
-        raw: &[f64; NUM_ACTIONS],
-    ) -> ([Vector3<f64>; NUM_LEGS], u32) {
-        let t_s = sample.step as f64 * self.control_dt_s;
-        let actions = self.policy.scaling.apply(raw, self.gait.config());
-        let yaw_rate = self.gait.config().heading_hold_yaw_rate(sample.imu.yaw_rad);
-        let gait = self.gait.evaluate_turning(t_s, &actions.shape, yaw_rate);
-        let feet = std::array::from_fn(|leg| {
-            let nominal = &self.nominal_foot_f_base[leg];
-            nominal
-                + gait.offset_f_base[leg]
-                + gait.turn_offset_f_base(leg, nominal)
-                + Vector3::from(actions.residual_f_base[leg])
-        });
-        (feet, actions.clipped)
-    }
-
-    fn check_actions(
-        &mut self,
-        step: u64,
-        raw: &[f64; NUM_ACTIONS],
-    ) -> Result<(), ControllerError> {
-        match raw.iter().position(|a| !a.is_finite()) {
-            Some(index) => {
-                self.counters.rejected_samples += 1;
-                Err(ControllerError::NonFiniteAction { step, index })
-            }
-            None => Ok(()),
-        }
+    ) -> [Vec3<f64>; NUM_LEGS] {
+        self.core.foot_targets_f_base(&sample.sensors(), raw)
     }
 
     /// The counters.
     pub fn counters(&self) -> ControllerCounters {
-        self.counters
+        self.core.counters()
     }
 
     /// Turns recording of the raw observations into [`Controller::observation_stats`] on or off
@@ -318,74 +234,47 @@ impl Controller {
         &self.observation_stats
     }
 
-    /// The policy.
+    /// The policy (θ, normalizer, scaling) in its host form.
     pub fn policy(&self) -> &Policy {
         &self.policy
     }
 
-    /// The policy, to change θ or the normalizer between episodes without rebuilding.
-    pub fn policy_mut(&mut self) -> &mut Policy {
-        &mut self.policy
-    }
-
     /// The observation space.
     pub fn space(&self) -> ObservationSpace {
-        self.policy.space()
+        self.core.space()
     }
 
     /// The gait.
     pub fn gait(&self) -> &BezierGait {
-        &self.gait
+        self.core.gait()
+    }
+
+    /// The gait's configuration.
+    pub fn gait_config(&self) -> &GaitConfig {
+        &self.gait_config
     }
 
     /// The control period (s).
     pub fn control_dt_s(&self) -> f64 {
-        self.control_dt_s
+        self.core.control_dt_s()
     }
 
     /// The nominal foot points, base frame (m).
-    pub fn nominal_foot_f_base(&self) -> &[Vector3<f64>; NUM_LEGS] {
-        &self.nominal_foot_f_base
+    pub fn nominal_foot_f_base(&self) -> &[Vec3<f64>; NUM_LEGS] {
+        self.core.nominal_foot_f_base()
     }
-}
 
-fn check_sample(s: &SensorSample) -> Result<(), ControllerError> {
-    let bad = |field: &'static str, index: usize, value: f64| ControllerError::NonFiniteSample {
-        step: s.step,
-        field,
-        index,
-        value,
-    };
-    let scalars = [
-        ("time_s", s.time_s),
-        ("imu.roll_rad", s.imu.roll_rad),
-        ("imu.pitch_rad", s.imu.pitch_rad),
-        ("imu.yaw_rad", s.imu.yaw_rad),
-    ];
-    for (field, v) in scalars {
-        if !v.is_finite() {
-            return Err(bad(field, 0, v));
-        }
+    /// The controller core itself (what the C API and a robot run).
+    pub fn core(&self) -> &quadsim_controller::Controller<f64> {
+        &self.core
     }
-    let arrays: [(&'static str, &[f64]); 4] = [
-        ("imu.omega_f_base", &s.imu.omega_f_base),
-        ("imu.alpha_f_base", &s.imu.alpha_f_base),
-        ("q_joint", &s.q_joint),
-        ("grf_f_base", s.grf_f_base.as_flattened()),
-    ];
-    for (field, values) in arrays {
-        if let Some((index, &v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(bad(field, index, v));
-        }
-    }
-    Ok(())
 }
 
 /// Mean cost of [`Controller::step`] in ns, over `n` steps of the bundled robot with the
 /// `imu-force` space (the largest θ) and a nonzero θ, on synthetic samples. A benchmark figure,
 /// never an assertion: it reads the wall clock.
 pub fn bench_steps(n: u64) -> Result<f64, ControllerError> {
-    let kinematics = RobotKinematics::from_description(&RobotDescription::bundled());
+    let kinematics = shared_types::kinematics::from_description(&RobotDescription::bundled());
     let space = ObservationSpace::ImuForce;
     let mut policy = Policy::zero(space);
     let theta: Vec<f64> = (0..NUM_ACTIONS * space.dim())
@@ -415,7 +304,7 @@ mod tests {
     use shared_types::LEGS;
 
     fn kinematics() -> RobotKinematics {
-        RobotKinematics::from_description(&RobotDescription::bundled())
+        shared_types::kinematics::from_description(&RobotDescription::bundled())
     }
 
     fn open_loop(space: ObservationSpace) -> Controller {
@@ -482,7 +371,10 @@ mod tests {
         let mut raw = [0.0; NUM_ACTIONS];
         raw[9] = f64::NAN;
         let e = c.targets_from_actions(&s, &raw).unwrap_err();
-        assert_eq!(e, ControllerError::NonFiniteAction { step: 3, index: 9 });
+        assert_eq!(
+            e,
+            ControllerError::Core(CoreError::NonFiniteAction { step: 3, index: 9 })
+        );
         assert!(e.to_string().contains("action 9"), "{e}");
         assert_eq!(c.counters().rejected_samples, 1);
         assert_eq!(c.counters().steps, 0);
@@ -521,7 +413,7 @@ mod tests {
                     let i = leg.index();
                     let qi = [q[3 * i], q[3 * i + 1], q[3 * i + 2]];
                     let want = c.nominal_foot_f_base()[i] + g.offset_f_base[i];
-                    let got = k.leg(leg).foot_f_base(&qi);
+                    let got = k.legs[leg.index()].foot_f_base(&qi);
                     assert!((got - want).norm() < 1e-9, "{space} step {step} {leg:?}");
                 }
             }
@@ -570,9 +462,9 @@ mod tests {
         let mut s = SensorSample::default();
         s.contact[3] = 1;
         let q = c.step(&s).unwrap();
-        let foot = k.leg(LEGS[3]).foot_f_base(&[q[9], q[10], q[11]]);
-        let want = c.nominal_foot_f_base()[3] + Vector3::new(0.0, 0.0, 0.01);
-        assert!((foot - want).norm() < 1e-9, "{foot} {want}");
+        let foot = k.legs[LEGS[3].index()].foot_f_base(&[q[9], q[10], q[11]]);
+        let want = c.nominal_foot_f_base()[3] + Vec3::new(0.0, 0.0, 0.01);
+        assert!((foot - want).norm() < 1e-9, "{foot:?} {want:?}");
     }
 
     #[test]
@@ -586,12 +478,12 @@ mod tests {
         let e = c.step(&s).unwrap_err();
         assert!(matches!(
             e,
-            ControllerError::NonFiniteSample {
+            ControllerError::Core(CoreError::NonFiniteSample {
                 step: 5,
                 field: "grf_f_base",
                 index: 7,
                 ..
-            }
+            })
         ));
         assert!(e.to_string().contains("grf_f_base[7] is NaN"), "{e}");
         let mut s = SensorSample::default();
@@ -654,7 +546,7 @@ mod tests {
         let g = GaitConfig::default;
         assert!(matches!(
             Controller::new(&k, p(), g(), 0.0),
-            Err(ControllerError::ControlDt(_))
+            Err(ControllerError::Core(CoreError::ControlDt(_)))
         ));
         let bad_gait = GaitConfig {
             stance_period_s: f64::NAN,
@@ -662,7 +554,7 @@ mod tests {
         };
         assert!(matches!(
             Controller::new(&k, p(), bad_gait, 0.01),
-            Err(ControllerError::Gait(_))
+            Err(ControllerError::Core(CoreError::Gait(_)))
         ));
         let mut bad_policy = p();
         bad_policy.normalizer = Normalizer::new(3);

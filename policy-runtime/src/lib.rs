@@ -1,4 +1,6 @@
-//! The quadruped's controller (paper §IV), as it would run on the robot's embedded computer.
+//! The quadruped's controller (paper §IV) in the quadsim processes: the controller core
+//! (`quadsim-controller`, what a robot runs) with its host forms, policy files and the
+//! real-time process.
 //!
 //! - [`gait`]: the Bezier trot gait generator (foot offsets from the nominal stance, gait phases).
 //! - [`ik`]: analytic-plus-refinement inverse kinematics of each leg, read from the URDF chain.
@@ -24,7 +26,10 @@ pub mod observation;
 pub mod policy;
 pub mod policy_file;
 
-pub use controller::{bench_steps, Controller, ControllerCounters, ControllerError, NominalStance};
+pub use controller::{
+    bench_steps, default_stance, Controller, ControllerCounters, ControllerError, CoreError,
+    NominalStance,
+};
 pub use gait::{BezierGait, GaitConfig, GaitOutput, StepShape};
 pub use ik::{IkError, IkSolution, LegIk, RobotIk};
 pub use observation::Observation;

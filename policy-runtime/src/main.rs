@@ -15,7 +15,6 @@ use policy_runtime::latency::LatencyHistogram;
 use policy_runtime::{Controller, PolicyFile};
 use quadsim_ipc::{stop, PolicySide, WaitError, WaitMode};
 use shared_types::cli::Cli;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use std::time::{Duration, Instant};
 
@@ -120,7 +119,7 @@ fn main() -> Result<()> {
             let desc = cli.common.robot().context("loading the robot")?;
             let cfg = cli.common.sim_config().context("loading the config")?;
             let file = PolicyFile::from_spec(&policy, obs)?;
-            let kin = RobotKinematics::from_description(&desc);
+            let kin = shared_types::kinematics::from_description(&desc);
             let mut controller = file.controller(&policy, &kin, cfg.control_dt_s)?;
             let mode = wait;
             quadsim_ipc::quiet_logging();

@@ -1,78 +1,16 @@
-//! The observation vector o_t of paper §IV, built from one sensor sample and the gait phases,
-//! in the slot order of [`shared_types::observation`] (roll, pitch, ω, v, S(t), then GRFs or
-//! contact bits). Stack storage (`[f64; MAX_OBS_DIM]`), so building never allocates.
+//! The observation vector o_t of paper §IV, in the slot order of [`shared_types::observation`]
+//! (roll, pitch, ω, α, S(t), then GRFs or contact bits): the controller core's
+//! ([`quadsim_controller::observation`]) in f64, built from a sample's
+//! [`shared_types::sample::SensorSample::sensors`]. Stack storage, so building never allocates.
 
-use shared_types::observation::{ObservationSpace, IMU_DIM, MAX_OBS_DIM, PHASE_OFFSET};
-use shared_types::sample::SensorSample;
-use shared_types::NUM_LEGS;
-
-/// An observation: the first `space.dim()` slots of `values` are used, the rest are 0.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Observation {
-    space: ObservationSpace,
-    values: [f64; MAX_OBS_DIM],
-}
-
-impl Observation {
-    /// All-zero observation of `space`.
-    pub fn zeros(space: ObservationSpace) -> Self {
-        Self {
-            space,
-            values: [0.0; MAX_OBS_DIM],
-        }
-    }
-
-    /// Builds o_t from a sensor sample and the gait phases S(t) (`[FL, FR, BL, BR]`, cycle
-    /// fractions). Units as sensed: rad, rad/s, rad/s² and N, all in the base frame; contact
-    /// bits become 0.0 or 1.0 (any nonzero bit reads as 1.0).
-    pub fn from_sample(
-        space: ObservationSpace,
-        sample: &SensorSample,
-        phases: &[f64; NUM_LEGS],
-    ) -> Self {
-        let mut obs = Self::zeros(space);
-        obs.fill(sample, phases);
-        obs
-    }
-
-    /// Overwrites this observation in place (same space) from a sample and the gait phases.
-    pub fn fill(&mut self, sample: &SensorSample, phases: &[f64; NUM_LEGS]) {
-        let v = &mut self.values;
-        let imu = &sample.imu;
-        v[0] = imu.roll_rad;
-        v[1] = imu.pitch_rad;
-        v[2..5].copy_from_slice(&imu.omega_f_base);
-        v[5..8].copy_from_slice(&imu.alpha_f_base);
-        v[PHASE_OFFSET..PHASE_OFFSET + NUM_LEGS].copy_from_slice(phases);
-        match self.space {
-            ObservationSpace::Imu => {}
-            ObservationSpace::ImuForce => {
-                for (leg, f) in sample.grf_f_base.iter().enumerate() {
-                    v[IMU_DIM + 3 * leg..IMU_DIM + 3 * leg + 3].copy_from_slice(f);
-                }
-            }
-            ObservationSpace::ImuContacts => {
-                for (leg, &c) in sample.contact.iter().enumerate() {
-                    v[IMU_DIM + leg] = if c != 0 { 1.0 } else { 0.0 };
-                }
-            }
-        }
-    }
-
-    /// The space.
-    pub fn space(&self) -> ObservationSpace {
-        self.space
-    }
-
-    /// The used slots, `space.dim()` long.
-    pub fn as_slice(&self) -> &[f64] {
-        &self.values[..self.space.dim()]
-    }
-}
+/// An observation in f64: the first `space.dim()` slots are used, the rest are 0.
+pub type Observation = quadsim_controller::Observation<f64>;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shared_types::observation::ObservationSpace;
+    use shared_types::sample::SensorSample;
 
     fn sample() -> SensorSample {
         let mut s = SensorSample::default();
@@ -92,7 +30,7 @@ mod tests {
         let phases = [0.0, 0.5, 0.5, 0.25];
         let s = sample();
         for space in ObservationSpace::ALL {
-            let o = Observation::from_sample(space, &s, &phases);
+            let o = Observation::from_sensors(space, &s.sensors(), &phases);
             let names = space.slot_names();
             assert_eq!(o.as_slice().len(), names.len());
             for (name, &value) in names.iter().zip(o.as_slice()) {

@@ -11,14 +11,15 @@
 //! | 2 + 3k + i | Δ of foot k (FL, FR, BL, BR), axis i (x, y, z) | `clip(a, −1, 1) · residual_range_m[i]` (m, base frame) |
 //!
 //! θ = 0 gives a = 0, hence exactly the open-loop gait.
+//!
+//! The arithmetic is the controller core's ([`quadsim_controller::policy`]); this module holds
+//! what training needs around it: θ of any space in one `Vec`, and the normalizer's running
+//! statistics with their merge.
 
-use crate::gait::{GaitConfig, StepShape};
 use serde::{Deserialize, Serialize};
 use shared_types::observation::{ObservationSpace, MAX_OBS_DIM};
-use shared_types::NUM_LEGS;
 
-/// Number of actions: clearance, penetration, and Δx, Δy, Δz of four feet.
-pub const NUM_ACTIONS: usize = 2 + 3 * NUM_LEGS;
+pub use quadsim_controller::policy::{ActionScaling, NUM_ACTIONS};
 
 /// A policy part that does not fit its observation space or holds a bad value.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -96,9 +97,14 @@ impl LinearPolicy {
     /// `out = θ · x` for a normalized observation `x` of length n.
     pub fn act(&self, x: &[f64], out: &mut [f64; NUM_ACTIONS]) {
         let n = self.cols();
-        for (row, a) in self.theta.chunks_exact(n).zip(out.iter_mut()) {
-            *a = row.iter().zip(x).map(|(t, o)| t * o).sum();
-        }
+        let identity = [0.0; MAX_OBS_DIM];
+        quadsim_controller::linear_actions(
+            &self.theta,
+            &identity[..n],
+            &[1.0; MAX_OBS_DIM][..n],
+            x,
+            out,
+        );
     }
 }
 
@@ -217,12 +223,15 @@ impl Normalizer {
         }
     }
 
-    /// The divisor used for slot `i`.
+    /// The divisor used for slot `i` ([`quadsim_controller::normalizer_std`]).
     pub fn std(&self, i: usize) -> f64 {
-        if self.count == 0 {
-            1.0
-        } else {
-            (self.variance(i) + self.epsilon).sqrt().max(self.min_std)
+        quadsim_controller::normalizer_std(self.count, self.variance(i), self.epsilon, self.min_std)
+    }
+
+    /// The divisors of every slot, into `out[..dim()]`.
+    pub fn stds(&self, out: &mut [f64]) {
+        for (i, s) in out.iter_mut().take(self.dim()).enumerate() {
+            *s = self.std(i);
         }
     }
 
@@ -270,85 +279,15 @@ impl Normalizer {
     }
 }
 
-/// How the 14 unit-less actions become metres (see the module's table). Serde, unknown fields
-/// refused, missing fields take the defaults.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ActionScaling {
-    /// Clearance height change at |a0| = 1 (m, default 0.02: 0.04 ± 0.02 with the default gait).
-    pub clearance_range_m: f64,
-    /// Penetration depth change at |a1| = 1 (m, default 0.005: 0.005 ± 0.005).
-    pub penetration_range_m: f64,
-    /// Foot residual Δ at |a| = 1 along base x, y, z (m, default 0.03, 0.02, 0.02).
-    pub residual_range_m: [f64; 3],
-}
-
-impl Default for ActionScaling {
-    fn default() -> Self {
-        Self {
-            clearance_range_m: 0.02,
-            penetration_range_m: 0.005,
-            residual_range_m: [0.03, 0.02, 0.02],
-        }
-    }
-}
-
-/// The 14 actions turned into gait modulations.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ScaledActions {
-    /// Clearance height and penetration depth for the gait (m).
-    pub shape: StepShape,
-    /// Residual Δ of each foot, base frame (m).
-    pub residual_f_base: [[f64; 3]; NUM_LEGS],
-    /// How many raw actions were outside [−1, 1] and clipped.
-    pub clipped: u32,
-}
-
-impl ActionScaling {
-    /// Checks that every range is finite and ≥ 0.
-    pub fn validate(&self) -> Result<(), PolicyError> {
-        let ranges = [self.clearance_range_m, self.penetration_range_m];
-        if ranges
-            .iter()
-            .chain(&self.residual_range_m)
-            .all(|r| r.is_finite() && *r >= 0.0)
-        {
-            Ok(())
-        } else {
-            Err(PolicyError::Invalid {
-                field: "action_scaling",
-                reason: "every range must be finite and ≥ 0",
-            })
-        }
-    }
-
-    /// Clips and scales raw actions around the gait's nominal shape.
-    pub fn apply(&self, raw: &[f64; NUM_ACTIONS], gait: &GaitConfig) -> ScaledActions {
-        let mut clipped = 0;
-        let mut unit = [0.0; NUM_ACTIONS];
-        for (u, &a) in unit.iter_mut().zip(raw) {
-            if !(-1.0..=1.0).contains(&a) {
-                clipped += 1;
-            }
-            *u = a.clamp(-1.0, 1.0);
-        }
-        let shape = StepShape {
-            clearance_height_m: (gait.clearance_height_m + unit[0] * self.clearance_range_m)
-                .max(0.0),
-            penetration_depth_m: (gait.penetration_depth_m + unit[1] * self.penetration_range_m)
-                .max(0.0),
-        };
-        let mut residual_f_base = [[0.0; 3]; NUM_LEGS];
-        for (leg, r) in residual_f_base.iter_mut().enumerate() {
-            for (axis, v) in r.iter_mut().enumerate() {
-                *v = unit[2 + 3 * leg + axis] * self.residual_range_m[axis];
-            }
-        }
-        ScaledActions {
-            shape,
-            residual_f_base,
-            clipped,
-        }
+/// Checks that every action range is finite and ≥ 0.
+pub fn validate_scaling(scaling: &ActionScaling) -> Result<(), PolicyError> {
+    if scaling.is_valid() {
+        Ok(())
+    } else {
+        Err(PolicyError::Invalid {
+            field: "action_scaling",
+            reason: "every range must be finite and ≥ 0",
+        })
     }
 }
 
@@ -380,7 +319,7 @@ impl Policy {
         scaling: ActionScaling,
     ) -> Result<Self, PolicyError> {
         normalizer.validate(linear.space())?;
-        scaling.validate()?;
+        validate_scaling(&scaling)?;
         Ok(Self {
             linear,
             normalizer,
@@ -393,18 +332,32 @@ impl Policy {
         self.linear.space()
     }
 
-    /// Raw actions `θ · normalize(o)` for an observation of the policy's space (no allocation).
+    /// Raw actions `θ · normalize(o)` for an observation of the policy's space (no
+    /// allocation): the controller core's arithmetic, so the same bits as the controller's.
     pub fn raw_actions(&self, o: &[f64], out: &mut [f64; NUM_ACTIONS]) {
-        let mut x = [0.0; MAX_OBS_DIM];
         let n = self.linear.cols();
-        self.normalizer.normalize(o, &mut x[..n]);
-        self.linear.act(&x[..n], out);
+        let mut std = [1.0; MAX_OBS_DIM];
+        self.normalizer.stds(&mut std[..n]);
+        quadsim_controller::linear_actions(
+            self.linear.theta(),
+            &self.normalizer.mean[..n],
+            &std[..n],
+            o,
+            out,
+        );
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gait::{BezierGait, GaitConfig};
+    use quadsim_controller::policy::{ScaledActions, Scaling};
+
+    fn scale(s: &ActionScaling, raw: &[f64; NUM_ACTIONS], gait: &GaitConfig) -> ScaledActions<f64> {
+        let nominal = BezierGait::new(gait).unwrap().nominal_shape();
+        Scaling::new(s).apply(raw, &nominal)
+    }
 
     /// A deterministic, badly-centred sequence (offset 1e3 tests the conditioning of the update).
     fn samples(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
@@ -559,7 +512,7 @@ mod tests {
             p.raw_actions(&[5.0; MAX_OBS_DIM][..space.dim()], &mut raw);
             assert_eq!(raw, [0.0; NUM_ACTIONS]);
             let gait = GaitConfig::default();
-            let s = p.scaling.apply(&raw, &gait);
+            let s = scale(&p.scaling, &raw, &gait);
             assert_eq!(s.shape.clearance_height_m, gait.clearance_height_m);
             assert_eq!(s.shape.penetration_depth_m, gait.penetration_depth_m);
             assert_eq!(s.residual_f_base, [[0.0; 3]; 4]);
@@ -576,7 +529,7 @@ mod tests {
         raw[1] = -5.0;
         raw[2] = 0.5;
         raw[NUM_ACTIONS - 1] = -3.0;
-        let s = scaling.apply(&raw, &gait);
+        let s = scale(&scaling, &raw, &gait);
         assert_eq!(s.clipped, 3);
         assert!((s.shape.clearance_height_m - 0.06).abs() < 1e-15);
         assert_eq!(s.shape.penetration_depth_m, 0.0);

@@ -7,7 +7,7 @@ use policy_runtime::{Controller, GaitConfig, Policy, NUM_ACTIONS};
 use shared_types::observation::ObservationSpace;
 use shared_types::sample::SensorSample;
 use shared_types::wire::{ActionSample, Done, ObservationSample};
-use shared_types::{RobotDescription, RobotKinematics};
+use shared_types::RobotDescription;
 
 #[path = "../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
@@ -19,7 +19,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn controller_step_allocates_nothing() {
-    let kinematics = RobotKinematics::from_description(&RobotDescription::bundled());
+    let kinematics = shared_types::kinematics::from_description(&RobotDescription::bundled());
     for space in ObservationSpace::ALL {
         let mut policy = Policy::zero(space);
         let theta: Vec<f64> = (0..NUM_ACTIONS * space.dim())
@@ -53,7 +53,7 @@ fn controller_step_allocates_nothing() {
 #[test]
 fn controller_stages_apart_allocate_nothing() {
     // The Python environment's path: observe, then targets from actions it was handed.
-    let kinematics = RobotKinematics::from_description(&RobotDescription::bundled());
+    let kinematics = shared_types::kinematics::from_description(&RobotDescription::bundled());
     for space in ObservationSpace::ALL {
         let mut controller = Controller::new(
             &kinematics,

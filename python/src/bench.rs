@@ -8,7 +8,6 @@
 use crate::env::{EnvError, EnvOptions};
 use policy_runtime::PolicyFile;
 use shared_types::hash;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::scenario::Scenario;
 use sim_server::Sim;
 
@@ -21,7 +20,7 @@ pub fn rust_rollout(
     name: &str,
     seed: u64,
 ) -> Result<(f64, u64, String), EnvError> {
-    let kin = RobotKinematics::from_description(&opts.robot);
+    let kin = shared_types::kinematics::from_description(&opts.robot);
     let mut controller = file.controller(name, &kin, opts.config.control_dt_s)?;
     let mut sim = Sim::new(opts.robot.clone(), opts.config.clone())?;
     let scenario = Scenario::on(opts.terrain);

@@ -38,7 +38,6 @@
 
 use policy_runtime::{Controller, ControllerError, Observation, PolicyFile, NUM_ACTIONS};
 use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::sample::SensorSample;
@@ -225,7 +224,7 @@ impl EnvCore {
         if opts.horizon_steps == 0 {
             return Err(EnvError::Horizon);
         }
-        let kin = RobotKinematics::from_description(&opts.robot);
+        let kin = shared_types::kinematics::from_description(&opts.robot);
         let controller =
             opts.policy
                 .controller(&opts.policy_name, &kin, opts.config.control_dt_s)?;

@@ -10,7 +10,6 @@ use crate::trace::TraceStep;
 use policy_runtime::{Controller, GaitConfig, Normalizer, Policy, PolicyError};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::sample::SensorSample;
@@ -174,7 +173,7 @@ pub struct ControllerSetup {
 impl ControllerSetup {
     /// A controller with θ = 0.
     pub fn controller(&self) -> Result<Controller, String> {
-        let kin = RobotKinematics::from_description(&self.robot);
+        let kin = shared_types::kinematics::from_description(&self.robot);
         Controller::new(
             &kin,
             Policy::zero(self.obs),
@@ -199,15 +198,14 @@ pub fn prepare(
     task: &RolloutTask,
     index: usize,
 ) -> Result<(), PoolError> {
-    let policy = controller.policy_mut();
-    policy
-        .linear
-        .set_theta(&task.theta)
-        .map_err(|source| PoolError::Policy {
-            task: index,
-            source,
-        })?;
-    policy.normalizer = (*task.normalizer).clone();
+    let refused = |source| PoolError::Policy {
+        task: index,
+        source,
+    };
+    controller.set_theta(&task.theta).map_err(refused)?;
+    controller
+        .set_normalizer(&task.normalizer)
+        .map_err(refused)?;
     controller.set_record_observations(task.record_observations);
     Ok(())
 }

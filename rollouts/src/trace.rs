@@ -12,7 +12,6 @@ use policy_runtime::{Controller, PolicyFile};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::hash;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::robot::RobotDescription;
 use shared_types::sample::SensorSample;
 use sim_server::Sim;
@@ -152,7 +151,7 @@ pub fn rebuild(header: &TraceHeader, file: &str) -> Result<(Sim, Controller), Re
         .map_err(|e| inputs("robot", e.to_string()))?;
     let policy = PolicyFile::from_json_str(&header.policy_json, file)
         .map_err(|e| inputs("policy", e.to_string()))?;
-    let kin = RobotKinematics::from_description(&robot);
+    let kin = shared_types::kinematics::from_description(&robot);
     let controller = policy
         .controller(file, &kin, header.sim.control_dt_s)
         .map_err(|e| inputs("policy", e.to_string()))?;

@@ -31,9 +31,10 @@ pub mod seed;
 pub mod wire;
 
 pub use kinematics::{LegChain, RobotKinematics};
+pub use quadsim_controller::Sensors;
 pub use robot::{LegId, RobotDescription, UrdfError, LEGS};
 
 /// Number of legs.
-pub const NUM_LEGS: usize = 4;
+pub const NUM_LEGS: usize = quadsim_controller::NUM_LEGS;
 /// Number of actuated (revolute) joints: hip, upper, lower per leg.
-pub const NUM_JOINTS: usize = 12;
+pub const NUM_JOINTS: usize = quadsim_controller::NUM_JOINTS;

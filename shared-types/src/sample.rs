@@ -90,4 +90,20 @@ impl SensorSample {
     pub fn has_fallen(&self) -> bool {
         self.fallen != 0
     }
+
+    /// What the controller reads of this sample: the sensors, without time, reward, flags or
+    /// ground truth (a real robot has none of those).
+    pub fn sensors(&self) -> quadsim_controller::Sensors {
+        quadsim_controller::Sensors {
+            step: self.step,
+            roll_rad: self.imu.roll_rad,
+            pitch_rad: self.imu.pitch_rad,
+            yaw_rad: self.imu.yaw_rad,
+            omega_f_base: self.imu.omega_f_base,
+            alpha_f_base: self.imu.alpha_f_base,
+            q_joint: self.q_joint,
+            grf_f_base: self.grf_f_base,
+            contact: self.contact,
+        }
+    }
 }

@@ -9,6 +9,7 @@
 use crate::convert::{rot_from_rapier, vec_from_rapier};
 use crate::robot::{self, RobotModel};
 use nalgebra::{UnitQuaternion, Vector3};
+use quadsim_controller::Vec3;
 use rapier3d::prelude::*;
 use shared_types::kinematics::RobotKinematics;
 use shared_types::sample::Imu;
@@ -99,8 +100,11 @@ pub fn grf_f_base(
     let mut out = [[0.0; 3]; NUM_LEGS];
     for (leg, chain) in kin.legs.iter().enumerate() {
         let q = [q_joint[3 * leg], q_joint[3 * leg + 1], q_joint[3 * leg + 2]];
-        let f = chain.foot_joint_f_base(&q).rotation * fg_f_joint[leg];
-        out[leg] = [f.x, f.y, f.z];
+        let g = &fg_f_joint[leg];
+        let rotation_f_base = chain.foot_pose_f_base(&q).rotation;
+        out[leg] = rotation_f_base
+            .mul_vec(&Vec3::new(g.x, g.y, g.z))
+            .to_array();
     }
     out
 }

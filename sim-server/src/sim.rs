@@ -118,7 +118,7 @@ impl Sim {
         let mut cfg = cfg;
         cfg.terrain = layout;
         cfg.validate("config")?;
-        let kin = RobotKinematics::from_description(&desc);
+        let kin = shared_types::kinematics::from_description(&desc);
         let mut stand_targets = [0.0; NUM_JOINTS];
         for (leg, chain) in kin.legs.iter().enumerate() {
             let q = chain.clamp(&cfg.stand_q_joint);

@@ -12,7 +12,6 @@
 use policy_runtime::PolicyFile;
 use rollouts::rollout::{run_episode, EpisodeSpec};
 use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::Scenario;
 use sim_server::Sim;
@@ -86,7 +85,7 @@ fn a_rollout_recording_reads_back_with_the_rollouts_last_base_position() {
     let desc = RobotDescription::bundled();
     let cfg = SimConfig::default();
     let file = PolicyFile::from_spec("zero", None).unwrap();
-    let kin = RobotKinematics::from_description(&desc);
+    let kin = shared_types::kinematics::from_description(&desc);
     let mut controller = file.controller("zero", &kin, cfg.control_dt_s).unwrap();
     let mut sim = Sim::new(desc, cfg).unwrap();
     let spec = EpisodeSpec {

@@ -3,7 +3,6 @@
 use policy_runtime::{Controller, PolicyFile};
 use rollouts::rollout::{run_episode, EpisodeResult, EpisodeSpec};
 use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
@@ -22,7 +21,7 @@ fn rollout_with(
     steps: u64,
 ) -> EpisodeResult {
     let desc = RobotDescription::bundled();
-    let kin = RobotKinematics::from_description(&desc);
+    let kin = shared_types::kinematics::from_description(&desc);
     let file = PolicyFile::zero(space, Default::default());
     let mut controller =
         Controller::new(&kin, file.to_policy("zero").unwrap(), file.gait, 0.01).unwrap();

@@ -8,7 +8,6 @@ use policy_runtime::{Controller, PolicyFile};
 use quadsim_py::env::{ActionMode, EnvOptions};
 use quadsim_py::vector::Outputs;
 use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::Terrain;
 use sim_server::Sim;
@@ -42,7 +41,7 @@ pub fn options(file: &PolicyFile, name: &str, terrain: Terrain, horizon: u64) ->
 pub fn controller_and_sim(file: &PolicyFile, name: &str) -> (Controller, Sim) {
     let desc = RobotDescription::bundled();
     let cfg = SimConfig::default();
-    let kin = RobotKinematics::from_description(&desc);
+    let kin = shared_types::kinematics::from_description(&desc);
     let controller = file.controller(name, &kin, cfg.control_dt_s).unwrap();
     (controller, Sim::new(desc, cfg).unwrap())
 }

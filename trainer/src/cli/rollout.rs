@@ -10,7 +10,6 @@ use rollouts::runtime::run_episode_runtime;
 use rollouts::supervise::{self, SimWorker};
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
-use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::{Scenario, Terrain};
@@ -112,7 +111,7 @@ pub fn run(
         horizon_steps: steps,
         stop_at_distance_m: None,
     };
-    let kin = RobotKinematics::from_description(&desc);
+    let kin = shared_types::kinematics::from_description(&desc);
     let mut controller = file.controller(&policy, &kin, cfg.control_dt_s)?;
     let robot_source = desc.source.clone();
     let sim_cfg = cfg.clone();
