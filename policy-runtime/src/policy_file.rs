@@ -195,6 +195,36 @@ impl PolicyFile {
         }
     }
 
+    /// The controller core's spec of this policy for a robot of `kinematics` at `control_dt_s`
+    /// (s), on the standing pose every quadsim controller stands on
+    /// ([`crate::default_stance`]): the numbers `trainer export` writes into a policy blob.
+    /// [`quadsim_controller::ControllerSpec::controller`] builds from it the controller that
+    /// [`PolicyFile::controller`] builds, bit for bit. `file` names the policy in errors.
+    pub fn controller_spec(
+        &self,
+        file: &str,
+        kinematics: &RobotKinematics,
+        control_dt_s: f64,
+    ) -> Result<quadsim_controller::ControllerSpec, PolicyFileError> {
+        let policy = self.to_policy(file)?;
+        let n = policy.space().dim();
+        let mut spec = quadsim_controller::ControllerSpec {
+            space: policy.space(),
+            control_dt_s,
+            gait: self.gait.clone(),
+            scaling: policy.scaling.clone(),
+            stand_q_joint: shared_types::config::SimConfig::default().stand_q_joint,
+            kinematics: *kinematics,
+            mean: [0.0; quadsim_controller::MAX_OBS_DIM],
+            std: [1.0; quadsim_controller::MAX_OBS_DIM],
+            theta: [0.0; quadsim_controller::policy::MAX_THETA],
+        };
+        spec.mean[..n].copy_from_slice(&policy.normalizer.mean);
+        policy.normalizer.stds(&mut spec.std[..n]);
+        spec.theta[..policy.linear.theta().len()].copy_from_slice(policy.linear.theta());
+        Ok(spec)
+    }
+
     /// The controller that runs this policy for a robot of `kinematics` at `control_dt_s` (s):
     /// its θ, normalizer, action scaling and gait. `file` names the policy in errors.
     pub fn controller(

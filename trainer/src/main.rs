@@ -25,6 +25,10 @@ enum Command {
     /// Train the three policies and run every evaluation on each, then write report.md with
     /// our tables beside the paper's (Tables I–IV), the figures, settings, seeds and wall time.
     Reproduce(cli::reproduce::ReproduceArgs),
+    /// Export a policy for the robot's controller core: its policy blob (`--format bin`), the
+    /// blob as a C array (`--format c`), or a trace's readings and targets (`--format vectors`)
+    /// for the C API's bit-for-bit test (controller/c-test).
+    Export(cli::export::ExportArgs),
     /// Join the folders of a sharded evaluation (`eval --shard k/n --out DIR`) into the table an
     /// unsharded run prints.
     Merge(cli::merge::MergeArgs),
@@ -65,6 +69,7 @@ fn run() -> Result<()> {
         Command::Replay(args) => cli::replay::run(args, common),
         Command::Bench(args) => cli::bench::run(args, common, desc, cfg),
         Command::Reproduce(args) => cli::reproduce::run(args, common, desc, cfg),
+        Command::Export(args) => cli::export::run(args, common, desc, cfg),
         Command::Merge(args) => cli::merge::run(args),
     }
 }

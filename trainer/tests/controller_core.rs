@@ -1,0 +1,92 @@
+//! The controller a robot gets is the one that trained: a committed policy exported to the
+//! controller core's blob, read back and run on the sim, gives the host controller's joint
+//! targets and sim state at every step, bit for bit. Also prints the `f32` core's distance
+//! from it (the figure the README's "On the robot" section quotes; a figure, not a bound).
+
+use policy_runtime::PolicyFile;
+use quadsim_controller::blob::MAX_BLOB_LEN;
+use quadsim_controller::{ControllerSpec, Real};
+use shared_types::config::SimConfig;
+use shared_types::robot::RobotDescription;
+use shared_types::scenario::{Scenario, Terrain};
+use sim_server::Sim;
+use std::path::Path;
+
+const POLICIES: [&str; 3] = ["imu", "imu-force", "imu-contacts"];
+
+fn policy(name: &str) -> PolicyFile {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/reproduction/policies");
+    PolicyFile::load(&root.join(format!("{name}.json"))).unwrap()
+}
+
+fn blob_spec(file: &PolicyFile, name: &str) -> ControllerSpec {
+    let kin = shared_types::kinematics::from_description(&RobotDescription::bundled());
+    let spec = file.controller_spec(name, &kin, 0.01).unwrap();
+    let mut blob = vec![0u8; MAX_BLOB_LEN];
+    let len = spec.encode(&mut blob).unwrap();
+    ControllerSpec::decode(&blob[..len]).unwrap()
+}
+
+/// Per step: the sim's state hash and the forward distance (m) so far.
+fn walk(
+    mut step: impl FnMut(&shared_types::sample::SensorSample) -> [f64; 12],
+    steps: u64,
+) -> Vec<(u64, f64)> {
+    let mut sim = Sim::new(RobotDescription::bundled(), SimConfig::default()).unwrap();
+    let scenario = Scenario::on(Terrain::Rough {
+        max_height_m: 0.104,
+    });
+    let mut sample = *sim.reset(&scenario, 0);
+    let x0 = sample.truth.base_pos_f_world[0];
+    let mut out = Vec::new();
+    for _ in 0..steps {
+        let q = step(&sample);
+        sample = *sim.step(&q).unwrap();
+        out.push((sim.state_hash(), sample.truth.base_pos_f_world[0] - x0));
+        if sample.has_fallen() {
+            break;
+        }
+    }
+    out
+}
+
+fn core_walk<R: Real>(spec: &ControllerSpec, steps: u64) -> Vec<(u64, f64)> {
+    let mut c = spec.controller::<R>().unwrap();
+    walk(|s| c.step(&s.sensors()).unwrap(), steps)
+}
+
+#[test]
+fn the_blob_runs_the_controller_that_trained_bit_for_bit() {
+    for name in POLICIES {
+        let file = policy(name);
+        let kin = shared_types::kinematics::from_description(&RobotDescription::bundled());
+        let mut host = file.controller(name, &kin, 0.01).unwrap();
+        let want = walk(|s| host.step(s).unwrap(), 1000);
+        let got = core_walk::<f64>(&blob_spec(&file, name), 1000);
+        assert_eq!(want.len(), 1000, "{name} walks 1000 steps");
+        let first_difference = want.iter().zip(&got).position(|(a, b)| a.0 != b.0);
+        assert_eq!(
+            first_difference, None,
+            "{name}: the blob's controller diverged"
+        );
+        assert_eq!(want.len(), got.len());
+    }
+}
+
+#[test]
+fn f32_core_against_f64_figures() {
+    for name in POLICIES {
+        let spec = blob_spec(&policy(name), name);
+        let wide = core_walk::<f64>(&spec, 5000);
+        let narrow = core_walk::<f32>(&spec, 5000);
+        let diverged = wide.iter().zip(&narrow).position(|(a, b)| a.0 != b.0);
+        let (d64, d32) = (wide.last().unwrap().1, narrow.last().unwrap().1);
+        println!(
+            "{name}: f32 state hash diverges at step {}; after {} / {} steps: f64 {d64:.3} m, f32 {d32:.3} m",
+            diverged.map_or("never".to_string(), |k| k.to_string()),
+            wide.len(),
+            narrow.len()
+        );
+        assert!(d32.is_finite());
+    }
+}
