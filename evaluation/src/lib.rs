@@ -14,6 +14,7 @@ pub mod progress;
 pub mod recording;
 pub mod report;
 pub mod reproduce;
+pub mod stats;
 pub mod table;
 #[cfg(test)]
 mod test_support;

@@ -20,6 +20,8 @@ pub enum Stream {
     Exploration = 3,
     /// Anything an episode's scenario draws (ball timing, start jitter).
     Scenario = 4,
+    /// Resampling in a study's statistics (bootstrap, Monte-Carlo permutations).
+    Statistics = 5,
 }
 
 fn mix(mut z: u64) -> u64 {
