@@ -106,21 +106,56 @@ impl Experiment {
         }
     }
 
-    /// The episode with index `i` of a run with base seed `base`.
+    /// The episode with index `i` of a run with base seed `base`, on the experiment's own
+    /// terrain.
     pub fn episode(self, base: u64, i: u64, max_steps: u64) -> EpisodeSpec {
+        self.episode_on(base, i, max_steps, None)
+    }
+
+    /// Whether `terrain` may replace this experiment's own: survival takes any terrain with a
+    /// height (rough, blocks, ref9), adaptability too (at [`ADAPT_HEIGHT_FACTOR`] its height);
+    /// the other experiments are defined by their ground and refuse one.
+    pub fn check_terrain(self, terrain: Terrain) -> Result<(), String> {
+        match self {
+            Experiment::Survival | Experiment::Adapt if terrain.height_scaled(1.0).is_some() => {
+                Ok(())
+            }
+            Experiment::Survival | Experiment::Adapt => Err(format!(
+                "--terrain {terrain}: {} needs a terrain with a height (rough, blocks, ref9)",
+                self.name()
+            )),
+            Experiment::Flat | Experiment::Push | Experiment::Slope | Experiment::Sweep => {
+                Err(format!(
+                    "--terrain: {} has its own ground; only survival and adapt take a terrain",
+                    self.name()
+                ))
+            }
+        }
+    }
+
+    /// The episode with index `i` of a run with base seed `base`; survival on `terrain` if
+    /// given (else rough:0.104), adaptability on `terrain` with its heights ×
+    /// [`ADAPT_HEIGHT_FACTOR`] (else rough:0.128). On a terrain of bounded extent (ref9) the
+    /// episode stops at its edge, else at 100 m. `terrain` must pass [`Self::check_terrain`].
+    pub fn episode_on(
+        self,
+        base: u64,
+        i: u64,
+        max_steps: u64,
+        terrain: Option<Terrain>,
+    ) -> EpisodeSpec {
         let seed = seed::derive(base, Stream::Scenario, &[i]);
+        let course = |t: Terrain| (Scenario::on(t), Some(t.patch_edge_m().unwrap_or(100.0)));
         let (scenario, stop) = match self {
-            Experiment::Survival => (
-                Scenario::on(Terrain::Rough {
-                    max_height_m: 0.104,
-                }),
-                Some(100.0),
-            ),
-            Experiment::Adapt => (
-                Scenario::on(Terrain::Rough {
-                    max_height_m: 0.128,
-                }),
-                Some(100.0),
+            Experiment::Survival => course(terrain.unwrap_or(Terrain::Rough {
+                max_height_m: 0.104,
+            })),
+            Experiment::Adapt => course(
+                terrain
+                    .and_then(|t| t.height_scaled(ADAPT_HEIGHT_FACTOR))
+                    .unwrap_or(Terrain::Rough {
+                        max_height_m: 0.128,
+                    }),
             ),
             Experiment::Flat => (Scenario::flat(), None),
             Experiment::Push => (
@@ -162,6 +197,9 @@ impl Experiment {
         }
     }
 }
+
+/// The adaptability terrain's heights over the survival terrain's (paper: 0.128 / 0.104 m).
+pub const ADAPT_HEIGHT_FACTOR: f64 = 0.128 / 0.104;
 
 /// Release time of the push experiment's ball (s).
 pub const PUSH_TIME_S: f64 = 3.0;
@@ -212,6 +250,18 @@ pub struct EvalPlan {
     pub config_hash: String,
     /// The sim config's control period (s): one attitude sample per control step.
     pub control_dt_s: f64,
+    /// The terrain replacing survival's (adaptability: at [`ADAPT_HEIGHT_FACTOR`] its height),
+    /// if any ([`Experiment::episode_on`]); absent from the records when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub terrain: Option<Terrain>,
+}
+
+impl EvalPlan {
+    /// The plan's episode `i`.
+    pub fn episode(&self, i: u64) -> EpisodeSpec {
+        self.experiment
+            .episode_on(self.seed, i, self.max_steps, self.terrain)
+    }
 }
 
 /// Attitude figures of one episode (degrees: a report's unit).
@@ -372,7 +422,7 @@ pub fn run(
         .map(|&i| RolloutTask {
             theta: theta.clone(),
             normalizer: normalizer.clone(),
-            spec: plan.experiment.episode(plan.seed, i, plan.max_steps),
+            spec: plan.episode(i),
             record_observations: false,
             record,
         })
@@ -858,6 +908,56 @@ mod tests {
         assert!(!m.ended_before_impact);
         assert_eq!(m.roll_peak_deg, 12.0);
         assert!(m.recovery_s.is_some_and(|s| s > 0.0), "{m:?}");
+    }
+
+    #[test]
+    fn survival_and_adapt_take_a_terrain_and_stop_at_its_edge() {
+        let ref9 = Terrain::Ref9 { height_m: 0.12 };
+        let s = Experiment::Survival.episode_on(9000, 3, 5000, Some(ref9));
+        assert_eq!(s.scenario.terrain, ref9);
+        assert!((s.stop_at_distance_m.unwrap() - 8.925).abs() < 1e-12);
+        let a = Experiment::Adapt.episode_on(9000, 3, 5000, Some(ref9));
+        let Terrain::Ref9 { height_m } = a.scenario.terrain else {
+            panic!("{:?}", a.scenario.terrain)
+        };
+        assert!((height_m - 0.12 * 0.128 / 0.104).abs() < 1e-15);
+        assert_eq!(a.seed, s.seed, "paired: the same episode seed");
+        let rough = Terrain::Rough { max_height_m: 0.2 };
+        let r = Experiment::Survival.episode_on(0, 0, 10, Some(rough));
+        assert_eq!(r.stop_at_distance_m, Some(100.0));
+        assert_eq!(
+            Experiment::Survival.episode_on(0, 1, 10, None),
+            Experiment::Survival.episode(0, 1, 10)
+        );
+        assert!(Experiment::Survival.check_terrain(ref9).is_ok());
+        assert!(Experiment::Adapt.check_terrain(Terrain::Flat).is_err());
+        assert!(Experiment::Flat
+            .check_terrain(ref9)
+            .unwrap_err()
+            .contains("flat"));
+    }
+
+    #[test]
+    fn a_plan_without_terrain_writes_the_records_it_always_wrote() {
+        let plan = EvalPlan {
+            experiment: Experiment::Survival,
+            episodes: 1,
+            max_steps: 1,
+            seed: 0,
+            policy_hash: String::new(),
+            config_hash: String::new(),
+            control_dt_s: 0.01,
+            terrain: None,
+        };
+        let json = serde_json::to_string(&plan).unwrap();
+        assert!(!json.contains("terrain"), "{json}");
+        let with = EvalPlan {
+            terrain: Some(Terrain::Ref9 { height_m: 0.1 }),
+            ..plan.clone()
+        };
+        let back: EvalPlan = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
+        assert_eq!(back, with);
+        assert_eq!(serde_json::from_str::<EvalPlan>(&json).unwrap(), plan);
     }
 
     #[test]

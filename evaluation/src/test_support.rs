@@ -34,6 +34,7 @@ pub fn report(exp: Experiment, max_steps: u64, records: Vec<EpisodeRecord>) -> E
             policy_hash: "00ff".into(),
             config_hash: "abcd".into(),
             control_dt_s: SimConfig::default().control_dt_s,
+            terrain: None,
         },
         records,
     }

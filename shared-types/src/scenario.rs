@@ -42,6 +42,13 @@ pub enum Terrain {
     },
 }
 
+/// Ref. [9]'s terrain (`spotmicro/heightfield.py`, `spotmicro/spot_gym_env.py`): vertices per
+/// side of one field (`numHeightfieldRows = numHeightfieldColumns = 256`)...
+pub const REF9_VERTICES: usize = 256;
+/// ... and their spacing (m, `meshScale=[.07, .07, …]`): a 17.85 m square patch centred at the
+/// start, the ground plane beyond it.
+pub const REF9_SPACING_M: f64 = 0.07;
+
 /// A ball launched at the robot's base (paper §V-D: 0.5 kg at 3.5 m/s along +y).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -141,6 +148,36 @@ pub const TERRAIN_SPELLINGS: &str =
     "flat, slope, rough:HEIGHT_M, blocks:HEIGHT_M, ref9:HEIGHT_M or incline:DEG";
 
 impl Terrain {
+    /// The same terrain with its heights times `k` (rough, blocks and ref9 scale; the others
+    /// have no height and give `None`): the adaptability experiment's harder ground.
+    pub fn height_scaled(self, k: f64) -> Option<Terrain> {
+        match self {
+            Terrain::Rough { max_height_m } => Some(Terrain::Rough {
+                max_height_m: max_height_m * k,
+            }),
+            Terrain::Blocks { max_height_m } => Some(Terrain::Blocks {
+                max_height_m: max_height_m * k,
+            }),
+            Terrain::Ref9 { height_m } => Some(Terrain::Ref9 {
+                height_m: height_m * k,
+            }),
+            Terrain::Flat | Terrain::Incline { .. } | Terrain::Slope => None,
+        }
+    }
+
+    /// Distance from the start to the edge of a terrain of bounded extent along +x (m): ref9's
+    /// patch (beyond it only the ground plane is left); `None` for the others.
+    pub fn patch_edge_m(self) -> Option<f64> {
+        match self {
+            Terrain::Ref9 { .. } => Some(0.5 * (REF9_VERTICES - 1) as f64 * REF9_SPACING_M),
+            Terrain::Flat
+            | Terrain::Incline { .. }
+            | Terrain::Rough { .. }
+            | Terrain::Slope
+            | Terrain::Blocks { .. } => None,
+        }
+    }
+
     /// A `--terrain` help text: `what`, then the spellings and their units.
     pub fn help(what: &str) -> String {
         format!("{what}: {TERRAIN_SPELLINGS} (heights in metres, the incline in degrees)")

@@ -13,7 +13,7 @@ use rapier3d::geometry::HeightFieldFlags;
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::utils::Array2;
 use rapier3d::prelude::ColliderBuilder;
-use shared_types::scenario::Terrain;
+use shared_types::scenario::{Terrain, REF9_SPACING_M, REF9_VERTICES};
 use shared_types::seed::{self, Stream};
 
 pub use shared_types::config::TerrainLayout;
@@ -24,12 +24,8 @@ const SLOPE_PEAK_M: f64 = 1.5;
 const SLOPE_DOWN_END_M: f64 = 2.0;
 const SLOPE_COURSE_RAD: f64 = 8.0 * std::f64::consts::PI / 180.0;
 
-/// Ref. [9]'s terrain (`spotmicro/heightfield.py`, `spotmicro/spot_gym_env.py`): vertices per
-/// side of one field (`numHeightfieldRows = numHeightfieldColumns = 256`)...
-const REF9_VERTICES: usize = 256;
-/// ... their spacing (m, `meshScale=[.07, .07, …]`)...
-const REF9_SPACING_M: f64 = 0.07;
-/// ... and how many fields are overlaid (`height_field_iters=2`, each its own body).
+/// Ref. [9]'s terrain: vertices per side and spacing in `shared_types::scenario`, and how many
+/// fields are overlaid (`height_field_iters=2`, each its own body).
 const REF9_FIELDS: u64 = 2;
 /// Half the footprint the robot is dropped onto at the start, along x and y (m): the standing
 /// feet (x ±0.115 m, y ±0.093 m, radius 0.011 m) with a block's width to spare.

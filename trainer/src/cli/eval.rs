@@ -10,6 +10,7 @@ use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
+use shared_types::scenario::Terrain;
 use std::path::PathBuf;
 
 /// `trainer eval`.
@@ -38,6 +39,10 @@ pub struct EvalArgs {
     /// Base seed of the episodes.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Survival and adapt only: the terrain instead of rough:0.104 (adapt: at 0.128/0.104 its
+    /// height); on ref9 an episode ends at the patch's edge instead of at 100 m.
+    #[arg(long, help = Terrain::help("Survival's terrain (survival and adapt only)"))]
+    pub terrain: Option<Terrain>,
     /// Run only the episodes with index ≡ k (mod n).
     #[arg(long)]
     pub shard: Option<evaluation::eval::Shard>,
@@ -131,6 +136,11 @@ pub fn run(
             dir.display()
         );
     }
+    if let Some(t) = args.terrain {
+        args.experiment
+            .check_terrain(t)
+            .map_err(anyhow::Error::msg)?;
+    }
     let file = PolicyFile::from_spec(&args.policy, args.obs)?;
     let policy_json = file.to_json_string()?;
     let exp = args.experiment;
@@ -142,6 +152,7 @@ pub fn run(
         policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(policy_json.as_bytes())),
         config_hash: eval::config_hash(&cfg),
         control_dt_s: cfg.control_dt_s,
+        terrain: args.terrain,
     };
     let robot_urdf = common.robot_urdf_text()?;
     let trace_dir = if args.trace {
