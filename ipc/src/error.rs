@@ -24,6 +24,10 @@ pub enum CreateError {
     /// The private iceoryx2 root folder cannot be used.
     #[error(transparent)]
     Root(#[from] RootError),
+    /// A file of the instance in `/dev/shm` cannot be used (another user's, not a file,
+    /// half-made by a live process).
+    #[error(transparent)]
+    Shm(#[from] crate::shm::ShmError),
     /// A live sim-server already serves the instance.
     #[error("quadsim instance `{instance}` is already served by sim-server pid {pid}; stop it first or choose another --instance")]
     AlreadyServed {

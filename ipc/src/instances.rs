@@ -1,15 +1,21 @@
 //! The quadsim instances on this machine, from their files: which exist, who serves them,
 //! whether any process still uses them, and removal of the files of the dead ones.
 //!
-//! An instance's files are those whose name starts with its prefix `qs_<instance>_`
-//! ([`crate::InstanceName::file_prefix`]): shared memory in `/dev/shm`, and node records,
-//! service records and event sockets under the private root ([`crate::ipc_root`]). Files under
-//! iceoryx2's old shared root `/tmp/iceoryx2` (written by quadsim builds before the private
-//! root) are listed and cleaned too.
+//! An instance's files are those whose name starts with its prefix `qs_u<uid>_<instance>_`
+//! ([`crate::InstanceName::file_prefix`]): shared memory and the serving lock in `/dev/shm`,
+//! and node records, service records and event sockets under the private root
+//! ([`crate::ipc_root`]). Only this user's instances are listed: other users' files carry
+//! another uid and are not even looked at, so their number costs nothing here. Files under
+//! iceoryx2's old shared root `/tmp/iceoryx2` are listed and cleaned too.
+//!
+//! An instance is alive while a process holds its serving lock ([`crate::lock`]), whatever
+//! IPC root its node records are under, or while a live node of it is listed under this
+//! process's root.
 //!
 //! Instance names may contain `_`, so a file name is split where the rest has the shape of an
 //! iceoryx2 file name (see [`split_name`]).
 
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
 use iceoryx2::node::NodeView;
@@ -33,6 +39,9 @@ pub struct InstanceInfo {
     pub dead_nodes: u64,
     /// Nodes whose state this user cannot read (counted as alive: never removed).
     pub inaccessible_nodes: u64,
+    /// The process holding the instance's serving lock, if one does (`Some(0)`: held by a
+    /// process whose pid is not known here).
+    pub lock_pid: Option<u32>,
     /// Its files and their sizes in bytes (sorted by path).
     pub files: Vec<(PathBuf, u64)>,
 }
@@ -40,7 +49,7 @@ pub struct InstanceInfo {
 impl InstanceInfo {
     /// Whether some process may still use the instance.
     pub fn alive(&self) -> bool {
-        !self.live_pids.is_empty() || self.inaccessible_nodes > 0
+        !self.live_pids.is_empty() || self.inaccessible_nodes > 0 || self.lock_pid.is_some()
     }
 
     /// Total size of its files.
@@ -58,12 +67,13 @@ pub struct CleanReport {
     pub left: Vec<(String, String)>,
 }
 
-/// Splits a file name `qs_<instance>_<rest>` into the instance name, where `<rest>` has the
-/// shape of an iceoryx2 file name: `<40 hex>…` (shared memory, service records, tags),
-/// `<digits>.<suffix>` (node monitors, port tags, event sockets) or `node.details`. The first
-/// (shortest) instance name whose rest fits is taken.
+/// Splits a file name `qs_u<uid>_<instance>_<rest>` of this user into the instance name,
+/// where `<rest>` has the shape of an iceoryx2 file name: `<40 hex>…` (shared memory, service
+/// records, tags), `<digits>.<suffix>` (node monitors, port tags, event sockets),
+/// `node.details`, or is the serving lock's `serve.lock`. The first (shortest) instance name
+/// whose rest fits is taken. `None` for another user's files.
 pub fn split_name(file: &str) -> Option<&str> {
-    let body = file.strip_prefix(crate::names::FILE_PREFIX)?;
+    let body = file.strip_prefix(&crate::names::user_prefix())?;
     for (i, _) in body.match_indices('_') {
         let (name, rest) = (&body[..i], &body[i + 1..]);
         if !name.is_empty() && InstanceName::new(name).is_ok() && iceoryx_shaped(rest) {
@@ -78,7 +88,7 @@ fn iceoryx_shaped(rest: &str) -> bool {
     if hex {
         return matches!(rest.as_bytes().get(40), Some(b'.' | b'_'));
     }
-    if rest == "node.details" {
+    if rest == "node.details" || rest == crate::lock::LOCK_SUFFIX {
         return true;
     }
     let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
@@ -182,6 +192,7 @@ pub fn list() -> Result<Vec<InstanceInfo>, RootError> {
                 live_pids: Vec::new(),
                 dead_nodes: 0,
                 inaccessible_nodes: 0,
+                lock_pid: None,
                 files: vec![(path, bytes)],
             }),
         }
@@ -197,6 +208,8 @@ pub fn list() -> Result<Vec<InstanceInfo>, RootError> {
             info.dead_nodes += dead;
             info.inaccessible_nodes += inaccessible;
         }
+        info.lock_pid = crate::lock::holder(&crate::lock::lock_path(&name));
+        info.server_pid = info.server_pid.or(info.lock_pid.filter(|p| *p != 0));
         info.live_pids.sort_unstable();
         info.live_pids.dedup();
         info.files.sort();
@@ -204,14 +217,24 @@ pub fn list() -> Result<Vec<InstanceInfo>, RootError> {
     Ok(out)
 }
 
-/// Removes the files of `info` if no live process uses the instance (checked again here):
-/// first through iceoryx2 (dead nodes' resources), then whatever is left by hand, then node
-/// folders left empty. Does nothing to a live instance.
+/// Removes the files of `info` if no live process uses the instance (checked again here,
+/// the serving lock first): first through iceoryx2 (dead nodes' resources), then whatever is
+/// left by hand, then node folders left empty. Does nothing to a live instance: its files
+/// are reported in [`CleanReport::left`]. A file owned by another user is left and reported.
 pub fn clean(info: &InstanceInfo) -> CleanReport {
     let mut report = CleanReport::default();
     let Ok(name) = InstanceName::new(&info.name) else {
         return report;
     };
+    if let Some(pid) = crate::lock::holder(&crate::lock::lock_path(&name)) {
+        let why = format!("instance `{name}` is alive (pid {pid} holds its serving lock)");
+        report.left = info
+            .files
+            .iter()
+            .map(|(p, _)| (p.display().to_string(), why.clone()))
+            .collect();
+        return report;
+    }
     let roots = roots().unwrap_or_default();
     for root in &roots {
         let (live, _, _, inaccessible) = nodes_of(&name, root);
@@ -219,8 +242,14 @@ pub fn clean(info: &InstanceInfo) -> CleanReport {
             return report;
         }
     }
+    // SAFETY: getuid cannot fail.
+    let me = unsafe { libc::getuid() };
     // Dead nodes' resources, the iceoryx2 way (only under the current root).
-    let _ = crate::remove_stale_resources(&info.name);
+    if let Err(e) = crate::remove_stale_resources(&info.name) {
+        report
+            .left
+            .push((format!("instance `{name}`"), format!("iceoryx2 cleanup: {e}")));
+    }
     let mut files = Vec::new();
     scan(Path::new("/dev/shm"), 0, &mut files);
     for root in &roots {
@@ -230,6 +259,15 @@ pub fn clean(info: &InstanceInfo) -> CleanReport {
     for (n, path, _) in files {
         if n != info.name {
             continue;
+        }
+        if let Ok(m) = std::fs::symlink_metadata(&path) {
+            if m.uid() != me {
+                report.left.push((
+                    path.display().to_string(),
+                    format!("owned by uid {}, not by this user (uid {me})", m.uid()),
+                ));
+                continue;
+            }
         }
         match std::fs::remove_file(&path) {
             Ok(()) => {}
@@ -263,22 +301,28 @@ mod tests {
     #[test]
     fn names_with_underscores_split_where_iceoryx_names_start() {
         let h = "0354a209029e7d094a819e2d4030ea331e6caaf0";
+        let u = crate::names::user_prefix();
         assert_eq!(
-            split_name(&format!("qs_lay_1_{h}_4753.data")),
+            split_name(&format!("{u}lay_1_{h}_4753.data")),
             Some("lay_1")
         );
-        assert_eq!(split_name(&format!("qs_w0_{h}.service")), Some("w0"));
+        assert_eq!(split_name(&format!("{u}w0_{h}.service")), Some("w0"));
         assert_eq!(
-            split_name(&format!("qs_w0_{h}_node.0_10_0.global_mgmt")),
+            split_name(&format!("{u}w0_{h}_node.0_10_0.global_mgmt")),
             Some("w0")
         );
-        assert_eq!(split_name("qs_a_123_4750.port_tag"), Some("a_123"));
-        assert_eq!(split_name("qs_t12-w0_node.details"), Some("t12-w0"));
+        assert_eq!(split_name(&format!("{u}a_123_4750.port_tag")), Some("a_123"));
+        assert_eq!(split_name(&format!("{u}t12-w0_node.details")), Some("t12-w0"));
         assert_eq!(
-            split_name("qs_x_314077010810104499405695.node_monitor"),
+            split_name(&format!("{u}x_314077010810104499405695.node_monitor")),
             Some("x")
         );
         assert_eq!(split_name("iox2_foo"), None);
-        assert_eq!(split_name("qs_nothing"), None);
+        assert_eq!(split_name(&format!("{u}nothing")), None);
+        assert_eq!(split_name(&format!("{u}w0_serve.lock")), Some("w0"));
+        // Another user's files, and files of the old unprefixed layout, are not this user's.
+        let q = crate::names::FILE_PREFIX;
+        assert_eq!(split_name(&format!("{q}u999999_w0_{h}.service")), None);
+        assert_eq!(split_name(&format!("{q}w0_{h}.service")), None);
     }
 }

@@ -62,11 +62,13 @@
 pub mod control;
 pub mod error;
 pub mod instances;
+pub mod lock;
 pub mod names;
 pub mod node;
 pub mod policy;
 pub mod root;
 pub mod services;
+pub mod shm;
 pub mod sim;
 pub mod stop;
 pub mod wait;
@@ -74,7 +76,7 @@ pub mod wait;
 pub use control::ControlClient;
 pub use error::{CreateError, PublishError, RequestError, RespondError, WaitError};
 pub use names::{
-    event_id, owned_instance, owner_pid, InstanceName, InstanceNameError, ServiceKind, ServiceRef,
+    event_id, owned_instance, owner_pid, user_prefix, InstanceName, InstanceNameError, ServiceKind, ServiceRef,
     FILE_PREFIX, MAX_INSTANCE_LEN, SERVICE_ROOT,
 };
 pub use node::{quiet_logging, remove_stale_resources, serving_pid};

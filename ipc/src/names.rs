@@ -12,10 +12,11 @@ use thiserror::Error;
 pub const SERVICE_ROOT: &str = "quadsim";
 
 /// Longest accepted instance name. iceoryx2 names a listener's Unix socket
-/// `<root><prefix><id>.event` and `sun_path` holds 108 bytes; with a root of up to 24 bytes
-/// (`/dev/shm/quadsim-<uid>/`, `/run/user/<uid>/quadsim/`) this bound keeps the
-/// prefix `qs_<instance>_` short enough.
-pub const MAX_INSTANCE_LEN: usize = 40;
+/// `<root><prefix><30-digit id>.event` and `sun_path` holds 107 bytes and a NUL; with a root
+/// of up to 24 bytes (`/dev/shm/quadsim-<uid>/`, `/run/user/<uid>/quadsim/`) and a uid of up
+/// to 5 digits this bound keeps the prefix `qs_u<uid>_<instance>_` short enough
+/// (a longer root is refused by [`crate::config_for`]).
+pub const MAX_INSTANCE_LEN: usize = 34;
 
 /// Event ids carried by the two event services.
 pub mod event_id {
@@ -31,8 +32,18 @@ pub mod event_id {
     pub const MAX: usize = 2;
 }
 
-/// What every file name of every instance starts with (followed by `<instance>_`).
+/// What every file name of every instance starts with (followed by `u<uid>_<instance>_`).
 pub const FILE_PREFIX: &str = "qs_";
+
+/// What every file name of this user's instances starts with: `qs_u<uid>_`. `/dev/shm` is
+/// shared by every user; with the uid in every name, two users' instances of the same name
+/// never meet, and one user cannot squat on the names another user's instance will take
+/// without it being seen (the file carries the wrong owner).
+pub fn user_prefix() -> String {
+    // SAFETY: getuid cannot fail.
+    let uid = unsafe { libc::getuid() };
+    format!("{FILE_PREFIX}u{uid}_")
+}
 
 /// The instance name `<tag>-<pid>`, for an instance owned by process `pid`: the janitor
 /// ([`owner_pid`]) can tell when its owner is gone and its files may be removed.
@@ -126,9 +137,9 @@ impl InstanceName {
         &self.0
     }
 
-    /// The iceoryx2 file prefix of this instance: `qs_<instance>_`.
+    /// The iceoryx2 file prefix of this instance for this user: `qs_u<uid>_<instance>_`.
     pub fn file_prefix(&self) -> String {
-        format!("{FILE_PREFIX}{}_", self.0)
+        format!("{}{}_", user_prefix(), self.0)
     }
 
     /// Full name of one of the instance's services, e.g. `quadsim/w3/observation`.
@@ -239,8 +250,8 @@ mod tests {
         assert!(matches!(
             InstanceName::new(&long),
             Err(InstanceNameError::TooLong {
-                len: 41,
-                max: 40,
+                len: 35,
+                max: 34,
                 ..
             })
         ));
@@ -283,7 +294,11 @@ mod tests {
             assert!(service_name(&i, s).is_ok());
         }
         let config = config_for(&i).expect("config");
-        assert_eq!(config.global.prefix.to_string(), "qs_w3_");
+        assert_eq!(
+            config.global.prefix.to_string(),
+            format!("{}w3_", user_prefix())
+        );
+        assert!(user_prefix().starts_with(FILE_PREFIX));
         assert!(config.global.node.cleanup_dead_nodes_on_creation);
     }
 }

@@ -118,9 +118,45 @@ impl Drop for DomainGuard {
     }
 }
 
+/// A live process other than this one that uses `instance`: the holder of its serving lock,
+/// a live node listed under this root, or the process its name says owns it.
+fn live_user(instance: &InstanceName, config: &Config) -> Option<u32> {
+    use iceoryx2::node::NodeView;
+    let me = std::process::id();
+    if let Some(pid) = crate::lock::holder(&crate::lock::lock_path(instance)) {
+        if pid != me {
+            return Some(pid);
+        }
+    }
+    let mut found = None;
+    let _ = Node::<Ipc>::list(config, |state| {
+        if let NodeState::Alive(view) = &state {
+            if let Some(d) = view.details() {
+                let pid = d.process_id().value() as u32;
+                if pid != me {
+                    found = Some(pid);
+                    return CallbackProgression::Stop;
+                }
+            }
+        }
+        CallbackProgression::Continue
+    });
+    found.or_else(|| {
+        crate::owner_pid(instance.as_str())
+            .filter(|&p| p != me && std::path::Path::new(&format!("/proc/{p}")).exists())
+    })
+}
+
+/// Creates a node of `instance`. First the instance's files in `/dev/shm` are checked
+/// ([`crate::shm::check_files`]: another user's or a non-file is refused, a dead creator's
+/// half-made segment removed) and the global management segment is made owner-only
+/// ([`crate::shm::create_global_mgmt`]), so that iceoryx2 neither waits on a leftover nor
+/// makes a world-writable file.
 pub(crate) fn create_node(instance: &InstanceName, name: &str) -> Result<Node<Ipc>, CreateError> {
     quiet_logging();
     let config = config_for(instance)?;
+    crate::shm::check_files(instance, || live_user(instance, &config))?;
+    crate::shm::create_global_mgmt(instance)?;
     let node_name = NodeName::new(name).map_err(|_| InstanceNameError::Iceoryx {
         name: instance.as_str().to_owned(),
         what: "node name",

@@ -7,6 +7,13 @@ use thiserror::Error;
 use crate::error::CreateError;
 use crate::names::{InstanceName, InstanceNameError};
 
+/// Longest Unix socket path (`sun_path` is 108 bytes with its NUL).
+pub const MAX_SOCKET_PATH: usize = 107;
+
+/// What iceoryx2 appends to the root and prefix for an event socket: a 30-digit id and
+/// `.event`.
+const SOCKET_NAME_REST: usize = 36;
+
 /// Environment variable naming the private iceoryx2 root folder (see [`ipc_root`]).
 pub const IPC_ROOT_ENV: &str = "QUADSIM_IPC_ROOT";
 
@@ -128,6 +135,21 @@ pub fn config_for(instance: &InstanceName) -> Result<Config, CreateError> {
         }
     })?;
     let root = ipc_root()?;
+    let socket_len = root.len() + instance.file_prefix().len() + SOCKET_NAME_REST;
+    if socket_len > MAX_SOCKET_PATH {
+        return Err(RootError {
+            path: root.to_owned(),
+            problem: format!(
+                "is {} bytes long; with instance `{instance}` iceoryx2's event socket paths \
+                 would be {socket_len} bytes, more than the {MAX_SOCKET_PATH} a Unix socket \
+                 path holds: set {IPC_ROOT_ENV} to a shorter folder (at most {} bytes here) or \
+                 use a shorter instance name",
+                root.len(),
+                MAX_SOCKET_PATH.saturating_sub(instance.file_prefix().len() + SOCKET_NAME_REST)
+            ),
+        }
+        .into());
+    }
     let root_path = iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|_| RootError {
         path: root.to_owned(),
         problem: "iceoryx2 refuses it as a path".into(),
@@ -147,7 +169,10 @@ pub fn config_for(instance: &InstanceName) -> Result<Config, CreateError> {
 /// `iceoryx2-0.10.0/src/node/global_management_segment.rs:54` opens with
 /// `.enable_global_access(true)` and so mode 0666
 /// (`iceoryx2-cal-0.10.0/src/dynamic_storage/posix_shared_memory.rs:85`,
-/// `FINAL_PERMISSIONS_GLOBAL_ACCESS`); no configuration setting changes that. The folders
+/// `FINAL_PERMISSIONS_GLOBAL_ACCESS`, applied with `fchmod`, which the umask does not
+/// limit); no configuration setting changes that. [`crate::shm::create_global_mgmt`] therefore
+/// makes that segment itself, owner-only, before iceoryx2 looks for it, and this pass only
+/// catches a segment some other path created. The folders
 /// under the root are 0750/0755 (`static_storage/file.rs:73`, `monitoring/file_lock.rs:51`),
 /// harmless inside the 0700 root. Every endpoint calls this after creating its ports.
 pub fn tighten_permissions(instance: &InstanceName) -> usize {

@@ -115,6 +115,8 @@ pub struct SimSide {
     _node: Node<Ipc>,
     counters: Counters,
     _domain: DomainGuard,
+    // Last: released once everything of the instance is gone.
+    _lock: crate::lock::ServeLock,
 }
 
 impl SimSide {
@@ -124,6 +126,18 @@ impl SimSide {
     /// instance exists (each service allows one publisher and one server).
     pub fn create(instance: &str) -> Result<Self, CreateError> {
         let instance = InstanceName::new(instance)?;
+        // Before anything of the instance is touched: a refused second server must not remove
+        // the first one's files when it exits.
+        let lock = match crate::lock::ServeLock::acquire(&instance) {
+            Ok(l) => l,
+            Err(crate::lock::LockError::Held { pid }) => {
+                return Err(CreateError::AlreadyServed {
+                    instance,
+                    pid: pid.unwrap_or(0),
+                })
+            }
+            Err(crate::lock::LockError::File(e)) => return Err(e.into()),
+        };
         let domain = DomainGuard::new(&instance)?;
         let node = create_node(&instance, SIM_NODE_NAME)?;
         // Say who serves the instance rather than which port limit a second server hits.
@@ -180,6 +194,7 @@ impl SimSide {
             _domain: domain,
             _node: node,
             counters: Counters::default(),
+            _lock: lock,
         })
     }
 

@@ -190,7 +190,7 @@ fn instances(clean: bool, json: bool) -> Result<()> {
             })
             .collect();
         println!("{}", serde_json::Value::Array(v));
-        return Ok(());
+        return clean_outcome(&removed);
     }
     if list.is_empty() {
         println!("no quadsim instances (root {})", quadsim_ipc::ipc_root()?);
@@ -216,6 +216,18 @@ fn instances(clean: bool, json: bool) -> Result<()> {
             println!("  left {path}: {e}");
         }
     }
+    clean_outcome(&removed)
+}
+
+/// `--clean` fails when it could not remove every file it meant to, so that a script sees it.
+fn clean_outcome(removed: &[(String, quadsim_ipc::instances::CleanReport)]) -> Result<()> {
+    let left: usize = removed.iter().map(|(_, r)| r.left.len()).sum();
+    anyhow::ensure!(
+        left == 0,
+        "--clean: {left} files of {} instances could not be removed (listed above); \
+         remove them as their owner or as root",
+        removed.iter().filter(|(_, r)| !r.left.is_empty()).count()
+    );
     Ok(())
 }
 
