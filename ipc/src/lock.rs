@@ -62,6 +62,13 @@ impl ServeLock {
                         path: path.clone(),
                         kind: kind_of(m.file_type()),
                     },
+                    // SAFETY: getuid cannot fail.
+                    Ok(m) if m.uid() != unsafe { libc::getuid() } => ShmError::ForeignOwner {
+                        path: path.clone(),
+                        owner: m.uid(),
+                        // SAFETY: as above.
+                        me: unsafe { libc::getuid() },
+                    },
                     _ => ShmError::Io {
                         path: path.clone(),
                         what: "open the serving lock",

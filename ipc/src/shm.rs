@@ -244,6 +244,49 @@ pub fn check_files(
     Ok(removed)
 }
 
+/// The first file of `instance` in `/dev/shm` that it cannot use: one another user owns or
+/// that is not a regular file. Looks, never waits.
+pub fn blocked_by(instance: &InstanceName) -> Option<ShmError> {
+    let me = my_uid();
+    shm_files(instance).into_iter().find_map(|path| {
+        let meta = std::fs::symlink_metadata(&path).ok()?;
+        if !meta.file_type().is_file() {
+            Some(ShmError::NotRegular {
+                kind: kind_of(meta.file_type()),
+                path,
+            })
+        } else if meta.uid() != me {
+            Some(ShmError::ForeignOwner {
+                path,
+                owner: meta.uid(),
+                me,
+            })
+        } else {
+            None
+        }
+    })
+}
+
+/// An instance name for process `pid`'s `tag` ([`crate::owned_instance`]) that no other
+/// user's file blocks: `<tag>-<pid>`, else `<tag>_1-<pid>`, `<tag>_2-<pid>`, … with one line
+/// on stderr naming the file in the way. The names stay ones the janitor can tell the owner
+/// of.
+pub fn claim_owned_instance(tag: &str, pid: u32) -> String {
+    let mut name = crate::owned_instance(tag, pid);
+    for n in 1..=16 {
+        let Ok(i) = InstanceName::new(&name) else {
+            break;
+        };
+        let Some(why) = blocked_by(&i) else {
+            break;
+        };
+        let next = crate::owned_instance(&format!("{tag}_{n}"), pid);
+        eprintln!("quadsim: instance `{name}` is not usable ({why}); using `{next}`");
+        name = next;
+    }
+    name
+}
+
 /// The path of `instance`'s iceoryx2 global management segment.
 pub fn global_mgmt_path(instance: &InstanceName) -> PathBuf {
     Path::new(SHM_DIR).join(format!("{}{GLOBAL_MGMT_REST}", instance.file_prefix()))

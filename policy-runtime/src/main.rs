@@ -113,10 +113,7 @@ fn main() -> Result<()> {
             if let Some(c) = cpu {
                 pin(c)?;
             }
-            anyhow::ensure!(
-                connect_timeout_s.is_finite() && connect_timeout_s > 0.0,
-                "--connect-timeout-s {connect_timeout_s}: must be > 0"
-            );
+            shared_types::cli::timeout("--connect-timeout-s", connect_timeout_s)?;
             let desc = cli.common.robot().context("loading the robot")?;
             let cfg = cli.common.sim_config().context("loading the config")?;
             let file = PolicyFile::from_spec(&policy, obs)?;

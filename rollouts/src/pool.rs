@@ -231,9 +231,12 @@ pub fn run_task(
 ) -> Result<RolloutOutcome, PoolError> {
     prepare(controller, task, index)?;
     let mut recorded = Recorder::default();
-    let result = run_episode(sim, controller, &task.spec, |s, q| {
-        recorded.push(task.record, s, q)
-    })
+    let result = run_episode(
+        &mut crate::rollout::StopOnSignal(sim),
+        controller,
+        &task.spec,
+        |s, q| recorded.push(task.record, s, q),
+    )
     .map_err(|source| PoolError::Rollout {
         task: index,
         source,
@@ -303,8 +306,9 @@ impl RolloutBackend for InProcessPool {
 }
 
 /// A backend that starts no batch once a stop was requested (SIGINT / SIGTERM, see
-/// [`quadsim_ipc::stop`]). With IPC workers a batch in hand is abandoned (their waits
-/// end); an in-process batch runs to its end. Either way training stops between iterations,
+/// [`quadsim_ipc::stop`]). A batch in hand is abandoned: IPC workers' waits end, in-process
+/// episodes end at their next step ([`crate::rollout::StopOnSignal`]). Either way training
+/// stops between iterations,
 /// after the last checkpoint, so the run folder stays consistent and `--resume` continues it.
 pub struct StopAware(pub Box<dyn RolloutBackend>);
 

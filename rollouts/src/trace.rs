@@ -166,7 +166,8 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
     let (mut sim, mut controller) = rebuild(&trace.header, file)?;
     let mut k = 0usize;
     let mut first_divergence = None;
-    let result = run_episode(&mut sim, &mut controller, &trace.header.spec, |s, q| {
+    let mut stoppable = crate::rollout::StopOnSignal(&mut sim);
+    let result = run_episode(&mut stoppable, &mut controller, &trace.header.spec, |s, q| {
         let same = trace.steps.get(k).is_some_and(|t| {
             bits_equal(&t.sample, s) && t.q_target.map(f64::to_bits) == q.map(f64::to_bits)
         });

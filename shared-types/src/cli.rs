@@ -83,3 +83,82 @@ impl CommonArgs {
         a
     }
 }
+
+/// Longest accepted timeout: one day. A wait longer than that is a hang by another name, and
+/// `Duration::from_secs_f64` panics on values past `u64::MAX` seconds.
+pub const MAX_TIMEOUT_S: f64 = 86_400.0;
+
+/// Most control steps one episode may be asked for: 10⁷ (a day of simulated time at 100 Hz;
+/// the paper's longest episodes are 50 000 steps).
+pub const MAX_EPISODE_STEPS: u64 = 10_000_000;
+
+/// Longest simulated time accepted in seconds: one day.
+pub const MAX_SIM_SECONDS: f64 = 86_400.0;
+
+/// A number on the command line that parsed but is out of its range.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{flag} {value}: out of range; must be {range}")]
+pub struct RangeError {
+    /// The flag.
+    pub flag: &'static str,
+    /// The value given.
+    pub value: String,
+    /// The accepted range, in words.
+    pub range: String,
+}
+
+/// `seconds` of `flag` as a timeout: finite, above 0 and at most [`MAX_TIMEOUT_S`].
+pub fn timeout(flag: &'static str, seconds: f64) -> Result<std::time::Duration, RangeError> {
+    seconds_in(flag, seconds, MAX_TIMEOUT_S).map(std::time::Duration::from_secs_f64)
+}
+
+/// `seconds` of `flag`: finite, above 0 and at most `max`.
+pub fn seconds_in(flag: &'static str, seconds: f64, max: f64) -> Result<f64, RangeError> {
+    if seconds.is_finite() && seconds > 0.0 && seconds <= max {
+        Ok(seconds)
+    } else {
+        Err(RangeError {
+            flag,
+            value: format!("{seconds:?}"),
+            range: format!("> 0 and at most {max} s"),
+        })
+    }
+}
+
+/// `steps` of `flag` as an episode length: 1 to [`MAX_EPISODE_STEPS`]. `--steps 0` is refused
+/// everywhere: an episode of no steps has nothing to report.
+pub fn episode_steps(flag: &'static str, steps: u64) -> Result<u64, RangeError> {
+    if (1..=MAX_EPISODE_STEPS).contains(&steps) {
+        Ok(steps)
+    } else {
+        Err(RangeError {
+            flag,
+            value: steps.to_string(),
+            range: format!("from 1 to {MAX_EPISODE_STEPS} steps"),
+        })
+    }
+}
+
+#[cfg(test)]
+mod range_tests {
+    use super::*;
+
+    #[test]
+    fn huge_timeouts_and_step_counts_are_range_errors_not_panics() {
+        for bad in [1e300, f64::INFINITY, f64::NAN, 0.0, -1.0, MAX_TIMEOUT_S * 2.0] {
+            let e = timeout("--peer-timeout-s", bad).unwrap_err();
+            assert!(e.to_string().contains("at most 86400 s"), "{e}");
+        }
+        assert_eq!(
+            timeout("--x", 2.5).unwrap(),
+            std::time::Duration::from_millis(2500)
+        );
+        assert!(episode_steps("--steps", 0).is_err());
+        assert!(episode_steps("--steps", u64::MAX)
+            .unwrap_err()
+            .to_string()
+            .contains("from 1 to 10000000"));
+        assert_eq!(episode_steps("--steps", 1000), Ok(1000));
+        assert!(seconds_in("--seconds", 1e300, MAX_SIM_SECONDS).is_err());
+    }
+}

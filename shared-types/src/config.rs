@@ -472,9 +472,10 @@ impl SimConfig {
     }
 }
 
-/// Reads a text file of at most `limit` bytes. A larger file, or a stream that does not end
-/// within the limit (`/dev/zero`, a pipe), fails after reading `limit + 1` bytes at most, with
-/// an `InvalidData` error that states the limit; a file that is not UTF-8 fails likewise.
+/// Reads a text file of at most `limit` bytes. A larger file fails before it is read, with
+/// an `InvalidData` error that states the limit; a file that is not UTF-8 fails likewise. Only
+/// regular files are read: a FIFO, socket or device (`/dev/zero`, a named pipe nobody writes
+/// to) is refused up front with `InvalidInput`, without blocking.
 pub fn read_limited(path: &Path, limit: u64) -> std::io::Result<String> {
     let bytes = read_limited_bytes(path, limit)?;
     String::from_utf8(bytes).map_err(|e| {
@@ -488,24 +489,42 @@ pub fn read_limited(path: &Path, limit: u64) -> std::io::Result<String> {
 /// [`read_limited`] for binary files.
 pub fn read_limited_bytes(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
     use std::io::Read;
-    let file = std::fs::File::open(path)?;
+    use std::os::unix::fs::OpenOptionsExt;
+    // Non-blocking, so that opening a FIFO without a writer returns at once; a regular file
+    // reads the same either way.
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)?;
     let too_big = |size: String| {
         std::io::Error::new(
             std::io::ErrorKind::InvalidData,
             format!("{size} bytes, more than the {limit}-byte limit for this kind of file"),
         )
     };
-    if let Ok(meta) = file.metadata() {
+    let meta = file.metadata()?;
+    {
         use std::os::unix::fs::FileTypeExt;
         let t = meta.file_type();
-        // A device (`/dev/zero`, `/dev/urandom`) never ends: refuse it before reading.
-        if t.is_char_device() || t.is_block_device() {
+        // A device (`/dev/zero`) or a FIFO may never end, or never start: refuse it unread.
+        let kind = if t.is_char_device() || t.is_block_device() {
+            Some("a device")
+        } else if t.is_fifo() {
+            Some("a FIFO (named pipe)")
+        } else if t.is_socket() {
+            Some("a socket")
+        } else if t.is_dir() {
+            Some("a folder")
+        } else {
+            None
+        };
+        if let Some(kind) = kind {
             return Err(std::io::Error::new(
                 std::io::ErrorKind::InvalidInput,
-                "a device, not a regular file",
+                format!("{kind}, not a regular file"),
             ));
         }
-        if meta.is_file() && meta.len() > limit {
+        if meta.len() > limit {
             return Err(too_big(meta.len().to_string()));
         }
     }

@@ -396,11 +396,11 @@ fn main() -> Result<()> {
                 incline.is_finite() && incline.abs() < 45.0,
                 "--incline {incline}: must be a finite angle below 45 degrees"
             );
-            let seconds = seconds.unwrap_or(if walk { 10.0 } else { 3.0 });
-            anyhow::ensure!(
-                seconds.is_finite() && seconds > 0.0,
-                "--seconds {seconds}: must be > 0"
-            );
+            let seconds = shared_types::cli::seconds_in(
+                "--seconds",
+                seconds.unwrap_or(if walk { 10.0 } else { 3.0 }),
+                shared_types::cli::MAX_SIM_SECONDS,
+            )?;
             let mut sim = load(&cli.common)?;
             if walk {
                 let steps = (seconds / sim.config().control_dt_s).round() as u64;
@@ -493,16 +493,12 @@ fn main() -> Result<()> {
                     "--rate-hz {rate_hz}: must be in (0, 10000]"
                 );
             }
-            anyhow::ensure!(
-                peer_timeout_s.is_finite() && peer_timeout_s > 0.0,
-                "--peer-timeout-s {peer_timeout_s}: must be > 0"
-            );
+            let peer_timeout = shared_types::cli::timeout("--peer-timeout-s", peer_timeout_s)?;
+            let attach_timeout =
+                shared_types::cli::timeout("--attach-timeout-s", attach_timeout_s)?;
             if let Some(n) = episodes {
                 anyhow::ensure!(n > 0, "--episodes 0: must be at least 1");
-                anyhow::ensure!(
-                    attach_timeout_s.is_finite() && attach_timeout_s > 0.0,
-                    "--attach-timeout-s {attach_timeout_s}: must be > 0"
-                );
+                shared_types::cli::episode_steps("--steps", steps)?;
             }
             // Before anything slow, so a stop during start-up is a clean stop too.
             quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
@@ -513,14 +509,14 @@ fn main() -> Result<()> {
                 instance: instance.clone(),
                 pacing: mode,
                 rate_hz,
-                peer_timeout: std::time::Duration::from_secs_f64(peer_timeout_s),
+                peer_timeout,
                 wait,
                 drive: episodes.map(|n| sim_server::serve::DriveOptions {
                     episodes: n,
                     scenario: Scenario::on(terrain),
                     seed,
                     horizon_steps: steps,
-                    attach_timeout: std::time::Duration::from_secs_f64(attach_timeout_s),
+                    attach_timeout,
                 }),
             };
             let summary = sim_server::serve::serve(&mut sim, &opts, |line| {
@@ -542,7 +538,7 @@ fn main() -> Result<()> {
             terrain,
             json,
         } => {
-            anyhow::ensure!(steps > 0, "--steps 0: at least 1 step is needed");
+            shared_types::cli::episode_steps("--steps", steps)?;
             let mut sim = load(&cli.common)?;
             sim.reset(&Scenario::on(terrain), seed);
             let stand = sim.stand_targets();

@@ -63,6 +63,12 @@ pub enum StepError {
         /// The value found.
         value: f64,
     },
+    /// A stop (SIGINT / SIGTERM) was requested before the step; nothing was stepped.
+    #[error("stopped by {} before the step", quadsim_ipc::stop::signal_name(*signal))]
+    Stopped {
+        /// The signal.
+        signal: i32,
+    },
 }
 
 /// Why a sim could not be created.

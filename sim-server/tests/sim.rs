@@ -249,7 +249,9 @@ fn non_finite_target_is_refused_before_physics() {
     let mut q = s.stand_targets();
     q[4] = f64::NAN;
     let e = s.step(&q).unwrap_err();
-    let StepError::NonFiniteTarget { index, joint, .. } = &e;
+    let StepError::NonFiniteTarget { index, joint, .. } = &e else {
+        panic!("not a non-finite target: {e}");
+    };
     assert_eq!(*index, 4);
     assert_eq!(joint, "FR_upper_joint");
     assert!(e.to_string().contains("FR_upper_joint"), "{e}");

@@ -41,9 +41,14 @@ pub struct EvalArgs {
     /// Run only the episodes with index ≡ k (mod n).
     #[arg(long)]
     pub shard: Option<evaluation::eval::Shard>,
-    /// Write episodes.jsonl, summary.json and figures here.
+    /// Write episodes.jsonl, summary.json and figures here. The folder is locked for the
+    /// run; one that holds another evaluation's records is refused (see --force).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// With --out: replace the evaluation already in the folder (its records, open-loop/,
+    /// traces/ and figures are removed first).
+    #[arg(long, requires = "out")]
+    pub force: bool,
     /// Also write every episode's full per-step trace (bincode) under OUT/traces.
     #[arg(long)]
     pub trace: bool,
@@ -58,6 +63,47 @@ pub struct EvalArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// What an evaluation writes into its `--out` folder, beside the figures (`*.png`, `*.svg`).
+const EVAL_OUTPUTS: [&str; 4] = ["episodes.jsonl", "summary.json", "open-loop", "traces"];
+
+/// Locks `out` for this evaluation (creating it), and refuses it when it holds another
+/// evaluation's records, unless `force`, which removes them: records of two runs never mix.
+fn claim_out(out: &std::path::Path, force: bool) -> Result<ars::lock::RunLock> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating --out {}", out.display()))?;
+    let lock = ars::lock::RunLock::acquire(out)?;
+    let found: Vec<String> = std::fs::read_dir(out)
+        .with_context(|| format!("reading --out {}", out.display()))?
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().map(str::to_owned))
+        .filter(|n| EVAL_OUTPUTS.contains(&n.as_str()))
+        .collect();
+    if found.is_empty() {
+        return Ok(lock);
+    }
+    anyhow::ensure!(
+        force,
+        "--out {}: holds another evaluation ({}); add --force to replace it, or choose another \
+         --out",
+        out.display(),
+        found.join(", ")
+    );
+    for entry in std::fs::read_dir(out)?.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let figure = name.ends_with(".png") || name.ends_with(".svg");
+        if !(EVAL_OUTPUTS.contains(&name.as_str()) || figure) {
+            continue;
+        }
+        let p = entry.path();
+        let removed = if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        removed.with_context(|| format!("--force: removing {}", p.display()))?;
+    }
+    Ok(lock)
 }
 
 /// The `--json` line: the summary, with the open loop's under `open_loop`.
@@ -133,6 +179,11 @@ pub fn run(
     }
     let file = PolicyFile::from_spec(&args.policy, args.obs)?;
     let policy_json = file.to_json_string()?;
+    // Held until the folder is written: a second evaluation into it is refused meanwhile.
+    let _out_lock = match &args.out {
+        Some(out) => Some(claim_out(out, args.force)?),
+        None => None,
+    };
     let exp = args.experiment;
     let plan = EvalPlan {
         experiment: exp,

@@ -88,7 +88,7 @@ pub fn run(
         json,
         rerun,
     } = args;
-    anyhow::ensure!(steps > 0, "--steps 0: an episode needs at least 1 step");
+    shared_types::cli::episode_steps("--steps", steps)?;
     if let Some(out) = &rerun {
         evaluation::recording::ensure_available(out)?;
         anyhow::ensure!(
@@ -121,13 +121,16 @@ pub fn run(
         Via::Inproc => {
             let mut sim = Sim::new(desc, cfg)?;
             let started = std::time::Instant::now();
-            let r = run_episode(&mut sim, &mut controller, &spec, |s, q| {
-                recorded.push(record, s, q)
-            })?;
+            let r = run_episode(
+                &mut rollouts::rollout::StopOnSignal(&mut sim),
+                &mut controller,
+                &spec,
+                |s, q| recorded.push(record, s, q),
+            )?;
             (r, started.elapsed().as_secs_f64())
         }
         Via::Ipc => {
-            let instance = quadsim_ipc::owned_instance("rollout", std::process::id());
+            let instance = quadsim_ipc::shm::claim_owned_instance("rollout", std::process::id());
             let mut args = common.child_args();
             args.extend(["--wait".into(), wait.to_string().into()]);
             let mut w = SimWorker::start(&instance, &args).map_err(anyhow::Error::msg)?;
@@ -192,7 +195,7 @@ fn rollout_runtime(
     spec: &EpisodeSpec,
     common: &CommonArgs,
 ) -> Result<(EpisodeResult, f64)> {
-    let instance = quadsim_ipc::owned_instance("runtime", std::process::id());
+    let instance = quadsim_ipc::shm::claim_owned_instance("runtime", std::process::id());
     let args = common.child_args();
     let mut sim = supervise::spawn_sim_server(&instance, &args).context("starting sim-server")?;
     let mut runtime = std::process::Command::new(supervise::sibling_binary("policy-runtime"));
