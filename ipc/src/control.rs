@@ -37,8 +37,9 @@ impl ControlClient {
     /// creates the services (the sim-server need not exist yet) and creates the ports.
     pub fn create(instance: &str) -> Result<Self, CreateError> {
         let instance = InstanceName::new(instance)?;
-        let domain = DomainGuard::new(&instance)?;
+        let mut domain = DomainGuard::new(&instance)?;
         let node = create_node(&instance, "quadsim-policy")?;
+        domain.arm();
         let services = Services::open(&node, &instance)?;
         let notifier = services
             .action_event

@@ -57,8 +57,9 @@ pub fn remove_stale_resources(instance: &str) -> Result<(u64, u64), CreateError>
     let instance = InstanceName::new(instance)?;
     let config = config_for(&instance)?;
     let dead_before = count_dead_nodes(&config);
-    let domain = DomainGuard::new(&instance)?;
+    let mut domain = DomainGuard::new(&instance)?;
     let node = create_node(&instance, "quadsim-cleanup")?;
+    domain.arm();
     node.try_cleanup_dead_nodes();
     let dead_after = count_dead_nodes(&config);
     drop(node);
@@ -88,8 +89,14 @@ fn count_dead_nodes(config: &Config) -> u64 {
 /// `/dev/shm` forever; this guard removes it once the instance is unused. A node of the same
 /// instance created concurrently keeps its mapping; the next one creates a fresh segment (ids
 /// stay unique: they also hold the pid and the creation time).
+///
+/// It removes nothing until armed, once its node exists: a node that could not be created
+/// (its files another user's, or half-made by a live process) must not take the segment with
+/// it. And it removes only this user's regular file.
 pub(crate) struct DomainGuard {
     config: Config,
+    instance: InstanceName,
+    armed: bool,
 }
 
 impl DomainGuard {
@@ -97,12 +104,30 @@ impl DomainGuard {
     pub(crate) fn new(instance: &InstanceName) -> Result<Self, CreateError> {
         Ok(Self {
             config: config_for(instance)?,
+            instance: instance.clone(),
+            armed: false,
         })
+    }
+
+    /// The node exists: the segment is ours to remove once no node is left.
+    pub(crate) fn arm(&mut self) {
+        self.armed = true;
     }
 }
 
 impl Drop for DomainGuard {
     fn drop(&mut self) {
+        use std::os::unix::fs::MetadataExt;
+        if !self.armed {
+            return;
+        }
+        // SAFETY: getuid cannot fail.
+        let me = unsafe { libc::getuid() };
+        let ours = std::fs::symlink_metadata(crate::shm::global_mgmt_path(&self.instance))
+            .is_ok_and(|m| m.file_type().is_file() && m.uid() == me);
+        if !ours {
+            return;
+        }
         let mut nodes = 0_usize;
         let listed = Node::<Ipc>::list(&self.config, |_| {
             nodes += 1;

@@ -138,8 +138,9 @@ impl SimSide {
             }
             Err(crate::lock::LockError::File(e)) => return Err(e.into()),
         };
-        let domain = DomainGuard::new(&instance)?;
+        let mut domain = DomainGuard::new(&instance)?;
         let node = create_node(&instance, SIM_NODE_NAME)?;
+        domain.arm();
         // Say who serves the instance rather than which port limit a second server hits.
         if let Some(pid) = serving_pid(&instance) {
             return Err(CreateError::AlreadyServed { instance, pid });

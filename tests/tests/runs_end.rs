@@ -164,19 +164,19 @@ fn eval_into(out: &Path, extra: &[&str]) -> std::process::Output {
 fn an_evaluation_folder_holds_one_evaluation() {
     let dir = TempDir::new("eval-out");
     let out = dir.join("flat");
-    let first = eval_into(&out, &[]);
+    let first = eval_into(&out, &["--trace"]);
     assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
-    assert!(out.join("open-loop").is_dir());
-    // A rerun into it would leave the old open-loop/ beside new records: refused.
-    let again = eval_into(&out, &["--no-open-loop"]);
+    assert!(out.join("traces").is_dir());
+    // A rerun into it would leave the old traces/ beside new records: refused.
+    let again = eval_into(&out, &[]);
     let err = String::from_utf8_lossy(&again.stderr);
     assert_eq!(again.status.code(), Some(1), "{err}");
     assert!(err.contains("holds another evaluation"), "{err}");
     assert!(err.contains("--force"), "{err}");
-    let forced = eval_into(&out, &["--no-open-loop", "--force"]);
+    let forced = eval_into(&out, &["--force"]);
     assert!(forced.status.success(), "{}", String::from_utf8_lossy(&forced.stderr));
     assert!(out.join("episodes.jsonl").is_file());
-    assert!(!out.join("open-loop").exists(), "--force left the old open-loop/");
+    assert!(!out.join("traces").exists(), "--force left the old traces/");
     // While one evaluation holds the folder, another is refused.
     let lock = std::process::Command::new("flock")
         .args(["--exclusive", out.join(".lock").to_str().unwrap(), "sleep", "5"])

@@ -16,8 +16,10 @@ use std::time::{Duration, Instant};
 /// The second user.
 const OTHER_UID: u32 = 65534;
 
+/// An instance name with this process's pid, but not as its owner (the last part is not the
+/// pid): the janitor leaves it alone, and nothing counts it alive because this test runs.
 fn name(tag: &str) -> String {
-    format!("shm-{tag}-{}", std::process::id())
+    format!("shm-{}-{tag}", std::process::id())
 }
 
 fn is_root() -> bool {
