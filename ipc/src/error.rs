@@ -37,7 +37,11 @@ pub enum CreateError {
         pid: u32,
     },
     /// iceoryx2 could not create the node.
-    #[error("quadsim instance `{instance}`: cannot create the iceoryx2 node: {source:?}")]
+    #[error(
+        "quadsim instance `{instance}`: iceoryx2 cannot create the node (its shared memory in \
+         /dev/shm or its records under the IPC root are unusable; `sim-server instances \
+         --clean` removes dead instances' files): {source:?}"
+    )]
     Node {
         /// The instance.
         instance: InstanceName,

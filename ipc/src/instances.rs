@@ -246,9 +246,10 @@ pub fn clean(info: &InstanceInfo) -> CleanReport {
     let me = unsafe { libc::getuid() };
     // Dead nodes' resources, the iceoryx2 way (only under the current root).
     if let Err(e) = crate::remove_stale_resources(&info.name) {
-        report
-            .left
-            .push((format!("instance `{name}`"), format!("iceoryx2 cleanup: {e}")));
+        report.left.push((
+            format!("instance `{name}`"),
+            format!("iceoryx2 cleanup: {e}"),
+        ));
     }
     let mut files = Vec::new();
     scan(Path::new("/dev/shm"), 0, &mut files);
@@ -311,8 +312,14 @@ mod tests {
             split_name(&format!("{u}w0_{h}_node.0_10_0.global_mgmt")),
             Some("w0")
         );
-        assert_eq!(split_name(&format!("{u}a_123_4750.port_tag")), Some("a_123"));
-        assert_eq!(split_name(&format!("{u}t12-w0_node.details")), Some("t12-w0"));
+        assert_eq!(
+            split_name(&format!("{u}a_123_4750.port_tag")),
+            Some("a_123")
+        );
+        assert_eq!(
+            split_name(&format!("{u}t12-w0_node.details")),
+            Some("t12-w0")
+        );
         assert_eq!(
             split_name(&format!("{u}x_314077010810104499405695.node_monitor")),
             Some("x")

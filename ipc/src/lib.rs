@@ -76,8 +76,8 @@ pub mod wait;
 pub use control::ControlClient;
 pub use error::{CreateError, PublishError, RequestError, RespondError, WaitError};
 pub use names::{
-    event_id, owned_instance, owner_pid, user_prefix, InstanceName, InstanceNameError, ServiceKind, ServiceRef,
-    FILE_PREFIX, MAX_INSTANCE_LEN, SERVICE_ROOT,
+    event_id, owned_instance, owner_pid, user_prefix, InstanceName, InstanceNameError, ServiceKind,
+    ServiceRef, FILE_PREFIX, MAX_INSTANCE_LEN, SERVICE_ROOT,
 };
 pub use node::{quiet_logging, remove_stale_resources, serving_pid};
 pub use policy::PolicySide;

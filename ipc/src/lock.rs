@@ -101,9 +101,7 @@ impl ServeLock {
             if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
                 let e = std::io::Error::last_os_error();
                 if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-                    return Err(LockError::Held {
-                        pid: holder(&path),
-                    });
+                    return Err(LockError::Held { pid: holder(&path) });
                 }
                 return Err(ShmError::Io {
                     path,

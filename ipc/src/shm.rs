@@ -318,9 +318,7 @@ pub fn create_global_mgmt(instance: &InstanceName) -> Result<(), ShmError> {
     // iceoryx2's layout: the version word (u64), then the node counter (u32), padded to 16.
     let mut bytes = [0_u8; 16];
     bytes[..8].copy_from_slice(&version.to_ne_bytes());
-    (&file)
-        .write_all(&bytes)
-        .map_err(io(&path, "write it"))?;
+    (&file).write_all(&bytes).map_err(io(&path, "write it"))?;
     Ok(())
 }
 

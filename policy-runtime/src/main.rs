@@ -185,6 +185,17 @@ impl RunReport {
                     "exit": self.exit,
                 })
             );
+        } else if l.count() == 0 {
+            // No step ran: no percentile to give (0.0 µs would read as a measurement).
+            eprintln!(
+                "policy-runtime: {} steps in {} episodes ({})\n  no observation answered: no latency or period samples\n  deadline misses (> {} µs): {}; rejected samples: {}",
+                self.steps,
+                self.episodes,
+                self.exit,
+                self.deadline_us,
+                self.deadline_misses,
+                self.rejected
+            );
         } else {
             eprintln!(
                 "policy-runtime: {} steps in {} episodes ({})\n  observation → action latency: p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs\n  observation period: p50 {:.1} µs, jitter (p99 − p50) {:.1} µs\n  deadline misses (> {} µs): {}; rejected samples: {}",

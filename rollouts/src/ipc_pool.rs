@@ -76,7 +76,8 @@ impl IpcPool {
         let policy_wait = policy_wait_mode(n.max(1), cores());
         for k in 0..n.max(1) {
             let (tx, rx) = mpsc::channel::<Batch>();
-            let instance = quadsim_ipc::shm::claim_owned_instance(&format!("t-w{k}"), std::process::id());
+            let instance =
+                quadsim_ipc::shm::claim_owned_instance(&format!("t-w{k}"), std::process::id());
             let (setup, sim_args, attempts, restarts, ready) = (
                 setup.clone(),
                 sim_args.clone(),

@@ -166,11 +166,26 @@ pub fn spawn_guarded(mut cmd: Command) -> std::io::Result<ChildGuard> {
             Ok(())
         });
     }
+    // The OS's error alone ("No such file or directory") does not say which program.
+    let program = std::path::PathBuf::from(cmd.get_program());
     let mut child = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
-        .spawn()?;
+        .spawn()
+        .map_err(|e| {
+            std::io::Error::new(
+                e.kind(),
+                format!(
+                    "cannot start {}: {e} (build it beside this binary, or point QUADSIM_{} at it)",
+                    program.display(),
+                    program
+                        .file_name()
+                        .map(|n| n.to_string_lossy().to_uppercase().replace('-', "_"))
+                        .unwrap_or_default()
+                ),
+            )
+        })?;
     let stderr = child
         .stderr
         .take()

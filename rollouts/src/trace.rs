@@ -167,15 +167,20 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
     let mut k = 0usize;
     let mut first_divergence = None;
     let mut stoppable = crate::rollout::StopOnSignal(&mut sim);
-    let result = run_episode(&mut stoppable, &mut controller, &trace.header.spec, |s, q| {
-        let same = trace.steps.get(k).is_some_and(|t| {
-            bits_equal(&t.sample, s) && t.q_target.map(f64::to_bits) == q.map(f64::to_bits)
-        });
-        if !same && first_divergence.is_none() {
-            first_divergence = Some(k);
-        }
-        k += 1;
-    })
+    let result = run_episode(
+        &mut stoppable,
+        &mut controller,
+        &trace.header.spec,
+        |s, q| {
+            let same = trace.steps.get(k).is_some_and(|t| {
+                bits_equal(&t.sample, s) && t.q_target.map(f64::to_bits) == q.map(f64::to_bits)
+            });
+            if !same && first_divergence.is_none() {
+                first_divergence = Some(k);
+            }
+            k += 1;
+        },
+    )
     .map_err(|source| ReplayError::Rollout {
         file: file.to_string(),
         source,

@@ -145,7 +145,14 @@ mod range_tests {
 
     #[test]
     fn huge_timeouts_and_step_counts_are_range_errors_not_panics() {
-        for bad in [1e300, f64::INFINITY, f64::NAN, 0.0, -1.0, MAX_TIMEOUT_S * 2.0] {
+        for bad in [
+            1e300,
+            f64::INFINITY,
+            f64::NAN,
+            0.0,
+            -1.0,
+            MAX_TIMEOUT_S * 2.0,
+        ] {
             let e = timeout("--peer-timeout-s", bad).unwrap_err();
             assert!(e.to_string().contains("at most 86400 s"), "{e}");
         }

@@ -301,7 +301,7 @@ fn a_run_folder_has_one_writer_and_sigterm_leaves_it_resumable() {
     assert!(err.contains("consistent checkpoint"), "{err}");
     assert!(err.contains("--resume"), "{err}");
     // No terminal: progress lines replace the bar.
-    assert!(err.contains("iteration 1/200"), "{err}");
+    assert!(err.contains("iteration 0/200"), "{err}");
     // The folder is free again and its checkpoint loads: a resume with a smaller target that
     // is already reached only evaluates.
     let done: u64 = err

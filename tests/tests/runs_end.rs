@@ -81,7 +81,10 @@ fn fifos_are_refused_up_front_as_not_regular_files() {
             .unwrap_or_else(|| panic!("trainer {args:?} blocks on the FIFO"));
         let err = p.stderr();
         assert_eq!(code, Some(1), "{args:?}: {err}");
-        assert!(err.contains("a FIFO (named pipe), not a regular file"), "{args:?}: {err}");
+        assert!(
+            err.contains("a FIFO (named pipe), not a regular file"),
+            "{args:?}: {err}"
+        );
         assert!(err.contains(f), "{args:?} does not name the file: {err}");
     }
 }
@@ -114,7 +117,15 @@ fn huge_numbers_are_range_errors_that_give_the_range() {
         ),
         (
             "sim-server",
-            vec!["serve", "--instance", "x", "--episodes", "1", "--steps", "0"],
+            vec![
+                "serve",
+                "--instance",
+                "x",
+                "--episodes",
+                "1",
+                "--steps",
+                "0",
+            ],
             "--steps 0: out of range; must be from 1 to 10000000 steps",
         ),
         (
@@ -165,7 +176,11 @@ fn an_evaluation_folder_holds_one_evaluation() {
     let dir = TempDir::new("eval-out");
     let out = dir.join("flat");
     let first = eval_into(&out, &["--trace"]);
-    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
     assert!(out.join("traces").is_dir());
     // A rerun into it would leave the old traces/ beside new records: refused.
     let again = eval_into(&out, &[]);
@@ -174,12 +189,21 @@ fn an_evaluation_folder_holds_one_evaluation() {
     assert!(err.contains("holds another evaluation"), "{err}");
     assert!(err.contains("--force"), "{err}");
     let forced = eval_into(&out, &["--force"]);
-    assert!(forced.status.success(), "{}", String::from_utf8_lossy(&forced.stderr));
+    assert!(
+        forced.status.success(),
+        "{}",
+        String::from_utf8_lossy(&forced.stderr)
+    );
     assert!(out.join("episodes.jsonl").is_file());
     assert!(!out.join("traces").exists(), "--force left the old traces/");
     // While one evaluation holds the folder, another is refused.
     let lock = std::process::Command::new("flock")
-        .args(["--exclusive", out.join(".lock").to_str().unwrap(), "sleep", "5"])
+        .args([
+            "--exclusive",
+            out.join(".lock").to_str().unwrap(),
+            "sleep",
+            "5",
+        ])
         .spawn();
     if let Ok(mut holder) = lock {
         std::thread::sleep(Duration::from_millis(300));
@@ -206,4 +230,35 @@ fn an_evaluation_folder_holds_one_evaluation() {
     let err = String::from_utf8_lossy(&merged.stderr);
     assert_eq!(merged.status.code(), Some(1), "{err}");
     assert!(err.contains("is the shard folder"), "{err}");
+}
+
+#[test]
+fn a_missing_child_binary_is_named() {
+    let out = std::process::Command::new(quadsim_tests::bin("trainer"))
+        .args(["rollout", "--via", "runtime", "--steps", "10"])
+        .env("QUADSIM_POLICY_RUNTIME", "/nonexistent/policy-runtime")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("cannot start /nonexistent/policy-runtime"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_runtime_stopped_before_any_step_reports_no_samples_not_zeros() {
+    let inst = format!("noserver-{}-x", std::process::id());
+    let mut p = Proc::spawn(
+        "policy-runtime",
+        &["run", "--instance", &inst, "--policy", "zero"],
+    );
+    std::thread::sleep(Duration::from_millis(800));
+    p.signal(libc::SIGTERM);
+    let (code, _) = p.exit_within(Duration::from_secs(10)).expect("exits");
+    let err = p.stderr();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("no latency or period samples"), "{err}");
+    assert!(!err.contains("p50 0.0"), "{err}");
 }

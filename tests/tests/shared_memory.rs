@@ -195,7 +195,10 @@ fn another_users_files_under_a_served_name_are_refused_in_one_line() {
         assert!(err.contains(&why), "{tag}: {err}");
         assert!(!err.contains("UnableTo"), "{tag}: {err}");
         assert!(took < Duration::from_secs(5), "{tag}: took {took:?}");
-        assert!(path.symlink_metadata().is_ok(), "another user's file is left alone");
+        assert!(
+            path.symlink_metadata().is_ok(),
+            "another user's file is left alone"
+        );
     }
 }
 
@@ -256,7 +259,10 @@ fn other_users_leftovers_cost_a_rollout_nothing() {
         err.lines().filter(|l| l.contains("is not usable")).count() <= 1,
         "{err}"
     );
-    assert!(!err.contains("removed"), "another user's files were touched: {err}");
+    assert!(
+        !err.contains("removed"),
+        "another user's files were touched: {err}"
+    );
     // Measured: ~0.5 s; each leftover used to cost ~1 s at start.
     assert!(took < Duration::from_secs(20), "took {took:?}");
     for p in &planted.0 {
@@ -335,7 +341,10 @@ fn wait_locked(inst: &str) -> u32 {
         if let Some(pid) = quadsim_ipc::lock::holder(&lock) {
             return pid;
         }
-        assert!(start.elapsed() < Duration::from_secs(60), "{inst} not served");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{inst} not served"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -390,7 +399,10 @@ fn a_live_instance_is_kept_and_its_name_refused_from_another_ipc_root() {
     );
     s.signal(libc::SIGTERM);
     assert_eq!(s.exit_within(Duration::from_secs(10)).unwrap().0, Some(0));
-    assert_eq!(quadsim_ipc::instances::files_of(&inst).unwrap(), Vec::<PathBuf>::new());
+    assert_eq!(
+        quadsim_ipc::instances::files_of(&inst).unwrap(),
+        Vec::<PathBuf>::new()
+    );
 }
 
 #[test]
@@ -413,7 +425,10 @@ fn clean_exits_non_zero_when_it_cannot_remove_a_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{text}\n{err}");
     assert!(text.contains(&path.display().to_string()), "{text}");
-    assert!(text.contains(&format!("owned by uid {OTHER_UID}")), "{text}");
+    assert!(
+        text.contains(&format!("owned by uid {OTHER_UID}")),
+        "{text}"
+    );
     assert!(err.contains("could not be removed"), "{err}");
     assert!(path.exists());
 }
@@ -429,6 +444,9 @@ fn an_ipc_root_too_long_for_socket_names_is_refused_with_a_sentence() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("more than the 107 a Unix socket path holds"), "{err}");
+    assert!(
+        err.contains("more than the 107 a Unix socket path holds"),
+        "{err}"
+    );
     assert!(!err.contains("ResourceCreationFailed"), "{err}");
 }

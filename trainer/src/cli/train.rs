@@ -189,7 +189,8 @@ pub fn run(
             if lines {
                 eprintln!(
                     "iteration {}/{}: eval return/step {:+.4}, {:.0} sim steps/s, {:.0} s elapsed",
-                    p.done,
+                    // The row's own iteration (row 0 is θ = 0), as curve.csv numbers it.
+                    p.row.iteration,
                     p.total,
                     p.row.eval_return_per_step,
                     p.steps_per_s,
