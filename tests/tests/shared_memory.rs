@@ -164,7 +164,8 @@ fn another_users_files_under_a_served_name_are_refused_in_one_line() {
         eprintln!("skipped: only root can make files owned by another user");
         return;
     }
-    let cases: [(&str, fn(&Path)); 3] = [
+    type Plant = fn(&Path);
+    let cases: [(&str, Plant); 3] = [
         ("empty", |p| std::fs::write(p, b"").unwrap()),
         ("zeros", |p| std::fs::write(p, [0_u8; 16]).unwrap()),
         ("symlink", |p| {
