@@ -134,6 +134,20 @@ impl Drop for ServeLock {
     }
 }
 
+/// Removes `instance`'s lock file when nobody holds it: what a server killed with `kill -9`
+/// leaves. A server that just created the file and is about to lock it sees, once locked,
+/// that its file is no longer at the path and takes a new one ([`ServeLock::acquire`]).
+pub fn remove_if_stale(instance: &InstanceName) {
+    let path = lock_path(instance);
+    // SAFETY: getuid cannot fail.
+    let me = unsafe { libc::getuid() };
+    let ours =
+        std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_file() && m.uid() == me);
+    if ours && holder(&path).is_none() {
+        let _ = std::fs::remove_file(&path);
+    }
+}
+
 /// The process holding the lock at `path`, if one does: the holder the kernel lists in
 /// `/proc/locks` for the file's inode (the pid written in the file is only a hint: it stays
 /// after its writer died). Never takes the lock itself, so looking cannot make a starting

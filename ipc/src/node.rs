@@ -139,6 +139,7 @@ impl Drop for DomainGuard {
             // is harmless (see the type's docs). The result is ignored: the segment may already
             // be gone.
             let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&self.config) };
+            crate::lock::remove_if_stale(&self.instance);
         }
     }
 }

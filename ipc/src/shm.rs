@@ -3,14 +3,16 @@
 //! `/dev/shm` is one folder for every user, and iceoryx2 trusts what it finds there:
 //!
 //! - it waits without end on an empty segment (`iceoryx2-cal-0.10.0/src/dynamic_storage/
-//!   posix_shared_memory.rs:245`, a `MappingSizeIsZero` open is retried every millisecond
+//!   posix_shared_memory.rs:251`, a `MappingSizeIsZero` open is retried every millisecond
 //!   with no timeout check), and fails with `UnableToGenerateUniqueNodeId` on a segment whose
 //!   version word is still zero;
 //! - it makes one segment world-writable: the global management segment (a node counter,
-//!   `<prefix><hash>_node.0_10_0.global_mgmt`), created with mode 0200 and, once written,
-//!   `fchmod`ed to 0666 (`iceoryx2-0.10.0/src/node/global_management_segment.rs:54`,
-//!   `.enable_global_access(true)`; `posix_shared_memory.rs:85` and `:383`). `fchmod` is not
-//!   subject to the umask, so no umask closes that window.
+//!   `<prefix><hash>_node.0_10_0.global_mgmt`), created with mode 0200 (`:80`, `:314`) and,
+//!   once written, `fchmod`ed to 0666 (`iceoryx2-0.10.0/src/node/global_management_segment.rs:54`,
+//!   `.enable_global_access(true)`; `posix_shared_memory.rs:85`, `:378`, `:383`;
+//!   `iceoryx2-bb-posix-0.10.0/src/file.rs:1051`). `fchmod` is not subject to the umask, so no
+//!   umask closes that window (and iceoryx2 sets the process umask itself around every
+//!   socket bind, `unix_datagram_socket.rs:435`).
 //!
 //! So before any node of an instance is created, [`check_files`] refuses a file under the
 //! instance's name that another user owns or that is not a regular file, removes a half-made

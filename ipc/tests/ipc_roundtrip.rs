@@ -711,10 +711,10 @@ fn second_live_sim_of_an_instance_is_refused() {
     let name = instance("twin");
     {
         let _sim = SimSide::create(&name).expect("first sim side");
+        // The serving lock refuses it first, naming the server (here: this process).
         match SimSide::create(&name) {
-            Err(CreateError::Port { service, port, .. }) => {
-                assert_eq!(port, "publisher");
-                assert_eq!(service.service, ServiceKind::Observation);
+            Err(CreateError::AlreadyServed { pid, .. }) => {
+                assert_eq!(pid, std::process::id());
             }
             Err(e) => panic!("unexpected error {e}"),
             Ok(_) => panic!("a second live sim side was created"),
