@@ -92,7 +92,9 @@ pub fn attitude_rows(
             ];
             if exp == Experiment::Push {
                 row.extend([
-                    format!("{}/{}", count(v.recovered), r.records.len()),
+                    // No episode reached the ball: nothing recovered or failed to.
+                    v.recovered
+                        .map_or("-".to_string(), |n| format!("{n}/{}", r.records.len())),
                     f(v.mean_recovery_s.flatten()),
                     count(v.ended_before_impact),
                     v.dead.to_string(),
@@ -422,6 +424,12 @@ mod tests {
         assert_eq!(cell("fallen"), "1");
         let (flat_headers, _) = attitude_rows(&[("p", &r)], Experiment::Flat);
         assert_eq!(flat_headers.len(), 5, "flat has no push columns");
+        // Every episode ended before the ball: no count of recoveries, and no `null`.
+        let none = report(exp, vec![with(record(exp, 0, 0.1, true), None, true)]);
+        let (headers, rows) = attitude_rows(&[("p", &none)], exp);
+        let cell = |name: &str| rows[0][headers.iter().position(|h| *h == name).unwrap()].clone();
+        assert_eq!(cell("recovered"), "-");
+        assert!(!rows[0].iter().any(|c| c.contains("null")), "{:?}", rows[0]);
     }
 
     #[test]

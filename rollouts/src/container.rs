@@ -125,6 +125,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
     };
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
+    remove_stale_temporaries(dir, name);
     let mut tmp = tempfile::Builder::new()
         .prefix(&format!(".{name}."))
         .suffix(".tmp")
@@ -142,6 +143,37 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
         let _ = d.sync_all();
     }
     Ok(())
+}
+
+/// How old a temporary file of [`write_atomic`] must be to count as the leftover of a killed
+/// write: far longer than any write of a run folder's files takes.
+const STALE_TEMPORARY: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Removes `.{name}.*.tmp` in `dir` older than [`STALE_TEMPORARY`]: what a write killed
+/// between creating its temporary file and renaming it left. A write in progress has a fresh
+/// one and keeps it.
+fn remove_stale_temporaries(dir: &Path, name: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let prefix = format!(".{name}.");
+    for e in entries.flatten() {
+        let n = e.file_name();
+        let Some(n) = n.to_str() else { continue };
+        if !(n.starts_with(&prefix) && n.ends_with(".tmp")) {
+            continue;
+        }
+        let old = e
+            .metadata()
+            .ok()
+            .filter(std::fs::Metadata::is_file)
+            .and_then(|m| m.modified().ok())
+            .and_then(|m| m.elapsed().ok())
+            .is_some_and(|age| age > STALE_TEMPORARY);
+        if old {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }
 
 /// Encodes `value` into a container of `kind`.
@@ -271,6 +303,33 @@ mod tests {
         let d = std::env::temp_dir().join(format!("quadsim-ckpt-{name}-{}", std::process::id()));
         let _ = std::fs::create_dir_all(&d);
         d.join("x.bin")
+    }
+
+    #[test]
+    fn a_killed_writes_temporary_is_removed_by_the_next_write() {
+        let p = tmp("stale");
+        let dir = p.parent().unwrap();
+        let stale = dir.join(".x.bin.abc123.tmp");
+        let fresh = dir.join(".x.bin.def456.tmp");
+        let other = dir.join(".y.bin.abc123.tmp");
+        for f in [&stale, &fresh, &other] {
+            std::fs::write(f, b"half").unwrap();
+        }
+        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+        for f in [&stale, &other] {
+            std::fs::File::options()
+                .write(true)
+                .open(f)
+                .unwrap()
+                .set_modified(old)
+                .unwrap();
+        }
+        write_atomic(&p, b"whole").unwrap();
+        assert!(!stale.exists(), "the killed write's temporary is left");
+        assert!(fresh.exists(), "a write in progress lost its temporary");
+        assert!(other.exists(), "another file's temporary was touched");
+        assert_eq!(std::fs::read(&p).unwrap(), b"whole");
+        let _ = std::fs::remove_dir_all(dir);
     }
 
     #[test]

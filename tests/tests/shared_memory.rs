@@ -359,7 +359,16 @@ fn a_live_instance_is_kept_and_its_name_refused_from_another_ipc_root() {
     let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     let pid = wait_locked(&inst);
     assert_eq!(pid, s.0.id());
-    let before = quadsim_ipc::instances::files_of(&inst).unwrap();
+    // The lock comes first, the ports after it: wait until the files stop changing.
+    let mut before = quadsim_ipc::instances::files_of(&inst).unwrap();
+    loop {
+        std::thread::sleep(Duration::from_millis(300));
+        let now = quadsim_ipc::instances::files_of(&inst).unwrap();
+        if now == before && quadsim_ipc::serving_pid(&instance(&inst)).is_some() {
+            break;
+        }
+        before = now;
+    }
     let under_other = |args: &[&str]| {
         Command::new(bin("sim-server"))
             .args(args)

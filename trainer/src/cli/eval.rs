@@ -23,10 +23,12 @@ pub struct EvalArgs {
     /// Observation space of the zero policy.
     #[arg(long)]
     pub obs: Option<ObservationSpace>,
-    /// Episodes (default: the experiment's; see `eval --help`).
+    /// Episodes (default: survival and adapt 20, slope 50, flat and push 1, sweep 48, i.e. 8
+    /// per terrain height).
     #[arg(long)]
     pub episodes: Option<u64>,
-    /// Step limit per episode (default: the experiment's).
+    /// Step limit per episode (default: survival and adapt 50000, slope 6000, flat 1000,
+    /// push 800, sweep 3000).
     #[arg(long)]
     pub max_steps: Option<u64>,
     /// Rollout workers.
