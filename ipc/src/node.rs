@@ -57,8 +57,9 @@ pub fn remove_stale_resources(instance: &str) -> Result<(u64, u64), CreateError>
     let instance = InstanceName::new(instance)?;
     let config = config_for(&instance)?;
     let dead_before = count_dead_nodes(&config);
-    let domain = DomainGuard::new(&instance)?;
+    let mut domain = DomainGuard::new(&instance)?;
     let node = create_node(&instance, "quadsim-cleanup")?;
+    domain.arm();
     node.try_cleanup_dead_nodes();
     let dead_after = count_dead_nodes(&config);
     drop(node);
@@ -88,8 +89,14 @@ fn count_dead_nodes(config: &Config) -> u64 {
 /// `/dev/shm` forever; this guard removes it once the instance is unused. A node of the same
 /// instance created concurrently keeps its mapping; the next one creates a fresh segment (ids
 /// stay unique: they also hold the pid and the creation time).
+///
+/// It removes nothing until armed, once its node exists: a node that could not be created
+/// (its files another user's, or half-made by a live process) must not take the segment with
+/// it. And it removes only this user's regular file.
 pub(crate) struct DomainGuard {
     config: Config,
+    instance: InstanceName,
+    armed: bool,
 }
 
 impl DomainGuard {
@@ -97,12 +104,30 @@ impl DomainGuard {
     pub(crate) fn new(instance: &InstanceName) -> Result<Self, CreateError> {
         Ok(Self {
             config: config_for(instance)?,
+            instance: instance.clone(),
+            armed: false,
         })
+    }
+
+    /// The node exists: the segment is ours to remove once no node is left.
+    pub(crate) fn arm(&mut self) {
+        self.armed = true;
     }
 }
 
 impl Drop for DomainGuard {
     fn drop(&mut self) {
+        use std::os::unix::fs::MetadataExt;
+        if !self.armed {
+            return;
+        }
+        // SAFETY: getuid cannot fail.
+        let me = unsafe { libc::getuid() };
+        let ours = std::fs::symlink_metadata(crate::shm::global_mgmt_path(&self.instance))
+            .is_ok_and(|m| m.file_type().is_file() && m.uid() == me);
+        if !ours {
+            return;
+        }
         let mut nodes = 0_usize;
         let listed = Node::<Ipc>::list(&self.config, |_| {
             nodes += 1;
@@ -114,13 +139,50 @@ impl Drop for DomainGuard {
             // is harmless (see the type's docs). The result is ignored: the segment may already
             // be gone.
             let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&self.config) };
+            crate::lock::remove_if_stale(&self.instance);
         }
     }
 }
 
+/// A live process other than this one that uses `instance`: the holder of its serving lock,
+/// a live node listed under this root, or the process its name says owns it.
+fn live_user(instance: &InstanceName, config: &Config) -> Option<u32> {
+    use iceoryx2::node::NodeView;
+    let me = std::process::id();
+    if let Some(pid) = crate::lock::holder(&crate::lock::lock_path(instance)) {
+        if pid != me {
+            return Some(pid);
+        }
+    }
+    let mut found = None;
+    let _ = Node::<Ipc>::list(config, |state| {
+        if let NodeState::Alive(view) = &state {
+            if let Some(d) = view.details() {
+                let pid = d.process_id().value() as u32;
+                if pid != me {
+                    found = Some(pid);
+                    return CallbackProgression::Stop;
+                }
+            }
+        }
+        CallbackProgression::Continue
+    });
+    found.or_else(|| {
+        crate::owner_pid(instance.as_str())
+            .filter(|&p| p != me && std::path::Path::new(&format!("/proc/{p}")).exists())
+    })
+}
+
+/// Creates a node of `instance`. First the instance's files in `/dev/shm` are checked
+/// ([`crate::shm::check_files`]: another user's or a non-file is refused, a dead creator's
+/// half-made segment removed) and the global management segment is made owner-only
+/// ([`crate::shm::create_global_mgmt`]), so that iceoryx2 neither waits on a leftover nor
+/// makes a world-writable file.
 pub(crate) fn create_node(instance: &InstanceName, name: &str) -> Result<Node<Ipc>, CreateError> {
     quiet_logging();
     let config = config_for(instance)?;
+    crate::shm::check_files(instance, || live_user(instance, &config))?;
+    crate::shm::create_global_mgmt(instance)?;
     let node_name = NodeName::new(name).map_err(|_| InstanceNameError::Iceoryx {
         name: instance.as_str().to_owned(),
         what: "node name",

@@ -112,10 +112,7 @@ fn main() -> Result<()> {
             if let Some(c) = cpu {
                 pin(c)?;
             }
-            anyhow::ensure!(
-                connect_timeout_s.is_finite() && connect_timeout_s > 0.0,
-                "--connect-timeout-s {connect_timeout_s}: must be > 0"
-            );
+            shared_types::cli::timeout("--connect-timeout-s", connect_timeout_s)?;
             let desc = cli.common.robot().context("loading the robot")?;
             let cfg = cli.common.sim_config().context("loading the config")?;
             let file = PolicyFile::from_spec(&policy, obs)?;
@@ -186,6 +183,17 @@ impl RunReport {
                     "rejected_samples": self.rejected,
                     "exit": self.exit,
                 })
+            );
+        } else if l.count() == 0 {
+            // No step ran: no percentile to give (0.0 µs would read as a measurement).
+            eprintln!(
+                "policy-runtime: {} steps in {} episodes ({})\n  no observation answered: no latency or period samples\n  deadline misses (> {} µs): {}; rejected samples: {}",
+                self.steps,
+                self.episodes,
+                self.exit,
+                self.deadline_us,
+                self.deadline_misses,
+                self.rejected
             );
         } else {
             eprintln!(
