@@ -36,6 +36,15 @@ fn global_mgmt(name: &str) -> PathBuf {
     quadsim_ipc::shm::global_mgmt_path(&instance(name))
 }
 
+/// The tests that plant files under this user's prefix, or run `instances --clean`, one at a
+/// time: a `--clean` would see (and report, or remove) another test's planted files.
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static PREFIX: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    PREFIX
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// Files this test planted, removed on drop (as root: also those given to the other user).
 struct Planted(Vec<PathBuf>);
 impl Drop for Planted {
@@ -160,6 +169,7 @@ fn no_segment_is_ever_open_to_another_user() {
 
 #[test]
 fn another_users_files_under_a_served_name_are_refused_in_one_line() {
+    let _one = one_at_a_time();
     if !is_root() {
         eprintln!("skipped: only root can make files owned by another user");
         return;
@@ -205,6 +215,7 @@ fn another_users_files_under_a_served_name_are_refused_in_one_line() {
 
 #[test]
 fn a_trainers_own_instance_names_step_around_another_users_files() {
+    let _one = one_at_a_time();
     if !is_root() {
         eprintln!("skipped: only root can make files owned by another user");
         return;
@@ -226,6 +237,7 @@ fn a_trainers_own_instance_names_step_around_another_users_files() {
 
 #[test]
 fn other_users_leftovers_cost_a_rollout_nothing() {
+    let _one = one_at_a_time();
     if !is_root() {
         eprintln!("skipped: only root can make files owned by another user");
         return;
@@ -273,6 +285,7 @@ fn other_users_leftovers_cost_a_rollout_nothing() {
 
 #[test]
 fn a_half_made_segment_of_a_dead_creator_is_removed_with_one_line() {
+    let _one = one_at_a_time();
     let inst = name("halfdead");
     let _c = Cleanup(inst.clone());
     let path = global_mgmt(&inst);
@@ -310,6 +323,7 @@ fn a_half_made_segment_of_a_dead_creator_is_removed_with_one_line() {
 
 #[test]
 fn a_half_made_segment_of_a_live_process_is_reported_after_a_bounded_wait() {
+    let _one = one_at_a_time();
     let inst = name("halflive");
     let _c = Cleanup(inst.clone());
     // This process holds the instance (as a server starting up would) ...
@@ -352,6 +366,7 @@ fn wait_locked(inst: &str) -> u32 {
 
 #[test]
 fn a_live_instance_is_kept_and_its_name_refused_from_another_ipc_root() {
+    let _one = one_at_a_time();
     let inst = name("roots");
     let _c = Cleanup(inst.clone());
     let other = TempDir::new("other-root");
@@ -417,6 +432,7 @@ fn a_live_instance_is_kept_and_its_name_refused_from_another_ipc_root() {
 
 #[test]
 fn clean_exits_non_zero_when_it_cannot_remove_a_file() {
+    let _one = one_at_a_time();
     if !is_root() {
         eprintln!("skipped: only root can make files owned by another user");
         return;
