@@ -128,6 +128,21 @@ pub enum WaitError {
         /// Why.
         source: SampleError,
     },
+    /// The sim serves another robot or config than the policy side was built for (another
+    /// URDF, control period or standing pose): acting on it would steer the wrong robot.
+    #[error(
+        "quadsim instance `{instance}`: the sim-server's robot and config (fingerprint \
+         {sim:016x}) are not this controller's ({policy:016x}): give both the same --urdf and \
+         --config"
+    )]
+    RobotMismatch {
+        /// The instance.
+        instance: InstanceName,
+        /// The sim's fingerprint.
+        sim: u64,
+        /// The policy side's.
+        policy: u64,
+    },
     /// A control request arrived while the sim waited for an action: handle it
     /// ([`SimSide::poll_control`]) before waiting again.
     #[error("quadsim instance `{instance}`: a control request is pending")]

@@ -53,6 +53,8 @@ pub struct PolicySide {
     control: ControlClient,
     order: ObservationOrder,
     counters: Counters,
+    /// The controller's robot fingerprint; 0 accepts any sim.
+    robot_fingerprint: u64,
 }
 
 impl PolicySide {
@@ -80,7 +82,16 @@ impl PolicySide {
             control,
             order: ObservationOrder::new(),
             counters: Counters::default(),
+            robot_fingerprint: 0,
         })
+    }
+
+    /// From now on, an observation from a sim whose robot and config fingerprint
+    /// (`shared_types::kinematics::controller_fingerprint`) is not `fingerprint` ends the wait
+    /// with [`WaitError::RobotMismatch`]. 0 (the default) accepts any sim, and a sim that states
+    /// none (0) is accepted.
+    pub fn expect_robot(&mut self, fingerprint: u64) {
+        self.robot_fingerprint = fingerprint;
     }
 
     /// The instance.
@@ -165,6 +176,14 @@ impl PolicySide {
                 )
             },
         )?;
+        let (sim, policy) = (obs.robot_fingerprint, self.robot_fingerprint);
+        if sim != 0 && policy != 0 && sim != policy {
+            return Err(WaitError::RobotMismatch {
+                instance: services.instance.clone(),
+                sim,
+                policy,
+            });
+        }
         // Admitted observations passed the same checks; decoding cannot refuse them.
         obs.decode().map_err(|source| WaitError::Refused {
             service: services.service_ref(ServiceKind::Observation),

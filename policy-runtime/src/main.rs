@@ -120,9 +120,11 @@ fn main() -> Result<()> {
             let mut controller = file.controller(&policy, &kin, cfg.control_dt_s)?;
             let mode = wait;
             quadsim_ipc::quiet_logging();
+            let robot = shared_types::kinematics::controller_fingerprint(&kin, &cfg);
             let report = run(
                 &instance,
                 &mut controller,
+                robot,
                 mode,
                 deadline_us,
                 connect_timeout_s,
@@ -218,11 +220,15 @@ impl RunReport {
 fn run(
     instance: &str,
     controller: &mut Controller,
+    robot_fingerprint: u64,
     mode: WaitMode,
     deadline_us: u64,
     connect_timeout_s: f64,
 ) -> Result<RunReport> {
     let mut side = PolicySide::create(instance)?;
+    // A server of another robot, control period or standing pose is refused at its first
+    // observation, before any action (WaitError::RobotMismatch).
+    side.expect_robot(robot_fingerprint);
     let mut r = RunReport {
         steps: 0,
         episodes: 0,

@@ -35,6 +35,49 @@ pub fn pose_of(iso: &Isometry3<f64>) -> Pose<f64> {
     }
 }
 
+/// What a controller must agree on with the sim it steers, as one number: the legs' kinematic
+/// constants (every joint origin, axis and limit, the feet), the control period and the
+/// standing pose (FNV-1a over their bits; never 0, which on the wire means "not stated"). A
+/// server publishes it with every observation; a policy side built from another `--urdf` or
+/// `--config` refuses to act.
+pub fn controller_fingerprint(k: &RobotKinematics, cfg: &crate::config::SimConfig) -> u64 {
+    let mut bytes = Vec::with_capacity(8 * 300);
+    let mut put = |v: f64| bytes.extend_from_slice(&v.to_bits().to_le_bytes());
+    for leg in &k.legs {
+        for j in &leg.joints {
+            j.origin_f_parent
+                .rotation
+                .m
+                .iter()
+                .flatten()
+                .for_each(|&v| put(v));
+            j.origin_f_parent
+                .translation
+                .to_array()
+                .iter()
+                .for_each(|&v| put(v));
+            j.axis_f_joint.to_array().iter().for_each(|&v| put(v));
+            put(j.lower_rad);
+            put(j.upper_rad);
+        }
+        leg.foot_f_lower
+            .rotation
+            .m
+            .iter()
+            .flatten()
+            .for_each(|&v| put(v));
+        leg.foot_f_lower
+            .translation
+            .to_array()
+            .iter()
+            .for_each(|&v| put(v));
+        put(leg.foot_radius_m);
+    }
+    put(cfg.control_dt_s);
+    cfg.stand_q_joint.iter().for_each(|&v| put(v));
+    crate::hash::of_bytes(&bytes).max(1)
+}
+
 /// Extracts the chains from a validated description.
 pub fn from_description(robot: &RobotDescription) -> RobotKinematics {
     let chain = |leg: LegId| {
@@ -79,6 +122,30 @@ pub fn from_description(robot: &RobotDescription) -> RobotKinematics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fingerprint_tells_robots_and_configs_apart() {
+        let robot = from_description(&RobotDescription::bundled());
+        let cfg = crate::config::SimConfig::default();
+        let base = controller_fingerprint(&robot, &cfg);
+        assert_eq!(base, controller_fingerprint(&robot, &cfg));
+        let slower = crate::config::SimConfig {
+            control_dt_s: 0.02,
+            ..cfg.clone()
+        };
+        assert_ne!(base, controller_fingerprint(&robot, &slower));
+        let mut crouch = cfg.clone();
+        crouch.stand_q_joint[1] -= 0.1;
+        assert_ne!(base, controller_fingerprint(&robot, &crouch));
+        let longer = from_description(
+            &RobotDescription::from_urdf_str(
+                &crate::robot::BUNDLED_URDF.replace("0.145", "0.160"),
+                "longer",
+            )
+            .unwrap(),
+        );
+        assert_ne!(base, controller_fingerprint(&longer, &cfg));
+    }
 
     #[test]
     fn zero_pose_matches_urdf_offsets() {

@@ -32,7 +32,7 @@ use crate::scenario::{BallLaunch, DynamicsRandomization, Scenario, Terrain};
 use crate::NUM_JOINTS;
 
 /// Version of the wire layout of every payload in this module (and of [`SensorSample`]).
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 
 /// Why a received sample was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Error)]
@@ -207,6 +207,10 @@ pub struct ObservationSample {
     /// Control steps taken since reset: 0 is the observation right after reset. The action
     /// answering this observation carries the same `(episode, step)`.
     pub step: u64,
+    /// The sim's [`crate::kinematics::controller_fingerprint`] of its robot and config: a
+    /// policy side built for another robot, control period or standing pose refuses the
+    /// observation. 0 states none (benchmarks and tests that stand in for a sim).
+    pub robot_fingerprint: u64,
     /// The sensor reading (with `sensor.step == step`).
     pub sensor: SensorSample,
 }
@@ -218,6 +222,7 @@ impl Default for ObservationSample {
             done: Done::Running.code(),
             episode: 0,
             step: 0,
+            robot_fingerprint: 0,
             sensor: SensorSample::default(),
         }
     }
@@ -231,6 +236,7 @@ impl ObservationSample {
             done: done.code(),
             episode,
             step,
+            robot_fingerprint: 0,
             sensor,
         }
     }

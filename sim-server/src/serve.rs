@@ -233,6 +233,9 @@ struct RemotePolicy<'a> {
     /// Realtime: the targets the servos get, and the end of the current period.
     held: HeldTarget,
     next_tick: Instant,
+    /// The robot and config this server simulates, published with every observation so that
+    /// a controller built for another refuses to act.
+    robot_fingerprint: u64,
 }
 
 impl RemotePolicy<'_> {
@@ -267,8 +270,10 @@ impl RemotePolicy<'_> {
     /// Publishes `sensor` as the observation of this episode with `done`.
     fn publish(&mut self, sensor: &SensorSample, done: Done) -> Result<(), ServeError> {
         let episode = self.episode;
+        let robot_fingerprint = self.robot_fingerprint;
         self.side.publish_observation(|o| {
             o.episode = episode;
+            o.robot_fingerprint = robot_fingerprint;
             o.step = sensor.step;
             o.done = done.code();
             o.sensor = *sensor;
@@ -459,6 +464,8 @@ pub fn serve(
 ) -> Result<ServeSummary, ServeError> {
     let side = SimSide::create(&opts.instance)?;
     let stand = sim.stand_targets();
+    let robot_fingerprint =
+        shared_types::kinematics::controller_fingerprint(sim.kinematics(), sim.config());
     let mut s = Service {
         sim,
         remote: RemotePolicy {
@@ -474,6 +481,7 @@ pub fn serve(
             start_x: 0.0,
             held: HeldTarget::new(stand),
             next_tick: Instant::now(),
+            robot_fingerprint,
         },
     };
     let line = format!(

@@ -76,3 +76,89 @@ fn run_exits_1_naming_what_is_wrong() {
         "names both spaces: {err}"
     );
 }
+
+/// A controller and a server that disagree on the robot notice it at the first observation:
+/// `policy-runtime run` on the default robot and config, against a server with another control
+/// period or another URDF (longer lower legs), exits 1 naming both fingerprints and what to do,
+/// before it sends a single action. With the server's `--config`, it runs.
+#[test]
+fn a_controller_refuses_a_server_of_another_robot() {
+    use quadsim_tests::{run, Proc, TempDir};
+    let dir = TempDir::new("robot-agree");
+    let slow = dir.join("slow.json");
+    std::fs::write(&slow, r#"{"control_dt_s": 0.02}"#).unwrap();
+    let longer = dir.join("longer.urdf");
+    std::fs::write(
+        &longer,
+        shared_types::robot::BUNDLED_URDF.replace("0.145", "0.160"),
+    )
+    .unwrap();
+    let cases: [(&str, &str, &std::path::Path); 2] =
+        [("dt", "--config", &slow), ("urdf", "--urdf", &longer)];
+    for (tag, flag, file) in cases {
+        let instance = format!("t-rt-robot-{tag}-{}", std::process::id());
+        let file = file.to_str().unwrap();
+        let mut server = Proc::spawn_quiet(
+            "sim-server",
+            &[
+                flag,
+                file,
+                "serve",
+                "--instance",
+                &instance,
+                "--episodes",
+                "1",
+                "--steps",
+                "50",
+            ],
+        );
+        let out = run(
+            "policy-runtime",
+            &["run", "--instance", &instance, "--connect-timeout-s", "20"],
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{tag}: {err}");
+        assert!(
+            err.contains("are not this controller's") && err.contains("same --urdf and --config"),
+            "{tag}: {err}"
+        );
+        server.kill9();
+        if tag == "dt" {
+            // The same flag on both sides: they agree, the episode runs to its end.
+            let instance = format!("t-rt-robot-ok-{}", std::process::id());
+            let mut server = Proc::spawn_quiet(
+                "sim-server",
+                &[
+                    flag,
+                    file,
+                    "serve",
+                    "--instance",
+                    &instance,
+                    "--episodes",
+                    "1",
+                    "--steps",
+                    "50",
+                ],
+            );
+            let out = run(
+                "policy-runtime",
+                &[
+                    flag,
+                    file,
+                    "run",
+                    "--instance",
+                    &instance,
+                    "--connect-timeout-s",
+                    "20",
+                ],
+            );
+            assert_eq!(
+                out.status.code(),
+                Some(0),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            assert!(server.exited_within(std::time::Duration::from_secs(20)));
+        }
+    }
+}
