@@ -55,6 +55,17 @@ impl StderrTail {
         tail
     }
 
+    /// The last kept line that starts with `prefix`, without it.
+    pub fn last_starting_with(&self, prefix: &str) -> Option<String> {
+        let q = match self.0.lock() {
+            Ok(q) => q,
+            Err(p) => p.into_inner(),
+        };
+        q.iter()
+            .rev()
+            .find_map(|l| l.strip_prefix(prefix).map(str::to_string))
+    }
+
     /// The kept lines, each indented, after a newline; empty when there are none.
     pub fn text(&self) -> String {
         let q = match self.0.lock() {

@@ -162,3 +162,45 @@ fn a_controller_refuses_a_server_of_another_robot() {
         }
     }
 }
+
+/// A policy whose actions overflow (θ = ±1e308) over `--via runtime`: the trainer's error leads
+/// with the controller's refusal, not with the sim's "peer lost" that follows from it.
+#[test]
+fn an_overflowing_policy_over_the_runtime_is_named_as_the_cause() {
+    use quadsim_tests::{run, TempDir};
+    let shipped: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../docs/reproduction/policies/imu.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let mut huge = shipped.clone();
+    let n = huge["theta"]["values"].as_array().unwrap().len();
+    huge["theta"]["values"] = (0..n)
+        .map(|i| if i % 2 == 0 { 1e308 } else { -1e308 })
+        .collect();
+    let dir = TempDir::new("huge-theta");
+    let file = dir.join("huge.json");
+    std::fs::write(&file, serde_json::to_string(&huge).unwrap()).unwrap();
+    let out = run(
+        "trainer",
+        &[
+            "rollout",
+            "--policy",
+            file.to_str().unwrap(),
+            "--via",
+            "runtime",
+            "--steps",
+            "20",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.contains("the controller gave no action") && first.contains("is not finite"),
+        "{err}"
+    );
+}

@@ -239,7 +239,14 @@ fn rollout_runtime(
         Ok(r) => r,
         Err(e) => {
             std::thread::sleep(std::time::Duration::from_millis(20));
-            return Err(anyhow::anyhow!("{e}{}", children(&mut sim, &mut rt)));
+            // The controller refusing to act (a non-finite action, a refused sample) is why the
+            // sim then ends the episode for want of an action: say that first.
+            let cause = rt
+                .stderr
+                .last_starting_with("policy-runtime: episode ")
+                .map(|l| format!("the controller gave no action (episode {l}), so: "))
+                .unwrap_or_default();
+            return Err(anyhow::anyhow!("{cause}{e}{}", children(&mut sim, &mut rt)));
         }
     };
     let episode_s = started.elapsed().as_secs_f64();
