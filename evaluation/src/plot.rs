@@ -631,14 +631,27 @@ fn draw<DB: DrawingBackend>(
         .x_label_area_size(48)
         .y_label_area_size(72)
         .build_cartesian_2d(x_range.clone(), y_range.clone())?;
-    ctx.configure_mesh()
-        .x_desc(chart.x_label.as_str())
+    // An axis of whole numbers (iterations) is labelled in whole numbers: at most one label per
+    // unit, printed without decimals (plotters would print 0.0, 2.0, …).
+    let whole_x = chart
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .all(|p| p.0.fract() == 0.0);
+    let span = (x_range.end - x_range.start).abs();
+    let whole = |x: &f64| format!("{x:.0}");
+    let mut mesh = ctx.configure_mesh();
+    mesh.x_desc(chart.x_label.as_str())
         .y_desc(chart.y_label.as_str())
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
         .light_line_style(RGBColor(236, 236, 236))
-        .bold_line_style(RGBColor(200, 200, 200))
-        .draw()?;
+        .bold_line_style(RGBColor(200, 200, 200));
+    if whole_x {
+        mesh.x_labels((span as usize + 1).clamp(2, 10))
+            .x_label_formatter(&whole);
+    }
+    mesh.draw()?;
 
     for (i, series) in chart.series.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
@@ -786,6 +799,20 @@ mod tests {
         for text in ["IMU+Contacts", "IMU+Force", "reward per step", "iteration"] {
             assert!(svg.contains(text), "svg lacks {text:?}");
         }
+        // The iteration axis is labelled in whole numbers.
+        let texts: Vec<&str> = svg
+            .split("</text>")
+            .filter_map(|t| t.rsplit('>').next())
+            .map(str::trim)
+            .collect();
+        assert!(
+            texts.contains(&"20"),
+            "no whole-number tick label: {texts:?}"
+        );
+        assert!(
+            !texts.contains(&"20.0"),
+            "iterations labelled 20.0: {texts:?}"
+        );
     }
 
     #[test]
