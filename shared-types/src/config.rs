@@ -35,6 +35,34 @@ pub enum JointLayout {
     PerLegMultibody,
 }
 
+/// How each foot body hangs on its lower leg (see `sim_server::robot`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FootJoint {
+    /// A fixed joint: six locked axes, six constraint rows spanning the leg's multibody.
+    #[default]
+    Fixed,
+    /// A spherical joint (three locked translations, three rows) with the foot body's
+    /// rotations locked, so the ball foot cannot roll and friction still reaches the leg. The
+    /// GRF sensor reads the same three force components; the friction torque about the ball's
+    /// centre (radius × tangential force) goes to the locked rotation instead of the leg.
+    Spherical,
+}
+
+/// Which robot colliders are tested against the ground (the environment group).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GroundContacts {
+    /// Every robot collider: base, upper and lower legs, feet.
+    #[default]
+    AllLinks,
+    /// The feet, the lower legs (shins on rough terrain) and the base (a fall); the upper legs
+    /// sit above the knees and never reach the ground before the base does.
+    FeetShinsBase,
+    /// The feet only.
+    Feet,
+}
+
 /// Rapier solver settings (see `DESIGN.md`, "Facts about the dependencies", and the measured
 /// table in `sim_server::robot`).
 ///
@@ -297,6 +325,10 @@ pub struct SimConfig {
     pub reward: RewardConfig,
     /// Shape of the generated terrains (course extent, cell sizes, start pad).
     pub terrain: TerrainLayout,
+    /// How the feet hang on the lower legs (default `fixed`).
+    pub foot_joint: FootJoint,
+    /// Which robot colliders touch the ground (default `all-links`).
+    pub ground_contacts: GroundContacts,
 }
 
 impl Default for SimConfig {
@@ -314,6 +346,8 @@ impl Default for SimConfig {
             fall: FallConfig::default(),
             reward: RewardConfig::default(),
             terrain: TerrainLayout::default(),
+            foot_joint: FootJoint::Fixed,
+            ground_contacts: GroundContacts::AllLinks,
         }
     }
 }

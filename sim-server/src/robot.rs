@@ -70,7 +70,7 @@ use crate::convert::{pose_to_rapier, vec_to_rapier};
 use nalgebra::{Isometry3, UnitQuaternion};
 use rapier3d::math::Vector;
 use rapier3d::prelude::*;
-use shared_types::config::JointLayout;
+use shared_types::config::{FootJoint, GroundContacts, JointLayout};
 use shared_types::robot::{JointKind, RobotDescription, Shape};
 use shared_types::{NUM_JOINTS, NUM_LEGS};
 
@@ -78,6 +78,9 @@ use shared_types::{NUM_JOINTS, NUM_LEGS};
 pub const ROBOT_GROUP: Group = Group::GROUP_1;
 /// Membership group of the ground and of thrown objects.
 pub const ENVIRONMENT_GROUP: Group = Group::GROUP_2;
+/// Membership group of thrown objects only (the push-test ball), so that robot colliders kept
+/// off the ground ([`GroundContacts`]) are still hit by the ball.
+pub const THROWN_GROUP: Group = Group::GROUP_3;
 
 /// A revolute joint of the robot, whichever rapier joint set holds it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -287,6 +290,8 @@ pub fn spawn(
     q_init: &[f64; NUM_JOINTS],
     scales: &LinkScales,
     servo_max_torque_nm: f64,
+    foot_joint: FootJoint,
+    ground_contacts: GroundContacts,
 ) -> RobotModel {
     let mut q_of_joint = vec![0.0; desc.joints.len()];
     for lj in &desc.legs {
@@ -296,7 +301,23 @@ pub fn spawn(
     }
     let poses = link_poses_f_world(desc, root_f_world, |ji| q_of_joint[ji]);
 
-    let groups = InteractionGroups::new(ROBOT_GROUP, ENVIRONMENT_GROUP, InteractionTestMode::And);
+    let foot_links: Vec<usize> = desc
+        .legs
+        .iter()
+        .map(|lj| desc.joints[lj.foot].child)
+        .collect();
+    let lower_links: Vec<usize> = desc
+        .legs
+        .iter()
+        .map(|lj| desc.joints[lj.revolute[2]].child)
+        .collect();
+    let touches_ground = |li: usize| match ground_contacts {
+        GroundContacts::AllLinks => true,
+        GroundContacts::FeetShinsBase => {
+            li == desc.root || foot_links.contains(&li) || lower_links.contains(&li)
+        }
+        GroundContacts::Feet => foot_links.contains(&li),
+    };
     let mut link_bodies = Vec::with_capacity(desc.links.len());
     let mut first_collider = Vec::with_capacity(desc.links.len());
     for (li, link) in desc.links.iter().enumerate() {
@@ -328,11 +349,20 @@ pub fn spawn(
             ]);
             MassProperties::with_inertia_matrix(com, mass, m)
         };
-        let body = RigidBodyBuilder::dynamic()
+        let mut body = RigidBodyBuilder::dynamic()
             .pose(pose_to_rapier(&poses[li]))
             .additional_mass_properties(mprops)
-            .can_sleep(false)
-            .build();
+            .can_sleep(false);
+        if foot_joint == FootJoint::Spherical && foot_links.contains(&li) {
+            body = body.lock_rotations();
+        }
+        let body = body.build();
+        let filter = if touches_ground(li) {
+            ENVIRONMENT_GROUP
+        } else {
+            THROWN_GROUP
+        };
+        let groups = InteractionGroups::new(ROBOT_GROUP, filter, InteractionTestMode::And);
         let h = world.bodies.insert(body);
         let mut first = None;
         for c in &link.collisions {
@@ -398,7 +428,11 @@ pub fn spawn(
                     };
             }
             JointKind::Fixed => {
-                let joint = FixedJointBuilder::new()
+                let axes = match foot_joint {
+                    FootJoint::Fixed => JointAxesMask::LOCKED_FIXED_AXES,
+                    FootJoint::Spherical => JointAxesMask::LOCKED_SPHERICAL_AXES,
+                };
+                let joint = GenericJointBuilder::new(axes)
                     .local_frame1(pose_to_rapier(&j.origin_f_parent))
                     .local_frame2(Pose::IDENTITY)
                     .contacts_enabled(false)

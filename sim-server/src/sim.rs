@@ -28,7 +28,7 @@
 
 use crate::convert::vec_to_rapier;
 use crate::reward;
-use crate::robot::{self, LinkScales, RobotModel, ENVIRONMENT_GROUP};
+use crate::robot::{self, LinkScales, RobotModel, ENVIRONMENT_GROUP, THROWN_GROUP};
 use crate::sensors;
 use crate::terrain::{TerrainLayout, TerrainModel};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -271,7 +271,7 @@ impl Sim {
         let collider = ColliderBuilder::ball(r as f32)
             .density(density as f32)
             .collision_groups(InteractionGroups::new(
-                ENVIRONMENT_GROUP,
+                ENVIRONMENT_GROUP | THROWN_GROUP,
                 Group::ALL,
                 InteractionTestMode::And,
             ))
@@ -546,6 +546,8 @@ fn build_world(
         stand,
         &scales,
         cfg.servo.max_torque_nm,
+        cfg.foot_joint,
+        cfg.ground_contacts,
     );
     // Servos start holding the standing pose.
     let gains = servo_gains(cfg);
