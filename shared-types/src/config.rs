@@ -39,13 +39,15 @@ pub enum JointLayout {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum FootJoint {
-    /// A fixed joint: six locked axes, six constraint rows spanning the leg's multibody.
-    #[default]
+    /// A fixed joint: six locked axes, six constraint rows spanning the leg's multibody. The
+    /// v1 and v2 physics.
     Fixed,
     /// A spherical joint (three locked translations, three rows) with the foot body's
     /// rotations locked, so the ball foot cannot roll and friction still reaches the leg. The
     /// GRF sensor reads the same three force components; the friction torque about the ball's
     /// centre (radius × tangential force) goes to the locked rotation instead of the leg.
+    /// The default: the measured table in `sim_server::robot` holds every fidelity figure.
+    #[default]
     Spherical,
 }
 
@@ -53,23 +55,25 @@ pub enum FootJoint {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum GroundContacts {
-    /// Every robot collider: base, upper and lower legs, feet.
-    #[default]
+    /// Every robot collider: base, upper and lower legs, feet. The v1 and v2 physics.
     AllLinks,
     /// The feet, the lower legs (shins on rough terrain) and the base (a fall); the upper legs
     /// sit above the knees and never reach the ground before the base does.
     FeetShinsBase,
-    /// The feet only.
+    /// The feet only (the default). In the open-loop gait's flat and rough episodes no other
+    /// collider ever touched the ground (same bits as `all-links`); a fall ends the episode
+    /// (base height below 0.07 m) before the base would reach it.
+    #[default]
     Feet,
 }
 
 /// Rapier solver settings (see `DESIGN.md`, "Facts about the dependencies", and the measured
 /// table in `sim_server::robot`).
 ///
-/// The defaults are the issue-10 physics: 2 solver substeps of 5 ms per 10 ms control step,
-/// 8 PGS + 3 stabilization iterations each, 1000 Hz contacts, with the per-leg joint layout
-/// (1.40 M instructions per control step against 3.09 M for [`SolverConfig::v1`] with the
-/// single multibody, same fidelity figures).
+/// The defaults: 2 solver substeps of 5 ms per 10 ms control step, 8 PGS + 4 stabilization
+/// iterations each, 1000 Hz contacts, with the per-leg joint layout and spherical feet
+/// (1.21 M instructions per control step; the v2 physics, 8 + 3 with fixed feet, 1.37 M;
+/// [`SolverConfig::v1`] with the single multibody 3.08 M).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverConfig {
@@ -81,8 +85,9 @@ pub struct SolverConfig {
     /// value, [`SolverConfig::pgs_iterations`]). At 2 substeps, 4 lets the incline stand creep
     /// 4 mm/s; each iteration costs ≈ 40 k instructions per control step.
     pub num_internal_pgs_iterations: Option<usize>,
-    /// Internal stabilization (unbiased) iterations per solver iteration (default 3; never 0;
-    /// v1: 1). At 2 substeps, 1 lets the standing robot creep 2–6 mm/s.
+    /// Internal stabilization (unbiased) iterations per solver iteration (default 4; v2: 3;
+    /// never 0; v1: 1). At 2 substeps, 1 lets the standing robot creep 2–6 mm/s; with the
+    /// spherical feet, 3 lets it creep 1.1 mm/s on a 5° incline.
     pub num_internal_stabilization_iterations: usize,
     /// Natural frequency of the contact softness, dynamic and static (Hz, default 1000; v1: 300;
     /// rapier's 60 Hz lets 5 g feet sink 5–17 mm). At 5 ms substeps 300 Hz shortens the
@@ -101,7 +106,7 @@ impl Default for SolverConfig {
         Self {
             num_solver_iterations: 2,
             num_internal_pgs_iterations: Some(8),
-            num_internal_stabilization_iterations: 3,
+            num_internal_stabilization_iterations: 4,
             contact_natural_frequency_hz: 1000.0,
             contact_damping_ratio: 5.0,
             impulse_motor_stiffness_factor: 3.5,
@@ -346,8 +351,8 @@ impl Default for SimConfig {
             fall: FallConfig::default(),
             reward: RewardConfig::default(),
             terrain: TerrainLayout::default(),
-            foot_joint: FootJoint::Fixed,
-            ground_contacts: GroundContacts::AllLinks,
+            foot_joint: FootJoint::Spherical,
+            ground_contacts: GroundContacts::Feet,
         }
     }
 }
@@ -410,6 +415,8 @@ impl SimConfig {
         Self {
             joint_layout: JointLayout::SingleMultibody,
             solver: SolverConfig::v1(),
+            foot_joint: FootJoint::Fixed,
+            ground_contacts: GroundContacts::AllLinks,
             ..Self::default()
         }
     }

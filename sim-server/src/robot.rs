@@ -2,7 +2,10 @@
 //!
 //! # Joint types, chosen by measurement
 //! The 12 revolute joints are **multibody** (reduced-coordinate) joints; each foot is a separate
-//! 5 g body on an **impulse** fixed joint to its lower leg.
+//! 5 g body on an **impulse** joint to its lower leg: by default a spherical joint (three
+//! locked translations) with the foot body's rotations locked, which holds the foot to the leg
+//! like a fixed joint for forces but costs three constraint rows instead of six
+//! ([`FootJoint`]; the v1 and v2 physics use the fixed joint).
 //! - All-impulse joints fold or flip the robot at the 100 Hz control rate unless the solver runs
 //!   ≥ 32 passes per step (`DESIGN.md`, probe): an articulated chain of 1.375 kg → 0.05 kg links
 //!   is too ill-conditioned for an iterative solver at affordable iteration counts. Multibody
@@ -52,6 +55,25 @@
 //! | single or per-leg, 1 substep, any of 4–16 + 2–8 | | | ≥ 0.2 / ≥ 0.6 | 0.6–7.6° | falls or < 3.1 | |
 //! | single, 8, 4 + 2, 300 (converged reference) | | −0.20 N | 0.14 / 0.13 | 5.021° | 3.206, −0.07 | |
 //!
+//! The v2 default was the bold row. The current default adds spherical feet ([`FootJoint`]),
+//! ground contacts for the feet only ([`GroundContacts`]) and one more stabilization iteration
+//! (same columns, one run; "rough" is the open-loop gait's mean distance over seeds 1–4, 2000
+//! steps on rough:0.104; every candidate is in `docs/performance.md`):
+//!
+//! | foot joint, ground contacts, PGS + stab. | instr/step | Fz − W | creep mm/s | 5° θ | walk m | GRF RMS | rough m |
+//! | --- | --- | --- | --- | --- | --- | --- | --- |
+//! | fixed, all links, 8 + 3 (v2 default) | 1.374 M | −0.20 N | 0.24 / 0.09 | 4.969° | 3.227, −0.02 | 4.84 % | 1.27 |
+//! | spherical, all links, 8 + 3 | 1.214 M | −0.19 N | 0.29 / 1.10 | 4.995° | 3.185, −0.03 | 4.59 % | 5.66 |
+//! | **spherical, feet, 8 + 4 (default)** | **1.212 M** | −0.19 N | 0.31 / 0.43 | 5.068° | 3.183, −0.03 | 4.42 % | 5.88 |
+//! | fixed, all links, 8 + 3, 8 substeps (converged) | 4.930 M | −0.20 N | 0.04 / 0.04 | 5.015° | 3.268, −0.01 | 19.2 % | 6.49 |
+//!
+//! At 2 substeps the fixed feet stall the open-loop gait on rough ground (0.6 m in 2000 steps
+//! on two of four seeds) where the converged physics walks 6.2–6.5 m: six generic rows per
+//! foot, restarted from zero every substep, hold the feet back on slopes. The spherical feet
+//! walk 5.7–6.1 m. Their cost: the friction torque about the ball's centre (0.011 m ×
+//! tangential force) goes to the locked rotation, not to the leg (5 % shorter walks at 8
+//! substeps).
+//!
 //! The cost of a substep is rapier's: per substep it rebuilds every multibody's dense mass
 //! matrix (single: 18×18, 55 % of a v1 step; per-leg: four 8×8) and every joint constraint
 //! touching a multibody (the foot joints, the motors and limits; 24 % of a v1 step, each row an
@@ -64,7 +86,8 @@
 //! touch a multibody); the contact damping ratio (1–10) changes nothing measurable.
 //!
 //! Collision groups: robot colliders belong to [`ROBOT_GROUP`] and collide only with the
-//! environment, never with each other (the legs overlap the base at the hips by design).
+//! environment, never with each other (the legs overlap the base at the hips by design); those
+//! that [`GroundContacts`] keeps off the ground still meet thrown objects ([`THROWN_GROUP`]).
 
 use crate::convert::{pose_to_rapier, vec_to_rapier};
 use nalgebra::{Isometry3, UnitQuaternion};
@@ -353,6 +376,8 @@ pub fn spawn(
             .pose(pose_to_rapier(&poses[li]))
             .additional_mass_properties(mprops)
             .can_sleep(false);
+        // A ball foot on a ball joint would roll and pass no friction to the leg: its
+        // rotations are locked instead of constrained by three more joint rows.
         if foot_joint == FootJoint::Spherical && foot_links.contains(&li) {
             body = body.lock_rotations();
         }
