@@ -93,7 +93,7 @@ use crate::convert::{pose_to_rapier, vec_to_rapier};
 use nalgebra::{Isometry3, UnitQuaternion};
 use rapier3d::math::Vector;
 use rapier3d::prelude::*;
-use shared_types::config::{FootJoint, GroundContacts, JointLayout};
+use shared_types::config::{FootJoint, GroundContacts, JointLayout, SimConfig};
 use shared_types::robot::{JointKind, RobotDescription, Shape};
 use shared_types::{NUM_JOINTS, NUM_LEGS};
 
@@ -304,18 +304,19 @@ fn cylinder_fix(shape: &Shape) -> Isometry3<f64> {
 }
 
 /// Inserts the robot with its base at `root_f_world` and its revolute joints at `q_init`
-/// (`[leg][hip, upper, lower]`), at rest, with its joints laid out as `layout`.
+/// (`[leg][hip, upper, lower]`), at rest, laid out as `cfg` says (joint layout, foot joint, ground
+/// contacts; the servo torque limit).
 pub fn spawn(
     world: &mut PhysicsWorld,
-    layout: JointLayout,
+    cfg: &SimConfig,
     desc: &RobotDescription,
     root_f_world: &Isometry3<f64>,
     q_init: &[f64; NUM_JOINTS],
     scales: &LinkScales,
-    servo_max_torque_nm: f64,
-    foot_joint: FootJoint,
-    ground_contacts: GroundContacts,
 ) -> RobotModel {
+    let layout = cfg.joint_layout;
+    let servo_max_torque_nm = cfg.servo.max_torque_nm;
+    let (foot_joint, ground_contacts) = (cfg.foot_joint, cfg.ground_contacts);
     let mut q_of_joint = vec![0.0; desc.joints.len()];
     for lj in &desc.legs {
         for (k, &ji) in lj.revolute.iter().enumerate() {

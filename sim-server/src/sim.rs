@@ -538,17 +538,7 @@ fn build_world(
         Translation3::from(tilt * Vector3::new(0.0, 0.0, clearance) + Vector3::z() * ground_z),
         tilt,
     );
-    let model = robot::spawn(
-        &mut world,
-        cfg.joint_layout,
-        desc,
-        &root,
-        stand,
-        &scales,
-        cfg.servo.max_torque_nm,
-        cfg.foot_joint,
-        cfg.ground_contacts,
-    );
+    let model = robot::spawn(&mut world, cfg, desc, &root, stand, &scales);
     // Servos start holding the standing pose.
     let gains = servo_gains(cfg);
     for (i, h) in model.joints.iter().enumerate() {
