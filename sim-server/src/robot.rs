@@ -2,7 +2,10 @@
 //!
 //! # Joint types, chosen by measurement
 //! The 12 revolute joints are **multibody** (reduced-coordinate) joints; each foot is a separate
-//! 5 g body on an **impulse** fixed joint to its lower leg.
+//! 5 g body on an **impulse** joint to its lower leg: by default a spherical joint (three
+//! locked translations) with the foot body's rotations locked, which holds the foot to the leg
+//! like a fixed joint for forces but costs three constraint rows instead of six
+//! ([`FootJoint`]; the v1 and v2 physics use the fixed joint).
 //! - All-impulse joints fold or flip the robot at the 100 Hz control rate unless the solver runs
 //!   ≥ 32 passes per step (`DESIGN.md`, probe): an articulated chain of 1.375 kg → 0.05 kg links
 //!   is too ill-conditioned for an iterative solver at affordable iteration counts. Multibody
@@ -52,6 +55,25 @@
 //! | single or per-leg, 1 substep, any of 4–16 + 2–8 | | | ≥ 0.2 / ≥ 0.6 | 0.6–7.6° | falls or < 3.1 | |
 //! | single, 8, 4 + 2, 300 (converged reference) | | −0.20 N | 0.14 / 0.13 | 5.021° | 3.206, −0.07 | |
 //!
+//! The v2 default was the bold row. The current default adds spherical feet ([`FootJoint`]),
+//! ground contacts for the feet only ([`GroundContacts`]) and one more stabilization iteration
+//! (same columns, one run; "rough" is the open-loop gait's mean distance over seeds 1–4, 2000
+//! steps on rough:0.104; every candidate is in `docs/performance.md`):
+//!
+//! | foot joint, ground contacts, PGS + stab. | instr/step | Fz − W | creep mm/s | 5° θ | walk m | GRF RMS | rough m |
+//! | --- | --- | --- | --- | --- | --- | --- | --- |
+//! | fixed, all links, 8 + 3 (v2 default) | 1.374 M | −0.20 N | 0.24 / 0.09 | 4.969° | 3.227, −0.02 | 4.84 % | 1.27 |
+//! | spherical, all links, 8 + 3 | 1.214 M | −0.19 N | 0.29 / 1.10 | 4.995° | 3.185, −0.03 | 4.59 % | 5.66 |
+//! | **spherical, feet, 8 + 4 (default)** | **1.212 M** | −0.19 N | 0.31 / 0.43 | 5.068° | 3.183, −0.03 | 4.42 % | 5.88 |
+//! | fixed, all links, 8 + 3, 8 substeps (converged) | 4.930 M | −0.20 N | 0.04 / 0.04 | 5.015° | 3.268, −0.01 | 19.2 % | 6.49 |
+//!
+//! At 2 substeps the fixed feet stall the open-loop gait on rough ground (0.6 m in 2000 steps
+//! on two of four seeds) where the converged physics walks 6.2–6.5 m: six generic rows per
+//! foot, restarted from zero every substep, hold the feet back on slopes. The spherical feet
+//! walk 5.7–6.1 m. Their cost: the friction torque about the ball's centre (0.011 m ×
+//! tangential force) goes to the locked rotation, not to the leg (5 % shorter walks at 8
+//! substeps).
+//!
 //! The cost of a substep is rapier's: per substep it rebuilds every multibody's dense mass
 //! matrix (single: 18×18, 55 % of a v1 step; per-leg: four 8×8) and every joint constraint
 //! touching a multibody (the foot joints, the motors and limits; 24 % of a v1 step, each row an
@@ -64,13 +86,14 @@
 //! touch a multibody); the contact damping ratio (1–10) changes nothing measurable.
 //!
 //! Collision groups: robot colliders belong to [`ROBOT_GROUP`] and collide only with the
-//! environment, never with each other (the legs overlap the base at the hips by design).
+//! environment, never with each other (the legs overlap the base at the hips by design); those
+//! that [`GroundContacts`] keeps off the ground still meet thrown objects ([`THROWN_GROUP`]).
 
 use crate::convert::{pose_to_rapier, vec_to_rapier};
 use nalgebra::{Isometry3, UnitQuaternion};
 use rapier3d::math::Vector;
 use rapier3d::prelude::*;
-use shared_types::config::JointLayout;
+use shared_types::config::{FootJoint, GroundContacts, JointLayout, SimConfig};
 use shared_types::robot::{JointKind, RobotDescription, Shape};
 use shared_types::{NUM_JOINTS, NUM_LEGS};
 
@@ -78,6 +101,9 @@ use shared_types::{NUM_JOINTS, NUM_LEGS};
 pub const ROBOT_GROUP: Group = Group::GROUP_1;
 /// Membership group of the ground and of thrown objects.
 pub const ENVIRONMENT_GROUP: Group = Group::GROUP_2;
+/// Membership group of thrown objects only (the push-test ball), so that robot colliders kept
+/// off the ground ([`GroundContacts`]) are still hit by the ball.
+pub const THROWN_GROUP: Group = Group::GROUP_3;
 
 /// A revolute joint of the robot, whichever rapier joint set holds it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -278,16 +304,19 @@ fn cylinder_fix(shape: &Shape) -> Isometry3<f64> {
 }
 
 /// Inserts the robot with its base at `root_f_world` and its revolute joints at `q_init`
-/// (`[leg][hip, upper, lower]`), at rest, with its joints laid out as `layout`.
+/// (`[leg][hip, upper, lower]`), at rest, laid out as `cfg` says (joint layout, foot joint, ground
+/// contacts; the servo torque limit).
 pub fn spawn(
     world: &mut PhysicsWorld,
-    layout: JointLayout,
+    cfg: &SimConfig,
     desc: &RobotDescription,
     root_f_world: &Isometry3<f64>,
     q_init: &[f64; NUM_JOINTS],
     scales: &LinkScales,
-    servo_max_torque_nm: f64,
 ) -> RobotModel {
+    let layout = cfg.joint_layout;
+    let servo_max_torque_nm = cfg.servo.max_torque_nm;
+    let (foot_joint, ground_contacts) = (cfg.foot_joint, cfg.ground_contacts);
     let mut q_of_joint = vec![0.0; desc.joints.len()];
     for lj in &desc.legs {
         for (k, &ji) in lj.revolute.iter().enumerate() {
@@ -296,7 +325,23 @@ pub fn spawn(
     }
     let poses = link_poses_f_world(desc, root_f_world, |ji| q_of_joint[ji]);
 
-    let groups = InteractionGroups::new(ROBOT_GROUP, ENVIRONMENT_GROUP, InteractionTestMode::And);
+    let foot_links: Vec<usize> = desc
+        .legs
+        .iter()
+        .map(|lj| desc.joints[lj.foot].child)
+        .collect();
+    let lower_links: Vec<usize> = desc
+        .legs
+        .iter()
+        .map(|lj| desc.joints[lj.revolute[2]].child)
+        .collect();
+    let touches_ground = |li: usize| match ground_contacts {
+        GroundContacts::AllLinks => true,
+        GroundContacts::FeetShinsBase => {
+            li == desc.root || foot_links.contains(&li) || lower_links.contains(&li)
+        }
+        GroundContacts::Feet => foot_links.contains(&li),
+    };
     let mut link_bodies = Vec::with_capacity(desc.links.len());
     let mut first_collider = Vec::with_capacity(desc.links.len());
     for (li, link) in desc.links.iter().enumerate() {
@@ -328,11 +373,22 @@ pub fn spawn(
             ]);
             MassProperties::with_inertia_matrix(com, mass, m)
         };
-        let body = RigidBodyBuilder::dynamic()
+        let mut body = RigidBodyBuilder::dynamic()
             .pose(pose_to_rapier(&poses[li]))
             .additional_mass_properties(mprops)
-            .can_sleep(false)
-            .build();
+            .can_sleep(false);
+        // A ball foot on a ball joint would roll and pass no friction to the leg: its
+        // rotations are locked instead of constrained by three more joint rows.
+        if foot_joint == FootJoint::Spherical && foot_links.contains(&li) {
+            body = body.lock_rotations();
+        }
+        let body = body.build();
+        let filter = if touches_ground(li) {
+            ENVIRONMENT_GROUP
+        } else {
+            THROWN_GROUP
+        };
+        let groups = InteractionGroups::new(ROBOT_GROUP, filter, InteractionTestMode::And);
         let h = world.bodies.insert(body);
         let mut first = None;
         for c in &link.collisions {
@@ -398,7 +454,11 @@ pub fn spawn(
                     };
             }
             JointKind::Fixed => {
-                let joint = FixedJointBuilder::new()
+                let axes = match foot_joint {
+                    FootJoint::Fixed => JointAxesMask::LOCKED_FIXED_AXES,
+                    FootJoint::Spherical => JointAxesMask::LOCKED_SPHERICAL_AXES,
+                };
+                let joint = GenericJointBuilder::new(axes)
                     .local_frame1(pose_to_rapier(&j.origin_f_parent))
                     .local_frame2(Pose::IDENTITY)
                     .contacts_enabled(false)

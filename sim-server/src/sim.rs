@@ -28,7 +28,7 @@
 
 use crate::convert::vec_to_rapier;
 use crate::reward;
-use crate::robot::{self, LinkScales, RobotModel, ENVIRONMENT_GROUP};
+use crate::robot::{self, LinkScales, RobotModel, ENVIRONMENT_GROUP, THROWN_GROUP};
 use crate::sensors;
 use crate::terrain::{TerrainLayout, TerrainModel};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -277,7 +277,7 @@ impl Sim {
         let collider = ColliderBuilder::ball(r as f32)
             .density(density as f32)
             .collision_groups(InteractionGroups::new(
-                ENVIRONMENT_GROUP,
+                ENVIRONMENT_GROUP | THROWN_GROUP,
                 Group::ALL,
                 InteractionTestMode::And,
             ))
@@ -544,15 +544,7 @@ fn build_world(
         Translation3::from(tilt * Vector3::new(0.0, 0.0, clearance) + Vector3::z() * ground_z),
         tilt,
     );
-    let model = robot::spawn(
-        &mut world,
-        cfg.joint_layout,
-        desc,
-        &root,
-        stand,
-        &scales,
-        cfg.servo.max_torque_nm,
-    );
+    let model = robot::spawn(&mut world, cfg, desc, &root, stand, &scales);
     // Servos start holding the standing pose.
     let gains = servo_gains(cfg);
     for (i, h) in model.joints.iter().enumerate() {
