@@ -136,7 +136,17 @@ pub fn terrain_mesh(
     x_m: [f64; 2],
     y_m: [f64; 2],
 ) -> TerrainMesh {
-    let model = TerrainModel::build(scenario.terrain, layout, seed);
+    terrain_mesh_of(
+        &TerrainModel::build(scenario.terrain, layout, seed),
+        x_m,
+        y_m,
+    )
+}
+
+/// A built terrain as a mesh over the rectangle `[x0, x1] × [y0, y1]` (m, world), clipped to
+/// the heightfield's extent when it has one (the Python env's `render_mode="rerun"` meshes its
+/// sim's terrain with it).
+pub fn terrain_mesh_of(model: &TerrainModel, x_m: [f64; 2], y_m: [f64; 2]) -> TerrainMesh {
     match (&model.terrain, &model.grid) {
         // For `Ref9` the grid is the top surface of its overlaid fields and the plane.
         (

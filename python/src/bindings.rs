@@ -13,7 +13,7 @@
 use crate::env::{observation_bounds, ActionMode, EnvCore, EnvError, EnvOptions};
 use crate::remote::{CallbackBackend, Driver, RemoteError, RemoteWorker, TrainSettings};
 use crate::vector::{ObsElement, Outputs, VectorCore, VectorError};
-use crate::view::EnvView;
+use crate::view::{EnvScene, EnvView};
 use ars::train::TrainError;
 use numpy::prelude::*;
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArray3, PyArrayLikeDyn, PyReadwriteArray1};
@@ -376,6 +376,10 @@ pub struct PyEnv {
     obs_f64: bool,
     /// The renderer, with `render_mode="rgb_array"` only: without it nothing is drawn or held.
     view: Option<EnvView>,
+    /// The scene, with `render_mode="rerun"` only (`scene_static`, `scene_frame`).
+    scene: Option<EnvScene>,
+    /// Hash of the gait's policy file (hex), as a recording's `policy_hash`.
+    policy_hash: String,
 }
 
 impl PyEnv {
@@ -418,14 +422,19 @@ impl PyEnv {
     /// See `quadsim.QuadrupedEnv`.
     /// `render_size`: (width, height) of the pictures `render` draws (px), or None to draw none.
     #[new]
-    #[pyo3(signature = (options, obs_f64, render_size = None))]
+    /// `scene`: keep the scene of each step for `scene_frame` (`render_mode="rerun"`).
+    #[pyo3(signature = (options, obs_f64, render_size = None, scene = false))]
     fn new(
         py: Python<'_>,
         options: &PyEnvOptions,
         obs_f64: bool,
         render_size: Option<(u32, u32)>,
+        scene: bool,
     ) -> PyResult<Self> {
         let opts = options.0.clone();
+        let policy_json = opts.policy.to_json_string().map_err(value_error)?;
+        let policy_hash = hash::hex(hash::of_bytes(policy_json.as_bytes()));
+        let scene = scene.then(|| EnvScene::new(&opts.robot));
         let view = render_size
             .map(|(width, height)| {
                 let o = RenderOptions {
@@ -437,12 +446,169 @@ impl PyEnv {
             })
             .transpose()
             .map_err(value_error)?;
-        let core = py.detach(|| EnvCore::new(opts)).map_err(env_error)?;
+        let mut core = py.detach(|| EnvCore::new(opts)).map_err(env_error)?;
+        core.set_scene_targets(scene.is_some());
         Ok(Self {
             core,
             obs_f64,
             view,
+            scene,
+            policy_hash,
         })
+    }
+
+    /// The static part of a recording of this episode (`render_mode="rerun"`): a dict with
+    /// `robot_name`, `links` (description order; each a dict of `name`, `parent` and
+    /// `geometry`, a list of dicts of `role`, `shape` ("box", "cylinder" or "sphere"),
+    /// `half_extents_m` / `radius_m` / `half_length_m`, `translation_m`, `rotation_xyzw`,
+    /// `color_rgba`), `terrain_vertices` ((n, 3) float64, m, world) and `terrain_triangles`
+    /// ((k, 3) uint32) of the sim's terrain over `x_range` × `y_range` (m, world), with its
+    /// `terrain_normals` ((n, 3) float64, unit) and `terrain_colors` ((n, 3) uint8), and the
+    /// recording info `scenario`, `seed`, `policy_hash` (the gait file's), `config_hash`, as
+    /// `trainer rollout --rerun` makes them.
+    fn scene_static<'py>(
+        &self,
+        py: Python<'py>,
+        x_range: (f64, f64),
+        y_range: (f64, f64),
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let Some(scene) = self.scene.as_ref() else {
+            return Err(PyRuntimeError::new_err(
+                "scene_static: this env was made without render_mode='rerun'",
+            ));
+        };
+        let sim = self.core.sim();
+        let mesh = evaluation::recording::terrain_mesh_of(
+            sim.terrain(),
+            [x_range.0, x_range.1],
+            [y_range.0, y_range.1],
+        );
+        let d = PyDict::new(py);
+        let robot = scene.robot();
+        d.set_item("robot_name", &robot.name)?;
+        let links = PyList::empty(py);
+        for l in &robot.links {
+            let ld = PyDict::new(py);
+            ld.set_item("name", &l.name)?;
+            ld.set_item("parent", l.parent.as_deref())?;
+            let geometry = PyList::empty(py);
+            for g in &l.geometry {
+                let gd = PyDict::new(py);
+                gd.set_item(
+                    "role",
+                    match g.role {
+                        quadsim_scene::GeometryRole::Visual => "visual",
+                        quadsim_scene::GeometryRole::Collision => "collision",
+                    },
+                )?;
+                match g.shape {
+                    quadsim_scene::LinkShape::Box { half_extents_m } => {
+                        gd.set_item("shape", "box")?;
+                        gd.set_item("half_extents_m", half_extents_m)?;
+                    }
+                    quadsim_scene::LinkShape::Cylinder {
+                        radius_m,
+                        half_length_m,
+                    } => {
+                        gd.set_item("shape", "cylinder")?;
+                        gd.set_item("radius_m", radius_m)?;
+                        gd.set_item("half_length_m", half_length_m)?;
+                    }
+                    quadsim_scene::LinkShape::Sphere { radius_m } => {
+                        gd.set_item("shape", "sphere")?;
+                        gd.set_item("radius_m", radius_m)?;
+                    }
+                }
+                gd.set_item("translation_m", g.pose_f_link.translation_m)?;
+                gd.set_item("rotation_xyzw", g.pose_f_link.rotation_xyzw)?;
+                gd.set_item("color_rgba", g.color_rgba)?;
+                geometry.append(gd)?;
+            }
+            ld.set_item("geometry", geometry)?;
+            links.append(ld)?;
+        }
+        d.set_item("links", links)?;
+        let n = mesh.vertices_f_world.len();
+        let v = PyArray1::from_slice(py, mesh.vertices_f_world.as_flattened()).reshape([n, 3])?;
+        d.set_item("terrain_vertices", v)?;
+        let k = mesh.triangles.len();
+        let t = PyArray1::from_slice(py, mesh.triangles.as_flattened()).reshape([k, 3])?;
+        d.set_item("terrain_triangles", t)?;
+        let normals = mesh.vertex_normals();
+        let v = PyArray1::from_slice(py, normals.as_flattened()).reshape([n, 3])?;
+        d.set_item("terrain_normals", v)?;
+        let colors = mesh.height_colors();
+        let v = PyArray1::from_slice(py, colors.as_flattened()).reshape([n, 3])?;
+        d.set_item("terrain_colors", v)?;
+        d.set_item(
+            "scenario",
+            evaluation::recording::scenario_name(self.core.scenario()),
+        )?;
+        d.set_item("seed", self.core.seed())?;
+        d.set_item("policy_hash", &self.policy_hash)?;
+        d.set_item("config_hash", evaluation::eval::config_hash(sim.config()))?;
+        Ok(d)
+    }
+
+    /// The current step as a recording's frame (`render_mode="rerun"`), a dict of `step` (the
+    /// recorder's index: 0 for the first step), `time_s`, `link_translations_m` ((links, 3)),
+    /// `link_rotations_xyzw` ((links, 4)), `foot_pos_m`, `grf_n`, `foot_targets_m` ((4, 3),
+    /// world; the targets None unless the step had policy actions), `contact` ((4,) bool),
+    /// `roll_rad`, `pitch_rad`, `base_height_m`, `distance_m`, `reward` and `actions` (the
+    /// step's, (action_dim,); zeros at reset), all float64 as the Rust recorder's input.
+    fn scene_frame<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let Some(scene) = self.scene.as_mut() else {
+            return Err(PyRuntimeError::new_err(
+                "scene_frame: this env was made without render_mode='rerun'",
+            ));
+        };
+        let core = &self.core;
+        let f = scene.frame(core);
+        let d = PyDict::new(py);
+        d.set_item("step", f.step)?;
+        d.set_item("time_s", f.time_s)?;
+        let n = f.link_poses_f_world.len();
+        let t: Vec<f64> = f
+            .link_poses_f_world
+            .iter()
+            .flat_map(|p| p.translation_m)
+            .collect();
+        let q: Vec<f64> = f
+            .link_poses_f_world
+            .iter()
+            .flat_map(|p| p.rotation_xyzw)
+            .collect();
+        d.set_item(
+            "link_translations_m",
+            PyArray1::from_vec(py, t).reshape([n, 3])?,
+        )?;
+        d.set_item(
+            "link_rotations_xyzw",
+            PyArray1::from_vec(py, q).reshape([n, 4])?,
+        )?;
+        let m43 = |a: &[[f64; 3]; 4]| PyArray1::from_slice(py, a.as_flattened()).reshape([4, 3]);
+        d.set_item("foot_pos_m", m43(&f.foot_pos_f_world)?)?;
+        d.set_item("grf_n", m43(&f.grf_f_world_n)?)?;
+        if core.foot_targets_f_base().is_some() {
+            d.set_item("foot_targets_m", m43(&f.foot_target_f_world)?)?;
+        } else {
+            d.set_item("foot_targets_m", py.None())?;
+        }
+        d.set_item("contact", PyArray1::from_slice(py, &f.contact))?;
+        d.set_item("roll_rad", f.roll_rad)?;
+        d.set_item("pitch_rad", f.pitch_rad)?;
+        d.set_item("base_height_m", f.base_height_m)?;
+        d.set_item("distance_m", f.distance_m)?;
+        d.set_item("reward", f.reward)?;
+        let dim = core.action_mode().dim();
+        let a = core.actions();
+        let last = if core.steps() > 0 {
+            &a[a.len() - dim..]
+        } else {
+            &[0.0; NUM_ACTIONS][..dim]
+        };
+        d.set_item("actions", PyArray1::from_slice(py, last))?;
+        Ok(d)
     }
 
     /// The picture of the current step: a (height, width, 3) uint8 RGB array, drawn with the

@@ -212,6 +212,10 @@ pub struct EnvCore {
     /// The actions of this episode's steps, `steps() · mode.dim()` values: with the seed they
     /// rebuild the episode ([`EnvCore::replay`]), which is how an env is copied.
     actions: Vec<f64>,
+    /// Whether each policy-mode step keeps the gait's foot targets ([`EnvCore::set_scene_targets`]).
+    scene_targets: bool,
+    /// The gait's foot targets of the last step (base frame, m), when `scene_targets` is on.
+    foot_targets_f_base: Option<[[f64; 3]; 4]>,
 }
 
 /// Steps whose actions [`EnvCore::new`] reserves room for, so that logging them allocates
@@ -256,6 +260,8 @@ impl EnvCore {
             actions: Vec::with_capacity(
                 opts.horizon_steps.min(ACTION_LOG_RESERVE_STEPS) as usize * opts.action_mode.dim(),
             ),
+            scene_targets: false,
+            foot_targets_f_base: None,
         };
         env.reset(0)?;
         Ok(env)
@@ -271,8 +277,25 @@ impl EnvCore {
         self.reward_sum = 0.0;
         self.end = None;
         self.actions.clear();
+        self.foot_targets_f_base = None;
         self.obs = self.controller.observe(&self.sample)?;
         Ok(())
+    }
+
+    /// Whether each step (policy actions) keeps the gait's foot targets for
+    /// [`EnvCore::foot_targets_f_base`] (off by default; a recording turns it on). The targets
+    /// are read from the controller, which counts nothing: the episode's bits are the same.
+    pub fn set_scene_targets(&mut self, on: bool) {
+        self.scene_targets = on;
+        if !on {
+            self.foot_targets_f_base = None;
+        }
+    }
+
+    /// The foot targets `[FL, FR, BL, BR]` (base frame, m) that the gait handed IK at the last
+    /// step: `Some` after a policy-mode step with [`EnvCore::set_scene_targets`] on.
+    pub fn foot_targets_f_base(&self) -> Option<[[f64; 3]; 4]> {
+        self.foot_targets_f_base
     }
 
     /// Resets to `seed` and takes the steps of `actions` (`mode.dim()` values each, as
@@ -296,6 +319,11 @@ impl EnvCore {
     /// The actions of this episode's steps so far, in order, `mode.dim()` values per step.
     pub fn actions(&self) -> &[f64] {
         &self.actions
+    }
+
+    /// The scenario of every episode (the terrain).
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
     }
 
     /// The sim (for drawing it).
@@ -327,7 +355,12 @@ impl EnvCore {
             ActionMode::Policy => {
                 let mut raw = [0.0; NUM_ACTIONS];
                 raw.copy_from_slice(action);
-                self.controller.targets_from_actions(&self.sample, &raw)?
+                let feet = self
+                    .scene_targets
+                    .then(|| self.controller.foot_targets_f_base(&self.sample, &raw));
+                let q = self.controller.targets_from_actions(&self.sample, &raw)?;
+                self.foot_targets_f_base = feet.map(|t| t.map(|p| p.to_array()));
+                q
             }
             ActionMode::JointTargets => {
                 let mut q = [0.0; NUM_JOINTS];

@@ -6,8 +6,8 @@
 //! Drawing reads the env and changes nothing in it: the state hash is the same whether or not
 //! (and how often) frames are drawn.
 
-use crate::env::EnvCore;
-use nalgebra::Vector3;
+use crate::env::{ActionMode, EnvCore};
+use nalgebra::{Point3, Vector3};
 use quadsim_render::{Ground, RenderError, RenderOptions, Renderer};
 use quadsim_scene::robot::{base_f_world, pose_of};
 use quadsim_scene::{Pose, RobotModel, StepFrame, NUM_FEET};
@@ -16,9 +16,10 @@ use shared_types::robot::RobotDescription;
 /// Ground grid spacing drawn where the terrain has no grid of its own (flat, incline) (m).
 const PLAIN_GROUND_STEP_M: f64 = 0.1;
 
-/// A renderer and the robot model of one env.
-pub struct EnvView {
-    renderer: Renderer,
+/// The plain-data scene of one env's steps: its robot model and each step's [`StepFrame`],
+/// built as `trainer rollout --rerun` builds its frames. What `render_mode="rgb_array"` draws
+/// and `render_mode="rerun"` logs.
+pub struct EnvScene {
     robot: RobotModel,
     /// Description joint index → index into `q_joint` (`3 · leg + k`); fixed joints have none.
     q_index: Vec<Option<usize>>,
@@ -28,26 +29,40 @@ pub struct EnvView {
     poses: Vec<Pose>,
 }
 
-impl EnvView {
-    /// A view of envs of robot `desc`, drawing `opts.width × opts.height` pictures.
-    pub fn new(desc: &RobotDescription, opts: RenderOptions) -> Result<EnvView, RenderError> {
+impl EnvScene {
+    /// The scene of envs of robot `desc`.
+    pub fn new(desc: &RobotDescription) -> EnvScene {
         let mut q_index = vec![None; desc.joints.len()];
         for (leg, lj) in desc.legs.iter().enumerate() {
             for (k, &j) in lj.revolute.iter().enumerate() {
                 q_index[j] = Some(3 * leg + k);
             }
         }
-        Ok(EnvView {
-            renderer: Renderer::new(opts)?,
+        EnvScene {
             robot: quadsim_scene::robot_model(desc),
             q_index,
             foot_links: std::array::from_fn(|l| desc.joints[desc.legs[l].foot].child),
             poses: Vec::with_capacity(desc.links.len()),
-        })
+        }
     }
 
-    /// The picture of `env`'s current step: RGB8, `height` rows of `width` pixels from the top.
-    pub fn render(&mut self, env: &EnvCore) -> Result<&[u8], RenderError> {
+    /// The robot: its links (description order) with their URDF collision shapes.
+    pub fn robot(&self) -> &RobotModel {
+        &self.robot
+    }
+
+    /// The current step of `env` as a recording's frame: `step` is the recorder's index of the
+    /// step that led to the current sample (0 for the first step; 0 too at reset), link poses
+    /// by forward kinematics of the sample's base pose and joint angles, GRFs rotated into the
+    /// world, the gait's foot targets (base frame, placed with the base where the step left
+    /// it; zeros unless [`EnvCore::set_scene_targets`] is on) and the step's actions (policy
+    /// mode; zeros for joint targets and at reset).
+    pub fn frame(&mut self, env: &EnvCore) -> StepFrame<'_> {
+        self.robot_and_frame(env).1
+    }
+
+    /// [`EnvScene::robot`] and [`EnvScene::frame`] together.
+    pub fn robot_and_frame(&mut self, env: &EnvCore) -> (&RobotModel, StepFrame<'_>) {
         let sim = env.sim();
         let desc = sim.description();
         let s = env.sample();
@@ -59,8 +74,13 @@ impl EnvView {
         self.poses.clear();
         self.poses.extend(links.iter().map(pose_of));
         let v3 = |v: Vector3<f64>| [v.x, v.y, v.z];
+        let mut actions = [0.0; quadsim_scene::NUM_ACTIONS];
+        if env.action_mode() == ActionMode::Policy && s.step > 0 {
+            let a = env.actions();
+            actions.copy_from_slice(&a[a.len() - quadsim_scene::NUM_ACTIONS..]);
+        }
         let frame = StepFrame {
-            step: s.step,
+            step: s.step.saturating_sub(1),
             time_s: s.time_s,
             link_poses_f_world: &self.poses,
             foot_pos_f_world: self.foot_links.map(|i| v3(links[i].translation.vector)),
@@ -68,16 +88,40 @@ impl EnvView {
                 v3(base.rotation * Vector3::from(s.grf_f_base[l]))
             }),
             contact: s.contact.map(|c| c != 0),
-            foot_target_f_world: [[0.0; 3]; NUM_FEET],
+            foot_target_f_world: env.foot_targets_f_base().map_or([[0.0; 3]; NUM_FEET], |t| {
+                t.map(|p| v3((base * Point3::from(p)).coords))
+            }),
             roll_rad: s.imu.roll_rad,
             pitch_rad: s.imu.pitch_rad,
             base_height_m: s.truth.base_height_m,
             distance_m: env.distance_m(),
             reward: s.reward,
-            actions: [0.0; quadsim_scene::NUM_ACTIONS],
+            actions,
             ball_pose_f_world: None,
         };
-        let terrain = sim.terrain();
+        (&self.robot, frame)
+    }
+}
+
+/// A renderer and the scene of one env.
+pub struct EnvView {
+    renderer: Renderer,
+    scene: EnvScene,
+}
+
+impl EnvView {
+    /// A view of envs of robot `desc`, drawing `opts.width × opts.height` pictures.
+    pub fn new(desc: &RobotDescription, opts: RenderOptions) -> Result<EnvView, RenderError> {
+        Ok(EnvView {
+            renderer: Renderer::new(opts)?,
+            scene: EnvScene::new(desc),
+        })
+    }
+
+    /// The picture of `env`'s current step: RGB8, `height` rows of `width` pixels from the top.
+    pub fn render(&mut self, env: &EnvCore) -> Result<&[u8], RenderError> {
+        let (robot, frame) = self.scene.robot_and_frame(env);
+        let terrain = env.sim().terrain();
         let height_at = |x: f64, y: f64| terrain.height_at(x, y);
         let ground = Ground {
             height_at: &height_at,
@@ -86,7 +130,7 @@ impl EnvView {
                 .as_ref()
                 .map_or(PLAIN_GROUND_STEP_M, |g| g.step_m),
         };
-        self.renderer.render(&self.robot, &frame, &ground)
+        self.renderer.render(robot, &frame, &ground)
     }
 
     /// The last picture as PNG bytes.
@@ -104,7 +148,7 @@ impl EnvView {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{ActionMode, EnvOptions};
+    use crate::env::EnvOptions;
     use policy_runtime::PolicyFile;
     use shared_types::config::SimConfig;
     use shared_types::observation::ObservationSpace;

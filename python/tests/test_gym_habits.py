@@ -117,7 +117,7 @@ def test_check_env_with_rgb_array_passes_without_any_warning():
         warnings.simplefilter("always")
         check_env(env.unwrapped)
     assert [str(w.message) for w in caught] == []
-    assert env.metadata["render_modes"] == ["rgb_array"] and env.metadata["render_fps"] == 100
+    assert env.metadata["render_modes"] == ["rgb_array", "rerun"] and env.metadata["render_fps"] == 100
 
 
 def test_frames_have_the_size_asked_and_two_renders_of_a_state_are_identical():

@@ -248,6 +248,61 @@ impl TerrainMesh {
     }
 }
 
+impl TerrainMesh {
+    /// Unit vertex normals, area-weighted face normals accumulated per vertex (`[0, 0, 1]` for
+    /// a vertex of no triangle): how a viewer lights the mesh (the Rerun recordings' normals).
+    pub fn vertex_normals(&self) -> Vec<[f64; 3]> {
+        let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let mut normals = vec![[0.0f64; 3]; self.vertices_f_world.len()];
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| self.vertices_f_world[i as usize]);
+            let (u, w) = (sub(b, a), sub(c, a));
+            let n = [
+                u[1] * w[2] - u[2] * w[1],
+                u[2] * w[0] - u[0] * w[2],
+                u[0] * w[1] - u[1] * w[0],
+            ];
+            for &i in t {
+                let acc = &mut normals[i as usize];
+                for k in 0..3 {
+                    acc[k] += n[k];
+                }
+            }
+        }
+        normals
+            .iter()
+            .map(|n| {
+                let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                if len > 0.0 {
+                    n.map(|x| x / len)
+                } else {
+                    [0.0, 0.0, 1.0]
+                }
+            })
+            .collect()
+    }
+
+    /// A height-coded sRGB colour per vertex (dark green at the lowest vertex to sand at the
+    /// highest), so bumps read even under flat lighting (the Rerun recordings' colours).
+    pub fn height_colors(&self) -> Vec<[u8; 3]> {
+        let (lo, hi) = self
+            .vertices_f_world
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v[2]), hi.max(v[2]))
+            });
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        self.vertices_f_world
+            .iter()
+            .map(|v| {
+                let s = ((v[2] - lo) / span).clamp(0.0, 1.0);
+                let mix = |a: f64, b: f64| (a + (b - a) * s).round() as u8;
+                [mix(70.0, 205.0), mix(95.0, 190.0), mix(70.0, 150.0)]
+            })
+            .collect()
+    }
+}
+
 /// A ball (the push test's projectile), drawn as a sphere posed each step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BallSpec {

@@ -417,46 +417,12 @@ impl Recorder {
     fn log_terrain(&self, terrain: &TerrainMesh) -> Result<(), RecordError> {
         let positions: Vec<[f32; 3]> = terrain.vertices_f_world.iter().map(|&v| v3(v)).collect();
         // Rerun lights meshes by their vertex normals; without them a heightfield renders as a
-        // flat silhouette. Area-weighted face normals, accumulated per vertex.
-        let mut normals = vec![[0.0f64; 3]; positions.len()];
-        for t in &terrain.triangles {
-            let [a, b, c] = t.map(|i| terrain.vertices_f_world[i as usize]);
-            let (u, w) = (sub(b, a), sub(c, a));
-            let n = cross(u, w);
-            for &i in t {
-                let acc = &mut normals[i as usize];
-                for k in 0..3 {
-                    acc[k] += n[k];
-                }
-            }
-        }
-        let normals: Vec<[f32; 3]> = normals
-            .iter()
-            .map(|n| {
-                let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-                if len > 0.0 {
-                    v3(n.map(|x| x / len))
-                } else {
-                    [0.0, 0.0, 1.0]
-                }
-            })
-            .collect();
-        // Height-coded colours so bumps read even under flat lighting.
-        let (lo, hi) = terrain
-            .vertices_f_world
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                (lo.min(v[2]), hi.max(v[2]))
-            });
-        let span = if hi > lo { hi - lo } else { 1.0 };
+        // flat silhouette.
+        let normals: Vec<[f32; 3]> = terrain.vertex_normals().into_iter().map(v3).collect();
         let colors: Vec<Color> = terrain
-            .vertices_f_world
-            .iter()
-            .map(|v| {
-                let s = ((v[2] - lo) / span).clamp(0.0, 1.0);
-                let mix = |a: f64, b: f64| (a + (b - a) * s).round() as u8;
-                Color::from_rgb(mix(70.0, 205.0), mix(95.0, 190.0), mix(70.0, 150.0))
-            })
+            .height_colors()
+            .into_iter()
+            .map(|[r, g, b]| Color::from_rgb(r, g, b))
             .collect();
         self.put_static(
             paths::TERRAIN,
@@ -600,18 +566,6 @@ impl Recorder {
             Err(source) => Err(RecordError::Io { path, source }),
         }
     }
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 fn validate(

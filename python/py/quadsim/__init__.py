@@ -125,8 +125,17 @@ class QuadrupedEnv(gymnasium.Env):
             shaded heightfield, each foot's contact (green: stance, grey: swing; also the
             squares top left, FL FR over BL BR) and its GRF as a red arrow (6 mm per N). The
             camera follows the base from behind, left and above. ``metadata["render_fps"]`` is
-            the control rate (100).
+            the control rate (100). ``"rerun"``: every step is logged to Rerun in the layout of
+            ``trainer rollout --rerun`` (the same entity paths, ``step`` and ``sim_time``
+            timelines, robot, terrain, feet, GRF arrows, contact lanes, foot targets and plots),
+            each episode its own recording; ``render()`` returns None. Needs the Rerun extra
+            (``pip install 'quadsim[rerun]'``, rerun-sdk 0.36.3); without it, an ImportError
+            that says so. See ``quadsim.rerun_view``.
         width, height: the picture's size (px; default 480 × 360).
+        rerun_path: with ``render_mode="rerun"``, the ``.rrd`` file of the first episode (episode
+            k ≥ 1 of this env goes to ``<stem>-<k>.rrd`` beside it); None (default) streams to a
+            live viewer instead (connecting to one listening on the default port, else spawning
+            ``rerun``).
 
     Observation (unnormalized; units as sensed; base frame x forward, y left, z up): slots 0-1
     roll, pitch (rad; Box bounds [-π, π] and [-π/2, π/2]); 2-4 angular velocity ω (rad/s); 5-7
@@ -164,7 +173,7 @@ class QuadrupedEnv(gymnasium.Env):
     the same step with the same state hash (a ``urdf=``/``config=`` file is read again).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 100}
 
     #: The per-step reward has no fixed bound (see "Reward" above): Gymnasium 1.x dropped
     #: ``Env.reward_range``; it is kept for tools that still read it.
@@ -184,19 +193,33 @@ class QuadrupedEnv(gymnasium.Env):
         render_mode: str | None = None,
         width: int = 480,
         height: int = 360,
+        rerun_path: str | os.PathLike | None = None,
     ) -> None:
         # Kept for copies and pickles: an env is rebuilt from them, then replayed.
         self._kwargs = dict(
             obs=obs, terrain=terrain, horizon=horizon, action=action, gait_from=gait_from,
             urdf=urdf, config=config, obs_dtype=obs_dtype, info_hash=info_hash,
-            render_mode=render_mode, width=width, height=height,
+            render_mode=render_mode, width=width, height=height, rerun_path=rerun_path,
         )
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: {render_mode!r}; None or 'rgb_array'")
+        if render_mode not in (None, "rgb_array", "rerun"):
+            raise ValueError(f"render_mode: {render_mode!r}; None, 'rgb_array' or 'rerun'")
+        if rerun_path is not None and render_mode != "rerun":
+            raise ValueError("rerun_path: only with render_mode='rerun'")
+        self._rerun = None
+        if render_mode == "rerun":
+            from . import rerun_view
+
+            rerun_view.import_rerun()  # the extra's ImportError before anything is built
         options = _env_options(obs, terrain, horizon, action, gait_from, urdf, config)
         dtype = _obs_dtype(obs_dtype)
         size = (int(width), int(height)) if render_mode == "rgb_array" else None
-        self._core = _Env(options, dtype == np.float64, size)
+        self._core = _Env(options, dtype == np.float64, size, render_mode == "rerun")
+        if render_mode == "rerun":
+            what = (
+                f"`quadsim.QuadrupedEnv(obs={self._core.obs!r}, terrain={terrain!r}, "
+                f"action={action!r})` in Python, actions from the caller."
+            )
+            self._rerun = rerun_view.RerunLogger(self._core, rerun_path, what)
         self.observation_space, self.action_space = _spaces(self._core, dtype)
         self._info_hash = bool(info_hash)
         self._next_seed = 0
@@ -240,6 +263,8 @@ class QuadrupedEnv(gymnasium.Env):
         obs, info = core.reset(s)
         self._next_seed = (s + 1) % _U64
         self._needs_reset = False
+        if self._rerun is not None:
+            self._rerun.begin()
         return obs, info
 
     def step(self, action):
@@ -249,15 +274,21 @@ class QuadrupedEnv(gymnasium.Env):
         if self._needs_reset:
             raise ResetNeeded("step before reset(): call reset() to start an episode")
         try:
-            return core.step(action, self._info_hash)
+            out = core.step(action, self._info_hash)
         except RuntimeError as e:
             raise ResetNeeded(str(e)) from None
+        if self._rerun is not None:
+            self._rerun.step()
+        return out
 
     def render(self) -> np.ndarray | None:
         """With ``render_mode="rgb_array"``: the picture of the current step, a (height, width,
         3) uint8 array (a software rendering in Rust; the sim is only read, so the state hash
-        is the same with or without pictures). Otherwise None, with Gymnasium's warning."""
+        is the same with or without pictures). With ``"rerun"``: None (each step was logged
+        already). Otherwise None, with Gymnasium's warning."""
         core = self._live("render")
+        if self.render_mode == "rerun":
+            return None
         if self.render_mode is None:
             gymnasium.logger.warn(
                 "You are calling render method without specifying any render mode. "
@@ -278,8 +309,18 @@ class QuadrupedEnv(gymnasium.Env):
         """The current observation in float64, whatever ``obs_dtype`` is."""
         return self._live("observation_f64").observation_f64()
 
+    @property
+    def rerun_recording(self) -> Any:
+        """With ``render_mode="rerun"``: the current episode's ``rerun.RecordingStream`` (to log
+        more of your own into it), or None before the first reset and otherwise."""
+        return None if self._rerun is None else self._rerun.recording
+
     def close(self) -> None:
-        """Releases the sim; later calls but ``close`` raise ``ClosedEnvironmentError``."""
+        """Releases the sim (and closes the Rerun recording: a file gets its footer); later
+        calls but ``close`` raise ``ClosedEnvironmentError``."""
+        if self.__dict__.get("_rerun") is not None:
+            self._rerun.close()
+            self._rerun = None
         self._core = None
 
     def __getstate__(self) -> dict[str, Any]:
