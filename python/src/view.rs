@@ -193,6 +193,42 @@ mod tests {
     }
 
     #[test]
+    fn a_scene_frame_has_the_steps_actions_and_gait_targets_and_changes_no_state_hash() {
+        let rough = Terrain::Rough {
+            max_height_m: 0.104,
+        };
+        let (mut plain, mut kept) = (env(rough), env(rough));
+        kept.set_scene_targets(true);
+        let mut scene = EnvScene::new(&RobotDescription::bundled());
+        assert_eq!(scene.frame(&kept).step, 0);
+        assert!(kept.foot_targets_f_base().is_none(), "no targets at reset");
+        let mut a = [0.0; 14];
+        for k in 0..40 {
+            for (i, v) in a.iter_mut().enumerate() {
+                *v = 0.5 * (((k + 3 * i) % 7) as f64 / 3.0 - 1.0);
+            }
+            plain.step(&a).unwrap();
+            kept.step(&a).unwrap();
+            assert_eq!(kept.state_hash(), plain.state_hash(), "step {k}");
+            let f = scene.frame(&kept);
+            assert_eq!(f.step, k as u64);
+            assert_eq!(f.actions, a);
+            assert_eq!(f.link_poses_f_world.len(), scene.robot().links.len());
+            let f = scene.frame(&kept);
+            // The gait's targets are where IK puts the feet: within a few cm of them.
+            for l in 0..NUM_FEET {
+                let (t, p) = (f.foot_target_f_world[l], f.foot_pos_f_world[l]);
+                let d =
+                    ((t[0] - p[0]).powi(2) + (t[1] - p[1]).powi(2) + (t[2] - p[2]).powi(2)).sqrt();
+                assert!(d < 0.06, "step {k} foot {l}: target {t:?} foot {p:?}");
+            }
+        }
+        assert!(plain.foot_targets_f_base().is_none(), "off by default");
+        kept.reset(3).unwrap();
+        assert!(kept.foot_targets_f_base().is_none());
+    }
+
+    #[test]
     fn a_picture_of_a_trotting_robot_shows_its_body_ground_and_stance() {
         let mut e = env(Terrain::Flat);
         for _ in 0..30 {

@@ -5,6 +5,7 @@ and render_mode="rgb_array" (check_env, frames, state hashes unchanged by drawin
 from __future__ import annotations
 
 import copy
+import importlib.util
 import dataclasses
 import pickle
 import warnings
@@ -117,7 +118,8 @@ def test_check_env_with_rgb_array_passes_without_any_warning():
         warnings.simplefilter("always")
         check_env(env.unwrapped)
     assert [str(w.message) for w in caught] == []
-    assert env.metadata["render_modes"] == ["rgb_array", "rerun"] and env.metadata["render_fps"] == 100
+    modes = ["rgb_array"] + (["rerun"] if importlib.util.find_spec("rerun") else [])
+    assert env.metadata["render_modes"] == modes and env.metadata["render_fps"] == 100
 
 
 def test_frames_have_the_size_asked_and_two_renders_of_a_state_are_identical():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import pickle
 import subprocess
 from pathlib import Path
 
@@ -26,8 +27,9 @@ POLICY = Path(__file__).resolve().parents[2] / "docs" / "reproduction" / "polici
 TRAINER = os.environ.get("QUADSIM_RERUN_TRAINER")
 
 
-def test_the_mode_is_listed():
-    assert "rerun" in quadsim.QuadrupedEnv.metadata["render_modes"]
+def test_the_mode_is_listed_where_rerun_sdk_is_installed():
+    # Gymnasium's check_env makes an env of every listed mode: without the SDK it would raise.
+    assert ("rerun" in quadsim.QuadrupedEnv.metadata["render_modes"]) == HAS_RERUN
     with pytest.raises(ValueError, match="rerun_path"):
         quadsim.QuadrupedEnv(rerun_path="x.rrd")
 
@@ -162,6 +164,10 @@ def test_each_episode_is_its_own_file(tmp_path):
         for _ in range(5):
             env.step(np.zeros(14, dtype=np.float32))
     h = env.state_hash()
+    copy = pickle.loads(pickle.dumps(env))  # logs nothing: the files stay the original's
+    copy.reset(seed=9)
+    copy.step(np.zeros(14, dtype=np.float32))
+    assert copy.rerun_recording is None and copy.render() is None
     env.close()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ep-1.rrd", "ep.rrd"]
     _, store = _store(tmp_path / "ep-1.rrd")

@@ -392,6 +392,25 @@ mod tests {
     }
 
     #[test]
+    fn an_inclines_normals_lean_back_and_its_colours_run_low_to_high() {
+        let m = TerrainMesh::incline([0.0, 2.0], [-1.0, 1.0], 0.1);
+        for n in m.vertex_normals() {
+            assert!(
+                (n[0] + 0.1f64.sin()).abs() < 1e-12 && n[1].abs() < 1e-12,
+                "{n:?}"
+            );
+            assert!((n[2] - 0.1f64.cos()).abs() < 1e-12, "{n:?}");
+        }
+        let c = m.height_colors();
+        assert_eq!((c[0], c[1]), ([70, 95, 70], [205, 190, 150]));
+        let lone = TerrainMesh {
+            vertices_f_world: vec![[0.0; 3]],
+            triangles: vec![],
+        };
+        assert_eq!(lone.vertex_normals(), vec![[0.0, 0.0, 1.0]]);
+    }
+
+    #[test]
     fn pose_validity() {
         assert!(Pose::IDENTITY.is_valid());
         assert!(!Pose::new([0.0; 3], [0.0, 0.0, 0.0, 0.5]).is_valid());

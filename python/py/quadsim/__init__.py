@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import dataclasses
+import importlib.util
 import math
 from typing import Any
 
@@ -130,7 +131,9 @@ class QuadrupedEnv(gymnasium.Env):
             timelines, robot, terrain, feet, GRF arrows, contact lanes, foot targets and plots),
             each episode its own recording; ``render()`` returns None. Needs the Rerun extra
             (``pip install 'quadsim[rerun]'``, rerun-sdk 0.36.3); without it, an ImportError
-            that says so. See ``quadsim.rerun_view``.
+            that says so, and ``metadata["render_modes"]`` lists it only where rerun-sdk is
+            installed (``check_env`` makes an env of each listed mode). See
+            ``quadsim.rerun_view``.
         width, height: the picture's size (px; default 480 × 360).
         rerun_path: with ``render_mode="rerun"``, the ``.rrd`` file of the first episode (episode
             k ≥ 1 of this env goes to ``<stem>-<k>.rrd`` beside it); None (default) streams to a
@@ -170,10 +173,16 @@ class QuadrupedEnv(gymnasium.Env):
     releases the sim, after which every call but ``close`` raises Gymnasium's
     ``ClosedEnvironmentError``. ``copy.deepcopy(env)`` and ``pickle`` rebuild the env from its
     construction arguments and replay the current episode's seed and actions: the copy is at
-    the same step with the same state hash (a ``urdf=``/``config=`` file is read again).
+    the same step with the same state hash (a ``urdf=``/``config=`` file is read again). A copy
+    of a ``render_mode="rerun"`` env logs nothing (it would write over the original's files).
     """
 
-    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 100}
+    #: ``"rerun"`` is listed where rerun-sdk is installed (the Rerun extra): Gymnasium's
+    #: ``check_env`` makes an env of every listed mode, and without the SDK that one raises.
+    metadata = {
+        "render_modes": ["rgb_array"] + (["rerun"] if importlib.util.find_spec("rerun") else []),
+        "render_fps": 100,
+    }
 
     #: The per-step reward has no fixed bound (see "Reward" above): Gymnasium 1.x dropped
     #: ``Env.reward_range``; it is kept for tools that still read it.
@@ -337,6 +346,8 @@ class QuadrupedEnv(gymnasium.Env):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["kwargs"])
+        # A copy logs nothing to Rerun: it would write over the original's files.
+        self._rerun = None
         if state["closed"]:
             self._core = None
         elif not state["needs_reset"]:
