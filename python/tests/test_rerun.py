@@ -179,3 +179,18 @@ def test_each_episode_is_its_own_file(tmp_path):
     for _ in range(5):
         plain.step(np.zeros(14, dtype=np.float32))
     assert plain.state_hash() == h
+
+
+@pytest.mark.skipif(not HAS_RERUN, reason="needs rerun-sdk (pip install 'quadsim[rerun]')")
+def test_live_mode_without_a_viewer_or_a_display_says_what_to_do(monkeypatch):
+    from quadsim import rerun_view
+
+    if rerun_view._listening(rerun_view.VIEWER_PORT):
+        pytest.skip("a Rerun viewer listens here")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(rerun_view.sys, "platform", "linux")
+    env = quadsim.QuadrupedEnv(horizon=5, render_mode="rerun")
+    with pytest.raises(RuntimeError, match="rerun_path='episode.rrd'"):
+        env.reset(seed=0)
+    env.close()

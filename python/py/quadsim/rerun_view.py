@@ -13,12 +13,15 @@ colours, sizes, series names, recording properties and default blueprint.
 Each episode (each ``reset``) is its own recording (a new recording id, named
 ``"<scenario> seed <seed>"``): with ``rerun_path`` the first episode goes to that file and
 episode k ≥ 1 of the env to ``<stem>-<k><suffix>`` beside it; without one, every episode is
-streamed to a live viewer (``connect_grpc`` to one already listening, else ``spawn``).
+streamed to a live viewer (``spawn``: the viewer already listening on Rerun's default port, else
+a new one).
 """
 
 from __future__ import annotations
 
 import os
+import socket
+import sys
 import uuid
 from pathlib import Path
 from typing import Any
@@ -76,6 +79,31 @@ STANCE, SWING = "stance", "swing"
 TERRAIN_MARGIN_M = 1.0
 TERRAIN_HALF_WIDTH_M = 2.0
 TERRAIN_AHEAD_M_PER_S = 1.0
+#: The port of the live viewer (Rerun's default).
+VIEWER_PORT = 9876
+#: How long closing a live recording waits for the viewer to take what was logged (s).
+LIVE_FLUSH_TIMEOUT_S = 5.0
+
+
+def _listening(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def _check_viewer_can_be_had() -> None:
+    """Refuses a live recording that no viewer could take: none listening and, on Linux, no
+    display to spawn one on (a spawned viewer would exit at once, and the SDK would then wait
+    for it without end when the recording is closed)."""
+    headless = sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
+    if headless and not _listening(VIEWER_PORT):
+        raise RuntimeError(
+            f"render_mode='rerun' without rerun_path: no Rerun viewer listens on "
+            f"127.0.0.1:{VIEWER_PORT} and there is no display to spawn one on; pass "
+            "rerun_path='episode.rrd' (then `rerun episode.rrd`) or start a viewer first"
+        )
 
 
 def import_rerun() -> Any:
@@ -175,12 +203,9 @@ class RerunLogger:
         if self._path is not None:
             rec.save(episode_path(self._path, self._episodes), default_blueprint=blueprint)
         else:
-            try:
-                rec.connect_grpc()
-            except Exception:  # noqa: BLE001 - no viewer listening: start one
-                rec.spawn(default_blueprint=blueprint)
-            else:
-                rec.send_blueprint(blueprint, make_active=False, make_default=True)
+            _check_viewer_can_be_had()
+            # Rerun's spawn connects to a viewer already listening on its port, else starts one.
+            rec.spawn(port=VIEWER_PORT, default_blueprint=blueprint)
         # Only simulated time and steps mean anything; the file is then a function of its input.
         rec.set_log_time_enabled(False)
         rec.send_recording_name(f"{scene['scenario']} seed {scene['seed']}")
@@ -306,8 +331,21 @@ class RerunLogger:
         rec.log(ACTIONS, rr.Scalars(f["actions"]))
 
     def close(self) -> None:
-        """Flushes and closes the current recording (a file gets its footer)."""
+        """Flushes and closes the current recording (a file gets its footer). A live viewer
+        that does not take the data within ``LIVE_FLUSH_TIMEOUT_S`` (none started, e.g. no
+        display) is given up on, with a warning, rather than waited for."""
         rec, self._rec = self._rec, None
-        if rec is not None:
+        if rec is None:
+            return
+        if self._path is not None:
             rec.flush()
-            rec.disconnect()
+        else:
+            try:
+                rec.flush(timeout_sec=LIVE_FLUSH_TIMEOUT_S)
+            except Exception as e:  # noqa: BLE001 - the SDK raises on the timeout
+                import warnings
+
+                warnings.warn(f"quadsim: the Rerun viewer did not take the recording: {e}", stacklevel=2)
+                # disconnect() would wait for the viewer without end: the stream is dropped.
+                return
+        rec.disconnect()
