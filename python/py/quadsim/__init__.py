@@ -138,7 +138,7 @@ class QuadrupedEnv(gymnasium.Env):
         rerun_path: with ``render_mode="rerun"``, the ``.rrd`` file of the first episode (episode
             k ≥ 1 of this env goes to ``<stem>-<k>.rrd`` beside it); None (default) streams to a
             live viewer instead (connecting to one listening on the default port, else spawning
-            ``rerun``).
+            ``rerun``; with neither a viewer nor a display, ``reset`` raises, naming this).
 
     Observation (unnormalized; units as sensed; base frame x forward, y left, z up): slots 0-1
     roll, pitch (rad; Box bounds [-π, π] and [-π/2, π/2]); 2-4 angular velocity ω (rad/s); 5-7
