@@ -300,10 +300,16 @@ impl RolloutBackend for IpcPool {
         drop(tx);
         let mut slots: Vec<Option<RolloutOutcome>> = (0..tasks.len()).map(|_| None).collect();
         let mut first_error = None;
-        for (ended, (i, r)) in rx.iter().enumerate() {
-            finished(ended + 1);
+        // Only episodes that ran to their end count: one cut short by a stop or a lost worker
+        // is not "finished" (an interrupted evaluation said 4/4 episodes).
+        let mut ended = 0;
+        for (i, r) in rx.iter() {
             match r {
-                Ok(o) => slots[i] = Some(o),
+                Ok(o) => {
+                    slots[i] = Some(o);
+                    ended += 1;
+                    finished(ended);
+                }
                 Err(e) => {
                     first_error.get_or_insert(e);
                 }

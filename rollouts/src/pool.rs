@@ -278,10 +278,14 @@ impl RolloutBackend for InProcessPool {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(task) = tasks.get(i) else { break };
                     let outcome = run_task(sim, controller, task, i);
+                    // Only episodes that ran to their end count (not one a stop cut short).
+                    let ran = outcome.is_ok();
                     if let Ok(mut s) = slots.lock() {
                         s[i] = Some(outcome);
                     }
-                    finished(ended.fetch_add(1, Ordering::Relaxed) + 1);
+                    if ran {
+                        finished(ended.fetch_add(1, Ordering::Relaxed) + 1);
+                    }
                 });
             }
         });

@@ -54,6 +54,8 @@ fn in_process_rollouts_and_evaluations_stop_at_the_first_signal() {
     let (c, took, err) = stopped_by(libc::SIGTERM, &eval);
     assert_eq!(c, Some(143), "{err}");
     assert!(took < Duration::from_secs(1), "took {took:?}");
+    // Episodes the stop cut short are not counted as finished (it printed "2/2 episodes").
+    assert!(!err.contains("2/2 episodes"), "{err}");
     assert!(
         !out.join("episodes.jsonl").exists() && !out.join("summary.json").exists(),
         "a stopped evaluation wrote records"
