@@ -7,7 +7,7 @@
 //! create files for it and start processes as it; as another user they say so and pass.
 
 use quadsim_tests::{bin, run, Proc, TempDir};
-use std::os::unix::fs::MetadataExt;
+use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -127,7 +127,22 @@ fn no_segment_is_ever_open_to_another_user() {
     let inst = name("window");
     let _c = Cleanup(inst.clone());
     let prefix = instance(&inst).file_prefix();
-    let probe = Command::new(std::env::current_exe().unwrap())
+    // The other user runs a copy of this test binary from a folder anyone may enter: the
+    // checkout (a fresh clone under a 0700 temporary folder, say) may be closed to it.
+    let probe_dir = std::env::temp_dir().join(format!("quadsim-probe-{}", std::process::id()));
+    std::fs::create_dir_all(&probe_dir).unwrap();
+    std::fs::set_permissions(&probe_dir, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let probe_exe = probe_dir.join("probe");
+    std::fs::copy(std::env::current_exe().unwrap(), &probe_exe).unwrap();
+    std::fs::set_permissions(&probe_exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    struct RemoveDir(PathBuf);
+    impl Drop for RemoveDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+    let _probe_dir = RemoveDir(probe_dir);
+    let probe = Command::new(&probe_exe)
         .args([
             "--exact",
             "probe_helper_opens_what_it_can",
