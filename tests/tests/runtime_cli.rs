@@ -98,20 +98,24 @@ fn a_controller_refuses_a_server_of_another_robot() {
     for (tag, flag, file) in cases {
         let instance = format!("t-rt-robot-{tag}-{}", std::process::id());
         let file = file.to_str().unwrap();
-        let mut server = Proc::spawn_quiet(
-            "sim-server",
-            &[
-                flag,
-                file,
-                "serve",
-                "--instance",
-                &instance,
-                "--episodes",
-                "1",
-                "--steps",
-                "50",
-            ],
-        );
+        // A self-driving server of one 50-step episode on the case's robot or config.
+        let serve = |instance: &str| {
+            Proc::spawn_quiet(
+                "sim-server",
+                &[
+                    flag,
+                    file,
+                    "serve",
+                    "--instance",
+                    instance,
+                    "--episodes",
+                    "1",
+                    "--steps",
+                    "50",
+                ],
+            )
+        };
+        let mut server = serve(&instance);
         let out = run(
             "policy-runtime",
             &["run", "--instance", &instance, "--connect-timeout-s", "20"],
@@ -126,20 +130,7 @@ fn a_controller_refuses_a_server_of_another_robot() {
         if tag == "dt" {
             // The same flag on both sides: they agree, the episode runs to its end.
             let instance = format!("t-rt-robot-ok-{}", std::process::id());
-            let mut server = Proc::spawn_quiet(
-                "sim-server",
-                &[
-                    flag,
-                    file,
-                    "serve",
-                    "--instance",
-                    &instance,
-                    "--episodes",
-                    "1",
-                    "--steps",
-                    "50",
-                ],
-            );
+            let mut server = serve(&instance);
             let out = run(
                 "policy-runtime",
                 &[
