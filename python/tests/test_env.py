@@ -120,7 +120,9 @@ def test_joint_targets_mode_takes_twelve_angles_within_the_urdf_limits():
     space = env.action_space
     assert space.shape == (12,) and np.all(space.low < space.high)
     env.reset(seed=0)
-    stand = np.array([0.0, 0.6, -1.2] * 4)  # roughly the standing pose, rad
+    # The standing pose the sim resets to (SimConfig's stand_q_joint, rad): held, the robot
+    # stands out the horizon.
+    stand = np.array([0.0, -0.944_112_886_868_106_7, 1.584_751_017_532_221_3] * 4)
     stand = np.clip(stand, space.low, space.high)
     for _ in range(100):
         obs, reward, terminated, truncated, info = env.step(stand)
