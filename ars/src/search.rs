@@ -13,12 +13,12 @@
 //! in between changes nothing. The two rollouts of a direction share their episode seed — the
 //! same terrain and dynamics — so that r_k+ − r_k− measures the policy, not the ground.
 
-use policy_runtime::{Normalizer, NUM_ACTIONS};
+use policy_runtime::{ActionScaling, Normalizer, NUM_ACTIONS};
 use rand::RngExt;
 use rollouts::rollout::EpisodeResult;
 use serde::{Deserialize, Serialize};
 use shared_types::observation::ObservationSpace;
-use shared_types::scenario::Terrain;
+use shared_types::scenario::{DynamicsRandomization, Terrain};
 use shared_types::seed::{self, Stream};
 
 /// How a training rollout that fell is scored.
@@ -77,6 +77,15 @@ pub struct ArsConfig {
     pub eval_episodes: usize,
     /// Randomize masses and friction per episode (paper: yes).
     pub randomize_dynamics: bool,
+    /// The ranges of the randomization, when on (default: masses ×[0.8, 1.2], friction
+    /// 0.6–1.0; ref. [9]: friction 0.8–1.5).
+    #[serde(default)]
+    pub dynamics: DynamicsRandomization,
+    /// How the policy's actions become gait modulations, and the pipeline in front (default:
+    /// clip, no filter, no muted start; [`ActionScaling::ref9`] is ref. [9]'s). The trained
+    /// policy files carry it.
+    #[serde(default)]
+    pub action_scaling: ActionScaling,
     /// How a rollout that fell is scored (default [`FallScoring::HoldLast`]).
     pub fall_scoring: FallScoring,
     /// Base seed.
@@ -97,6 +106,8 @@ impl Default for ArsConfig {
             },
             eval_episodes: 4,
             randomize_dynamics: true,
+            dynamics: DynamicsRandomization::default(),
+            action_scaling: ActionScaling::default(),
             fall_scoring: FallScoring::HoldLast,
             seed: 0,
         }
@@ -149,6 +160,25 @@ impl ArsConfig {
         }
         if self.eval_episodes == 0 {
             return bad("eval_episodes", "0".into(), "must be ≥ 1");
+        }
+        let [lo, hi] = self.dynamics.friction_range;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+            return bad(
+                "dynamics.friction_range",
+                format!("[{lo}, {hi}]"),
+                "must be finite with 0 ≤ low ≤ high",
+            );
+        }
+        let m = self.dynamics.mass_scale;
+        if !(m.is_finite() && (0.0..1.0).contains(&m)) {
+            return bad("dynamics.mass_scale", m.to_string(), "must be in [0, 1)");
+        }
+        if !self.action_scaling.is_valid() {
+            return bad(
+                "action_scaling",
+                format!("{:?}", self.action_scaling),
+                "ranges must be finite and ≥ 0, shape_filter_alpha in [0, 1)",
+            );
         }
         Ok(())
     }

@@ -23,7 +23,7 @@ use rollouts::pool::{PoolError, Record, RolloutBackend, RolloutTask};
 use rollouts::rollout::{EpisodeResult, EpisodeSpec};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
-use shared_types::scenario::{DynamicsRandomization, Scenario};
+use shared_types::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -185,7 +185,7 @@ impl TrainState {
             linear: LinearPolicy::from_theta(self.plan.ars.obs, theta.to_vec())
                 .unwrap_or_else(|_| LinearPolicy::zeros(self.plan.ars.obs)),
             normalizer: normalizer.clone(),
-            scaling: Default::default(),
+            scaling: self.plan.ars.action_scaling.clone(),
         };
         PolicyFile::from_policy(
             &policy,
@@ -201,7 +201,7 @@ pub fn training_scenario(ars: &ArsConfig) -> Scenario {
     Scenario {
         terrain: ars.terrain,
         ball: None,
-        dynamics: ars.randomize_dynamics.then(DynamicsRandomization::default),
+        dynamics: ars.randomize_dynamics.then_some(ars.dynamics),
     }
 }
 

@@ -12,7 +12,8 @@
 //!
 //! The payload, every number an f64 unless said: the observation space code (u8, then 7 zero
 //! bytes), `control_dt_s`, the 8 gait fields in [`GaitConfig`] order, the 5 action ranges
-//! (clearance, penetration, residual x, y, z), the standing pose `[hip, upper, lower]` (rad),
+//! (clearance, penetration, residual x, y, z), the action pipeline (squash code: 0 clip,
+//! 1 tanh; the shape filter's α; the muted steps, an integer), the standing pose `[hip, upper, lower]` (rad),
 //! then per leg FL, FR, BL, BR: per joint hip, upper, lower the origin's rotation (9, row-major)
 //! and translation (3, m), the axis (3), the lower and upper limits (rad); the foot joint's
 //! rotation (9) and translation (3), the foot radius (m); then the normalization's `n` means
@@ -27,20 +28,20 @@ use crate::gait::GaitConfig;
 use crate::geometry::{Mat3, Pose, Vec3};
 use crate::kinematics::{Joint, LegChain, RobotKinematics, NUM_LEGS};
 use crate::observation::{ObservationSpace, MAX_OBS_DIM};
-use crate::policy::{ActionScaling, MAX_THETA, NUM_ACTIONS};
+use crate::policy::{ActionScaling, Squash, MAX_THETA, NUM_ACTIONS};
 use crate::real::Real;
 use core::fmt;
 
 /// The blob's first four bytes.
 pub const BLOB_MAGIC: [u8; 4] = *b"QSCB";
 /// The format version this build writes and reads.
-pub const BLOB_VERSION: u16 = 1;
+pub const BLOB_VERSION: u16 = 2;
 const HEADER_LEN: usize = 12;
 const CHECKSUM_LEN: usize = 4;
 /// Numbers per leg: 3 joints × 17 + foot pose 12 + radius 1.
 const LEG_VALUES: usize = 3 * 17 + 13;
 /// Numbers before the normalization: dt, gait, scaling, stance, legs.
-const FIXED_VALUES: usize = 1 + 8 + 5 + 3 + NUM_LEGS * LEG_VALUES;
+const FIXED_VALUES: usize = 1 + 8 + 5 + 3 + 3 + NUM_LEGS * LEG_VALUES;
 
 /// The bytes of a blob for `space`.
 pub const fn blob_len(space: ObservationSpace) -> usize {
@@ -135,6 +136,12 @@ impl ControllerSpec {
             w.put(v);
         }
         s.residual_range_m.iter().for_each(|&v| w.put(v));
+        w.put(match s.squash {
+            Squash::Clip => 0.0,
+            Squash::Tanh => 1.0,
+        });
+        w.put(s.shape_filter_alpha);
+        w.put(s.muted_steps as f64);
         self.stand_q_joint.iter().for_each(|&v| w.put(v));
         for leg in &self.kinematics.legs {
             for j in &leg.joints {
@@ -203,10 +210,35 @@ impl ControllerSpec {
             heading_gain_per_s: r.get(),
             max_yaw_rate_rad_s: r.get(),
         };
+        let clearance_range_m = r.get();
+        let penetration_range_m = r.get();
+        let residual_range_m = [r.get(), r.get(), r.get()];
+        let squash = match r.get() {
+            0.0 => Squash::Clip,
+            1.0 => Squash::Tanh,
+            code => {
+                return Err(BlobError::Pipeline {
+                    field: "squash",
+                    value: code,
+                })
+            }
+        };
+        let shape_filter_alpha = r.get();
+        let muted = r.get();
+        // Exact integers up to 2^53 only: anything else was not written by `encode`.
+        if !((0.0..=9_007_199_254_740_992.0).contains(&muted) && muted == libm::trunc(muted)) {
+            return Err(BlobError::Pipeline {
+                field: "muted_steps",
+                value: muted,
+            });
+        }
         let scaling = ActionScaling {
-            clearance_range_m: r.get(),
-            penetration_range_m: r.get(),
-            residual_range_m: [r.get(), r.get(), r.get()],
+            clearance_range_m,
+            penetration_range_m,
+            residual_range_m,
+            squash,
+            shape_filter_alpha,
+            muted_steps: muted as u64,
         };
         let stand_q_joint = [r.get(), r.get(), r.get()];
         let legs = core::array::from_fn(|_| {
@@ -279,6 +311,13 @@ pub enum BlobError {
         /// The code.
         code: u8,
     },
+    /// A number of the action pipeline is not one `encode` writes.
+    Pipeline {
+        /// `squash` or `muted_steps`.
+        field: &'static str,
+        /// The number.
+        value: f64,
+    },
     /// The numbers do not make a controller.
     Controller(ControllerError),
 }
@@ -301,6 +340,9 @@ impl fmt::Display for BlobError {
                 "policy blob: checksum {stored:08x} stored, {computed:08x} computed (corrupt)"
             ),
             BlobError::Space { code } => write!(f, "policy blob: unknown observation space code {code}"),
+            BlobError::Pipeline { field, value } => {
+                write!(f, "policy blob: action pipeline {field} = {value} is not valid")
+            }
             BlobError::Controller(e) => write!(f, "policy blob: {e}"),
         }
     }

@@ -4,7 +4,8 @@
 //!
 //! 1. gait time `t = step × control_dt_s` (no clock: a replay gives the same bits);
 //! 2. gait phases S(t) and the observation o_t of the policy's space;
-//! 3. actions `a = θ · normalize(o_t)`, clipped and scaled ([`crate::policy`]);
+//! 3. actions `a = θ · normalize(o_t)`, squashed, the gait-shape pair filtered, muted at an
+//!    episode's start, and scaled ([`crate::policy`]);
 //! 4. per foot, in the base frame (m): target = nominal stance point + Bezier offset (with the
 //!    policy's clearance and penetration) + the heading hold's turning sweep (yaw-rate command
 //!    ∝ −yaw from the IMU) + residual Δ;
@@ -12,7 +13,9 @@
 //!
 //! A reading with NaN or ±∞ in any sensor field is refused with
 //! [`ControllerError::NonFiniteSample`] naming the field; the step never returns NaN targets.
-//! Fixed-size state, no allocation, no `std`.
+//! Fixed-size state, no allocation, no `std`. The only memory between steps is the action
+//! filter's (two numbers), and a reading at step 0 starts it afresh: an episode's targets
+//! depend on its readings alone.
 
 use crate::gait::{BezierGait, GaitConfig, GaitError};
 use crate::geometry::Vec3;
@@ -39,7 +42,7 @@ pub enum ControllerError {
     },
     /// The normalization has the wrong length, a non-finite value or a divisor ≤ 0.
     Normalization(ObservationSpace),
-    /// An action range is negative or not finite.
+    /// An action range is negative or not finite, or the filter's α is outside [0, 1).
     Scaling,
     /// The control period is not a positive finite number.
     ControlDt(f64),
@@ -87,9 +90,9 @@ impl fmt::Display for ControllerError {
                 space.dim(),
                 space.dim()
             ),
-            ControllerError::Scaling => {
-                f.write_str("action_scaling: every range must be finite and ≥ 0")
-            }
+            ControllerError::Scaling => f.write_str(
+                "action_scaling: every range must be finite and ≥ 0, shape_filter_alpha in [0, 1)",
+            ),
             ControllerError::ControlDt(dt) => {
                 write!(f, "control_dt_s = {dt}: must be finite and > 0")
             }
@@ -158,6 +161,8 @@ pub struct Controller<R> {
     scaling: Scaling<R>,
     control_dt_s: R,
     nominal_foot_f_base: [Vec3<R>; NUM_LEGS],
+    /// The filtered gait-shape unit actions of the last step ([`crate::policy::Scaling::apply`]).
+    shape_unit: [R; 2],
     counters: ControllerCounters,
 }
 
@@ -205,6 +210,7 @@ impl<R: Real> Controller<R> {
             scaling: Scaling::new(scaling),
             control_dt_s: R::of(control_dt_s),
             nominal_foot_f_base,
+            shape_unit: [R::ZERO; 2],
             counters: ControllerCounters::default(),
         })
     }
@@ -231,10 +237,11 @@ impl<R: Real> Controller<R> {
         }
     }
 
-    /// Clears the counters (start of an episode). The gait restarts by itself: its time comes
-    /// from the reading's step.
+    /// Clears the counters and the action filter (start of an episode). The gait restarts by
+    /// itself: its time comes from the reading's step, and so does the filter (at step 0).
     pub fn reset(&mut self) {
         self.counters = ControllerCounters::default();
+        self.shape_unit = [R::ZERO; 2];
     }
 
     /// Counts a reading the caller refused before the core saw it (a broken clock, say), as
@@ -281,7 +288,7 @@ impl<R: Real> Controller<R> {
         Ok(raw)
     }
 
-    /// Stage 3: 14 raw actions (the policy's, or anyone's) → clipped and scaled → the gait with
+    /// Stage 3: 14 raw actions (the policy's, or anyone's) → squashed, filtered, scaled → the gait with
     /// the heading hold at the reading's step and yaw → residuals → IK → 12 joint targets (rad).
     pub fn targets_from_actions(
         &mut self,
@@ -289,7 +296,7 @@ impl<R: Real> Controller<R> {
         raw: &[f64; NUM_ACTIONS],
     ) -> Result<[f64; NUM_JOINTS], ControllerError> {
         self.check_actions(sensors.step, raw)?;
-        let (feet_f_base, clipped) = self.feet_from_actions(sensors, raw);
+        let (feet_f_base, clipped, shape_unit) = self.feet_from_actions(sensors, raw);
         let mut targets = [0.0; NUM_JOINTS];
         let mut clamps = 0;
         for (leg, foot_f_base) in feet_f_base.iter().enumerate() {
@@ -301,6 +308,7 @@ impl<R: Real> Controller<R> {
                 *t = q.wide();
             }
         }
+        self.shape_unit = shape_unit;
         self.counters.steps += 1;
         self.counters.ik_clamps += clamps;
         self.counters.action_clips += u64::from(clipped);
@@ -308,7 +316,8 @@ impl<R: Real> Controller<R> {
     }
 
     /// The foot targets `[FL, FR, BL, BR]` in the base frame (m) that
-    /// [`Controller::targets_from_actions`] hands to IK for these raw actions; counts nothing.
+    /// [`Controller::targets_from_actions`] hands to IK for these raw actions; counts nothing
+    /// and leaves the action filter as it is.
     pub fn foot_targets_f_base(
         &self,
         sensors: &Sensors,
@@ -325,11 +334,14 @@ impl<R: Real> Controller<R> {
         &self,
         sensors: &Sensors,
         raw: &[f64; NUM_ACTIONS],
-    ) -> ([Vec3<R>; NUM_LEGS], u32) {
+    ) -> ([Vec3<R>; NUM_LEGS], u32, [R; 2]) {
         let t_s = self.gait_time_s(sensors.step);
-        let actions = self
-            .scaling
-            .apply(&raw.map(R::of), &self.gait.nominal_shape());
+        let actions = self.scaling.apply(
+            &raw.map(R::of),
+            &self.gait.nominal_shape(),
+            sensors.step,
+            self.shape_unit,
+        );
         let yaw_rate = self.gait.heading_hold_yaw_rate(R::of(sensors.yaw_rad));
         let gait = self.gait.evaluate_turning(t_s, &actions.shape, yaw_rate);
         let feet = core::array::from_fn(|leg| {
@@ -339,7 +351,7 @@ impl<R: Real> Controller<R> {
                 + gait.turn_offset_f_base(leg, &nominal)
                 + Vec3::from_array(actions.residual_f_base[leg])
         });
-        (feet, actions.clipped)
+        (feet, actions.clipped, actions.shape_unit)
     }
 
     fn check_actions(

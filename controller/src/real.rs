@@ -43,6 +43,8 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// √(x² + y²) without undue overflow.
     fn hypot(self, y: Self) -> Self;
+    /// tanh x in (−1, 1).
+    fn tanh(self) -> Self;
     /// |x|.
     fn abs(self) -> Self;
     /// The remainder of `self / y` with the sign of `self` (C's `fmod`).
@@ -132,6 +134,10 @@ impl Real for f64 {
         libm::hypot(self, y)
     }
     #[inline]
+    fn tanh(self) -> Self {
+        libm::tanh(self)
+    }
+    #[inline]
     fn abs(self) -> Self {
         libm::fabs(self)
     }
@@ -188,6 +194,10 @@ impl Real for f32 {
     #[inline]
     fn hypot(self, y: Self) -> Self {
         libm::hypotf(self, y)
+    }
+    #[inline]
+    fn tanh(self) -> Self {
+        libm::tanhf(self)
     }
     #[inline]
     fn abs(self) -> Self {

@@ -285,6 +285,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
             sim: inp.sim.clone(),
             obs: space,
             gait: plan.gait.clone(),
+            scaling: plan.ars.action_scaling.clone(),
         };
         let mut backend = (inp.backend)(&setup)?;
         train::run(backend.as_mut(), &folder, &mut state, None, |p| {
@@ -411,6 +412,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
                 sim: inp.sim.clone(),
                 obs: *space,
                 gait: file.gait.clone(),
+                scaling: file.action_scaling.clone(),
             };
             let mut backend = (inp.backend)(&setup)?;
             let inputs = EvalInputs {

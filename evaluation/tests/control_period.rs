@@ -22,6 +22,7 @@ fn push(control_dt_s: f64, plan_dt_s: f64, max_steps: u64) -> Result<EvalReport,
         sim: sim.clone(),
         obs: file.observation_space,
         gait: file.gait.clone(),
+        scaling: file.action_scaling.clone(),
     };
     let mut pool = InProcessPool::new(&setup, 1).expect("pool");
     let inputs = EvalInputs {

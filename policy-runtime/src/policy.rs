@@ -356,7 +356,7 @@ mod tests {
 
     fn scale(s: &ActionScaling, raw: &[f64; NUM_ACTIONS], gait: &GaitConfig) -> ScaledActions<f64> {
         let nominal = BezierGait::new(gait).unwrap().nominal_shape();
-        Scaling::new(s).apply(raw, &nominal)
+        Scaling::new(s).apply(raw, &nominal, 0, [0.0; 2])
     }
 
     /// A deterministic, badly-centred sequence (offset 1e3 tests the conditioning of the update).

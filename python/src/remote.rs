@@ -247,6 +247,7 @@ impl TrainSettings {
                 fall_scoring,
                 randomize_dynamics: self.randomize,
                 seed: self.seed,
+                ..ArsConfig::default()
             },
             iterations: self.iterations,
             gait: GaitConfig::default(),
@@ -272,6 +273,7 @@ pub fn setup_of(plan: &TrainPlan) -> Result<ControllerSetup, RemoteError> {
         sim: plan.sim.clone(),
         obs: plan.ars.obs,
         gait: plan.gait.clone(),
+        scaling: plan.ars.action_scaling.clone(),
     })
 }
 

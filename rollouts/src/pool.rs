@@ -7,7 +7,7 @@
 
 use crate::rollout::{run_episode, EpisodeResult, EpisodeSpec, RolloutError};
 use crate::trace::TraceStep;
-use policy_runtime::{Controller, GaitConfig, Normalizer, Policy, PolicyError};
+use policy_runtime::{ActionScaling, Controller, GaitConfig, Normalizer, Policy, PolicyError};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
@@ -168,6 +168,8 @@ pub struct ControllerSetup {
     pub obs: ObservationSpace,
     /// Gait.
     pub gait: GaitConfig,
+    /// Action scaling and pipeline (the policy file's, or the training plan's).
+    pub scaling: ActionScaling,
 }
 
 impl ControllerSetup {
@@ -176,7 +178,10 @@ impl ControllerSetup {
         let kin = shared_types::kinematics::from_description(&self.robot);
         Controller::new(
             &kin,
-            Policy::zero(self.obs),
+            Policy {
+                scaling: self.scaling.clone(),
+                ..Policy::zero(self.obs)
+            },
             self.gait.clone(),
             self.sim.control_dt_s,
         )
@@ -355,6 +360,7 @@ mod tests {
             sim: SimConfig::default(),
             obs: ObservationSpace::ImuContacts,
             gait: GaitConfig::default(),
+            scaling: Default::default(),
         }
     }
 

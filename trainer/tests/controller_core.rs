@@ -73,6 +73,34 @@ fn the_blob_runs_the_controller_that_trained_bit_for_bit() {
     }
 }
 
+/// Ref. [9]'s action pipeline (tanh, the filtered shape pair, the muted start) goes through
+/// the blob too, and changes what the policy does: the same θ walks otherwise than under ours.
+#[test]
+fn the_ref9_pipeline_travels_in_the_blob_and_acts() {
+    let name = "imu-force";
+    let ours = policy(name);
+    let mut file = ours.clone();
+    file.action_scaling = policy_runtime::ActionScaling::ref9();
+    let kin = shared_types::kinematics::from_description(&RobotDescription::bundled());
+    let mut host = file.controller(name, &kin, 0.01).unwrap();
+    let want = walk(|s| host.step(s).unwrap(), 400);
+    let spec = blob_spec(&file, name);
+    assert_eq!(spec.scaling, policy_runtime::ActionScaling::ref9());
+    let got = core_walk::<f64>(&spec, 400);
+    assert_eq!(want, got, "the blob's ref9 controller diverged");
+    let mut plain = ours.controller(name, &kin, 0.01).unwrap();
+    let before = walk(|s| plain.step(s).unwrap(), 400);
+    // The muted start: the first 21 steps are the open loop's under ref9, the policy's under
+    // ours, so the states part at once.
+    assert_ne!(want[0].0, before[0].0);
+    let mut open = policy_runtime::PolicyFile::zero(ours.observation_space, ours.gait.clone());
+    open.action_scaling = policy_runtime::ActionScaling::ref9();
+    let mut open_loop = open.controller(name, &kin, 0.01).unwrap();
+    let open_walk = walk(|s| open_loop.step(s).unwrap(), 400);
+    assert_eq!(want[..21], open_walk[..21], "muted for 21 steps");
+    assert_ne!(want[21].0, open_walk[21].0, "acting from step 21");
+}
+
 #[test]
 fn f32_core_against_f64_figures() {
     for name in POLICIES {

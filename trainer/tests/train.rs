@@ -33,6 +33,7 @@ fn setup() -> ControllerSetup {
         sim: SimConfig::default(),
         obs: ObservationSpace::ImuContacts,
         gait: Default::default(),
+        scaling: Default::default(),
     }
 }
 

@@ -231,7 +231,9 @@ fn blob_status(e: &BlobError) -> QsStatus {
         BlobError::Version { .. } => QsStatus::BlobVersion,
         BlobError::Length { .. } => QsStatus::BlobLength,
         BlobError::Checksum { .. } => QsStatus::BlobChecksum,
-        BlobError::Space { .. } | BlobError::Controller(_) => QsStatus::BlobContent,
+        BlobError::Space { .. } | BlobError::Pipeline { .. } | BlobError::Controller(_) => {
+            QsStatus::BlobContent
+        }
     }
 }
 

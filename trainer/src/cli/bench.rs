@@ -73,6 +73,7 @@ pub fn run(
         sim: cfg,
         obs: plan.ars.obs,
         gait: plan.gait.clone(),
+        scaling: plan.ars.action_scaling.clone(),
     };
     let backends: &[PoolVia] = match o.via {
         BenchVia::Ipc => &[PoolVia::Ipc],

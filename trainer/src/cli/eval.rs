@@ -224,6 +224,7 @@ pub fn run(
         sim: cfg.clone(),
         obs: file.observation_space,
         gait: file.gait.clone(),
+        scaling: file.action_scaling.clone(),
     };
     let mut backend = make_backend(args.via, &setup, args.workers, common.child_args(), None)?;
     let inputs = EvalInputs {

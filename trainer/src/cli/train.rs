@@ -11,8 +11,27 @@ use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
-use shared_types::scenario::Terrain;
+use shared_types::scenario::{DynamicsRandomization, Terrain};
 use std::path::PathBuf;
+
+/// An action pipeline by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ActionPipeline {
+    /// [`policy_runtime::ActionScaling::default`].
+    Ours,
+    /// [`policy_runtime::ActionScaling::ref9`].
+    Ref9,
+}
+
+impl ActionPipeline {
+    /// The scaling it names.
+    pub fn scaling(self) -> policy_runtime::ActionScaling {
+        match self {
+            ActionPipeline::Ours => policy_runtime::ActionScaling::default(),
+            ActionPipeline::Ref9 => policy_runtime::ActionScaling::ref9(),
+        }
+    }
+}
 
 /// `trainer train`.
 #[derive(clap::Args)]
@@ -60,6 +79,13 @@ pub struct TrainArgs {
     /// Do not randomize masses and friction between episodes.
     #[arg(long)]
     pub no_randomize: bool,
+    /// The range the randomized ground friction is drawn from, LOW,HIGH (ref. [9]: 0.8,1.5).
+    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.6, 1.0])]
+    pub friction_range: Vec<f64>,
+    /// The action pipeline: ours (clip, no filter, residuals 0.03/0.02/0.02 m) or ref9
+    /// (tanh, the 0.7 filter on the gait-shape pair, residuals 0.03 m, 21 muted steps).
+    #[arg(long, value_enum, default_value = "ours")]
+    pub actions: ActionPipeline,
     /// Run folder (default: runs/<obs>-seed<seed>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -108,6 +134,11 @@ pub fn run(
             eval_episodes: args.eval_episodes,
             fall_scoring: args.fall_scoring,
             randomize_dynamics: !args.no_randomize,
+            dynamics: DynamicsRandomization {
+                friction_range: [args.friction_range[0], args.friction_range[1]],
+                ..DynamicsRandomization::default()
+            },
+            action_scaling: args.actions.scaling(),
             seed: args.seed,
         },
         iterations: args.iterations,
@@ -134,6 +165,7 @@ pub fn run(
         sim: cfg,
         obs: plan.ars.obs,
         gait: plan.gait.clone(),
+        scaling: plan.ars.action_scaling.clone(),
     };
     let crash = args.inject_crash.map(|at| CrashInjection {
         at,
