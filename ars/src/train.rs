@@ -205,6 +205,12 @@ pub fn training_scenario(ars: &ArsConfig) -> Scenario {
     }
 }
 
+/// The state in a run folder's checkpoint, read without taking the folder's lock (to look,
+/// not to train).
+pub fn load_state(dir: &Path) -> Result<TrainState, TrainError> {
+    Ok(container::load(CHECKPOINT, &dir.join("checkpoint.bin"))?)
+}
+
 /// What each iteration reports to the caller (for a progress bar).
 #[derive(Clone, Copy, Debug)]
 pub struct Progress {

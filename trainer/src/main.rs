@@ -29,6 +29,9 @@ enum Command {
     /// blob as a C array (`--format c`), or a trace's readings and targets (`--format vectors`)
     /// for the C API's bit-for-bit test (controller/c-test).
     Export(cli::export::ExportArgs),
+    /// The multi-seed study of docs/study/PLAN.md: `run` trains (and continues) every
+    /// training of its plan.json in resumable pieces, `status` says where each stands.
+    Study(cli::study::StudyArgs),
     /// Join the folders of a sharded evaluation (`eval --shard k/n --out DIR`) into the table an
     /// unsharded run prints.
     Merge(cli::merge::MergeArgs),
@@ -71,5 +74,6 @@ fn run() -> Result<()> {
         Command::Reproduce(args) => cli::reproduce::run(args, common, desc, cfg),
         Command::Export(args) => cli::export::run(args, common, desc, cfg),
         Command::Merge(args) => cli::merge::run(args),
+        Command::Study(args) => cli::study::run(args, common, desc, cfg),
     }
 }

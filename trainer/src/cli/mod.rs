@@ -7,4 +7,5 @@ pub mod merge;
 pub mod replay;
 pub mod reproduce;
 pub mod rollout;
+pub mod study;
 pub mod train;

@@ -80,7 +80,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub no_randomize: bool,
     /// The range the randomized ground friction is drawn from, LOW,HIGH (ref. [9]: 0.8,1.5).
-    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.6, 1.0])]
+    #[arg(long, value_delimiter = ',', default_values_t = [0.6, 1.0])]
     pub friction_range: Vec<f64>,
     /// The action pipeline: ours (clip, no filter, residuals 0.03/0.02/0.02 m) or ref9
     /// (tanh, the 0.7 filter on the gait-shape pair, residuals 0.03 m, 21 muted steps).
@@ -122,6 +122,11 @@ pub fn run(
     cfg: SimConfig,
 ) -> Result<()> {
     let urdf = common.urdf.as_deref();
+    anyhow::ensure!(
+        args.friction_range.len() == 2,
+        "--friction-range {:?}: two numbers LOW,HIGH are needed",
+        args.friction_range
+    );
     let plan = TrainPlan {
         ars: ArsConfig {
             obs: args.obs,

@@ -1,0 +1,131 @@
+//! The study in pieces ends with the bits of the study in one go: every training's θ,
+//! normalizer, best iteration and curve (wall times aside) are the same.
+
+use ars::search::ArsConfig;
+use evaluation::study::{self, StudyEvaluation, StudyInputs, StudyPlan, PLAN_FILE};
+use rollouts::pool::{ControllerSetup, InProcessPool, PoolError, RolloutBackend};
+use shared_types::config::SimConfig;
+use shared_types::observation::ObservationSpace;
+use shared_types::robot::RobotDescription;
+use shared_types::scenario::{DynamicsRandomization, Terrain};
+use std::path::Path;
+
+fn plan() -> StudyPlan {
+    StudyPlan {
+        spaces: vec![ObservationSpace::Imu, ObservationSpace::ImuContacts],
+        training_seeds: vec![11],
+        iterations: 2,
+        ars: ArsConfig {
+            directions: 2,
+            top_b: 2,
+            episode_steps: 60,
+            eval_episodes: 1,
+            terrain: Terrain::Rough { max_height_m: 0.08 },
+            action_scaling: policy_runtime::ActionScaling::ref9(),
+            dynamics: DynamicsRandomization {
+                friction_range: [0.8, 1.5],
+                ..DynamicsRandomization::default()
+            },
+            ..ArsConfig::default()
+        },
+        evaluation: StudyEvaluation {
+            seed: 9000,
+            terrain: Terrain::Flat,
+            survival_episodes: 1,
+            max_steps: 10,
+            flat_episodes: 1,
+            push_episodes: 1,
+            slope_episodes: 1,
+            dynamics: DynamicsRandomization::default(),
+        },
+    }
+}
+
+fn piece(dir: &Path, max_iterations: Option<u64>) -> study::PieceReport {
+    let mut backend = |s: &ControllerSetup| -> Result<Box<dyn RolloutBackend>, PoolError> {
+        Ok(Box::new(InProcessPool::new(s, 2)?))
+    };
+    let mut log = |_: &str| {};
+    study::run(StudyInputs {
+        dir,
+        robot: RobotDescription::bundled(),
+        sim: SimConfig::default(),
+        backend: &mut backend,
+        budget: None,
+        max_iterations,
+        log: &mut log,
+    })
+    .unwrap()
+}
+
+fn folder() -> tempfile::TempDir {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(
+        d.path().join(PLAN_FILE),
+        serde_json::to_string_pretty(&plan()).unwrap(),
+    )
+    .unwrap();
+    d
+}
+
+#[test]
+fn a_study_in_pieces_ends_with_the_bits_of_one_run() {
+    let whole = folder();
+    let report = piece(whole.path(), None);
+    assert!(report.trainings_done());
+    // 2 trainings × (2 updates + the final evaluation row).
+    assert_eq!(report.iterations_run, 6);
+
+    let parts = folder();
+    let mut pieces = 0;
+    loop {
+        let r = piece(parts.path(), Some(1));
+        pieces += 1;
+        if r.trainings_done() {
+            break;
+        }
+        assert_eq!(r.iterations_run, 1);
+    }
+    assert_eq!(pieces, 6);
+    let again = piece(parts.path(), None);
+    assert_eq!(
+        again.iterations_run, 0,
+        "a finished study runs nothing more"
+    );
+
+    for t in plan().trainings() {
+        let a = ars::train::load_state(&study::training_dir(whole.path(), t)).unwrap();
+        let b = ars::train::load_state(&study::training_dir(parts.path(), t)).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.theta), bits(&b.theta), "{}: θ", t.name());
+        assert_eq!(a.normalizer, b.normalizer, "{}: normalizer", t.name());
+        assert_eq!(
+            a.best.as_ref().map(|x| (x.iteration, bits(&x.theta))),
+            b.best.as_ref().map(|x| (x.iteration, bits(&x.theta))),
+            "{}: best",
+            t.name()
+        );
+        let rows = |s: &ars::train::TrainState| {
+            s.curve
+                .iter()
+                .map(|r| {
+                    (
+                        r.iteration,
+                        r.eval_return_per_step.to_bits(),
+                        r.eval_distance_m.to_bits(),
+                        r.eval_falls,
+                        r.mean_return_per_step.to_bits(),
+                        r.steps,
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(rows(&a), rows(&b), "{}: curve", t.name());
+        // The trained policy carries the plan's action pipeline.
+        let best = policy_runtime::PolicyFile::load(
+            &study::training_dir(parts.path(), t).join("best.json"),
+        )
+        .unwrap();
+        assert_eq!(best.action_scaling, policy_runtime::ActionScaling::ref9());
+    }
+}
