@@ -109,7 +109,7 @@ impl Experiment {
     /// The episode with index `i` of a run with base seed `base`, on the experiment's own
     /// terrain.
     pub fn episode(self, base: u64, i: u64, max_steps: u64) -> EpisodeSpec {
-        self.episode_on(base, i, max_steps, None)
+        self.episode_on(base, i, max_steps, None, None)
     }
 
     /// Whether `terrain` may replace this experiment's own: survival takes any terrain with a
@@ -137,7 +137,25 @@ impl Experiment {
     /// given (else rough:0.104), adaptability on `terrain` with its heights ×
     /// [`ADAPT_HEIGHT_FACTOR`] (else rough:0.128). On a terrain of bounded extent (ref9) the
     /// episode stops at its edge, else at 100 m. `terrain` must pass [`Self::check_terrain`].
+    ///
+    /// `dynamics`, if given, replaces the experiment's own (nominal for all but the slope
+    /// course): masses and friction drawn from the episode seed, so still paired.
     pub fn episode_on(
+        self,
+        base: u64,
+        i: u64,
+        max_steps: u64,
+        terrain: Option<Terrain>,
+        dynamics: Option<DynamicsRandomization>,
+    ) -> EpisodeSpec {
+        let mut spec = self.own_episode(base, i, max_steps, terrain);
+        if dynamics.is_some() {
+            spec.scenario.dynamics = dynamics;
+        }
+        spec
+    }
+
+    fn own_episode(
         self,
         base: u64,
         i: u64,
@@ -254,13 +272,17 @@ pub struct EvalPlan {
     /// if any ([`Experiment::episode_on`]); absent from the records when `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub terrain: Option<Terrain>,
+    /// The dynamics randomization replacing the experiment's own, if any
+    /// ([`Experiment::episode_on`]); absent from the records when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<DynamicsRandomization>,
 }
 
 impl EvalPlan {
     /// The plan's episode `i`.
     pub fn episode(&self, i: u64) -> EpisodeSpec {
         self.experiment
-            .episode_on(self.seed, i, self.max_steps, self.terrain)
+            .episode_on(self.seed, i, self.max_steps, self.terrain, self.dynamics)
     }
 }
 
@@ -911,22 +933,42 @@ mod tests {
     }
 
     #[test]
+    fn given_dynamics_replace_every_experiments_own() {
+        let d = DynamicsRandomization {
+            friction_range: [0.8, 1.5],
+            ..DynamicsRandomization::default()
+        };
+        for exp in Experiment::ALL {
+            let own = exp.episode(9000, 2, 100);
+            let with = exp.episode_on(9000, 2, 100, None, Some(d));
+            assert_eq!(with.scenario.dynamics, Some(d), "{}", exp.name());
+            assert_eq!(with.seed, own.seed, "{}: paired", exp.name());
+            assert_eq!(with.scenario.terrain, own.scenario.terrain);
+            assert_eq!(with.scenario.ball, own.scenario.ball);
+        }
+        assert_eq!(
+            Experiment::Survival.episode(9000, 2, 100).scenario.dynamics,
+            None
+        );
+    }
+
+    #[test]
     fn survival_and_adapt_take_a_terrain_and_stop_at_its_edge() {
         let ref9 = Terrain::Ref9 { height_m: 0.12 };
-        let s = Experiment::Survival.episode_on(9000, 3, 5000, Some(ref9));
+        let s = Experiment::Survival.episode_on(9000, 3, 5000, Some(ref9), None);
         assert_eq!(s.scenario.terrain, ref9);
         assert!((s.stop_at_distance_m.unwrap() - 8.925).abs() < 1e-12);
-        let a = Experiment::Adapt.episode_on(9000, 3, 5000, Some(ref9));
+        let a = Experiment::Adapt.episode_on(9000, 3, 5000, Some(ref9), None);
         let Terrain::Ref9 { height_m } = a.scenario.terrain else {
             panic!("{:?}", a.scenario.terrain)
         };
         assert!((height_m - 0.12 * 0.128 / 0.104).abs() < 1e-15);
         assert_eq!(a.seed, s.seed, "paired: the same episode seed");
         let rough = Terrain::Rough { max_height_m: 0.2 };
-        let r = Experiment::Survival.episode_on(0, 0, 10, Some(rough));
+        let r = Experiment::Survival.episode_on(0, 0, 10, Some(rough), None);
         assert_eq!(r.stop_at_distance_m, Some(100.0));
         assert_eq!(
-            Experiment::Survival.episode_on(0, 1, 10, None),
+            Experiment::Survival.episode_on(0, 1, 10, None, None),
             Experiment::Survival.episode(0, 1, 10)
         );
         assert!(Experiment::Survival.check_terrain(ref9).is_ok());
@@ -948,11 +990,13 @@ mod tests {
             config_hash: String::new(),
             control_dt_s: 0.01,
             terrain: None,
+            dynamics: None,
         };
         let json = serde_json::to_string(&plan).unwrap();
         assert!(!json.contains("terrain"), "{json}");
         let with = EvalPlan {
             terrain: Some(Terrain::Ref9 { height_m: 0.1 }),
+            dynamics: None,
             ..plan.clone()
         };
         let back: EvalPlan = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();

@@ -396,6 +396,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
                 config_hash: eval::config_hash(&inp.sim),
                 control_dt_s: inp.sim.control_dt_s,
                 terrain: None,
+                dynamics: None,
             };
             let dir = out.join("eval").join(exp.name()).join(name);
             if let Ok(done) = eval::read(&dir) {

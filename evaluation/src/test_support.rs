@@ -35,6 +35,7 @@ pub fn report(exp: Experiment, max_steps: u64, records: Vec<EpisodeRecord>) -> E
             config_hash: "abcd".into(),
             control_dt_s: SimConfig::default().control_dt_s,
             terrain: None,
+            dynamics: None,
         },
         records,
     }

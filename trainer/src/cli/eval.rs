@@ -10,7 +10,7 @@ use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
-use shared_types::scenario::Terrain;
+use shared_types::scenario::{DynamicsRandomization, Terrain};
 use std::path::PathBuf;
 
 /// `trainer eval`.
@@ -45,6 +45,13 @@ pub struct EvalArgs {
     /// height); on ref9 an episode ends at the patch's edge instead of at 100 m.
     #[arg(long, help = Terrain::help("Survival's terrain (survival and adapt only)"))]
     pub terrain: Option<Terrain>,
+    /// Randomize masses (×[0.8, 1.2]) and ground friction per episode, drawn from the episode
+    /// seed (so still paired), in every experiment; friction from --friction-range.
+    #[arg(long)]
+    pub randomize_dynamics: bool,
+    /// With --randomize-dynamics: the friction range LOW,HIGH (ref. [9]: 0.8,1.5).
+    #[arg(long, value_delimiter = ',', default_values_t = [0.6, 1.0], requires = "randomize_dynamics")]
+    pub friction_range: Vec<f64>,
     /// Run only the episodes with index ≡ k (mod n).
     #[arg(long)]
     pub shard: Option<evaluation::eval::Shard>,
@@ -196,6 +203,11 @@ pub fn run(
         Some(out) => Some(claim_out(out, args.force)?),
         None => None,
     };
+    anyhow::ensure!(
+        args.friction_range.len() == 2,
+        "--friction-range {:?}: two numbers LOW,HIGH are needed",
+        args.friction_range
+    );
     let exp = args.experiment;
     let plan = EvalPlan {
         experiment: exp,
@@ -206,6 +218,10 @@ pub fn run(
         config_hash: eval::config_hash(&cfg),
         control_dt_s: cfg.control_dt_s,
         terrain: args.terrain,
+        dynamics: args.randomize_dynamics.then_some(DynamicsRandomization {
+            friction_range: [args.friction_range[0], args.friction_range[1]],
+            ..DynamicsRandomization::default()
+        }),
     };
     let robot_urdf = common.robot_urdf_text()?;
     let trace_dir = if args.trace {
