@@ -86,6 +86,10 @@ pub struct ArsConfig {
     /// policy files carry it.
     #[serde(default)]
     pub action_scaling: ActionScaling,
+    /// Pass the contact bits to the policy raw (0 / 1), not normalized, as ref. [9] does
+    /// (default false: every slot normalized). Only the imu-contacts space has them.
+    #[serde(default)]
+    pub raw_contacts: bool,
     /// How a rollout that fell is scored (default [`FallScoring::HoldLast`]).
     pub fall_scoring: FallScoring,
     /// Base seed.
@@ -108,6 +112,7 @@ impl Default for ArsConfig {
             randomize_dynamics: true,
             dynamics: DynamicsRandomization::default(),
             action_scaling: ActionScaling::default(),
+            raw_contacts: false,
             fall_scoring: FallScoring::HoldLast,
             seed: 0,
         }
@@ -181,6 +186,18 @@ impl ArsConfig {
             );
         }
         Ok(())
+    }
+
+    /// The normalizer a training starts from: empty, with the contact slots raw if asked for.
+    pub fn initial_normalizer(&self) -> Normalizer {
+        let n = Normalizer::new(self.obs.dim());
+        if self.raw_contacts && self.obs.has_contacts() {
+            let first = shared_types::observation::SENSOR_OFFSET;
+            let mask = (first..self.obs.dim()).fold(0u64, |m, i| m | 1 << i);
+            n.with_raw_slots(mask)
+        } else {
+            n
+        }
     }
 
     /// Number of θ entries: 14 × observation dimension.
@@ -310,6 +327,29 @@ mod tests {
     /// `steps` steps, fell or not, at `return_per_step`, the last step scoring `last_reward`.
     fn result(steps: u64, fallen: bool, return_per_step: f64, last_reward: f64) -> EpisodeResult {
         rollouts::fixtures::result(0.0, steps, fallen, return_per_step, last_reward)
+    }
+
+    #[test]
+    fn raw_contacts_mark_the_contact_slots_of_imu_contacts_only() {
+        let cfg = |obs| ArsConfig {
+            obs,
+            raw_contacts: true,
+            ..ArsConfig::default()
+        };
+        assert_eq!(
+            cfg(ObservationSpace::ImuContacts)
+                .initial_normalizer()
+                .raw_slots,
+            0b1111 << 12
+        );
+        assert_eq!(
+            cfg(ObservationSpace::ImuForce)
+                .initial_normalizer()
+                .raw_slots,
+            0
+        );
+        assert_eq!(cfg(ObservationSpace::Imu).initial_normalizer().raw_slots, 0);
+        assert_eq!(ArsConfig::default().initial_normalizer().raw_slots, 0);
     }
 
     #[test]

@@ -160,7 +160,7 @@ impl TrainState {
     pub fn new(plan: TrainPlan) -> Self {
         Self {
             theta: vec![0.0; plan.ars.theta_len()],
-            normalizer: Normalizer::new(plan.ars.obs.dim()),
+            normalizer: plan.ars.initial_normalizer(),
             plan,
             iterations_done: 0,
             best: None,

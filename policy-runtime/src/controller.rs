@@ -131,8 +131,10 @@ impl Controller {
         let n = space.dim();
         let mut std = [1.0; MAX_OBS_DIM];
         normalizer.stds(&mut std[..n]);
+        let mut center = [0.0; MAX_OBS_DIM];
+        normalizer.centers(&mut center[..n]);
         self.core
-            .set_normalization(&normalizer.mean, &std[..n])
+            .set_normalization(&center[..n], &std[..n])
             .map_err(|_| PolicyError::Invalid {
                 field: "normalizer",
                 reason: "mean and divisors must be finite, divisors > 0",

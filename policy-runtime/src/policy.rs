@@ -132,7 +132,9 @@ pub const DEFAULT_NORMALIZER_MIN_STD: f64 = 1e-2;
 /// Running mean and variance of the observations (Welford's update, Chan's merge), in f64.
 ///
 /// `normalize(o)_i = (o_i − mean_i) / max(√(var_i + epsilon), min_std)` with the population
-/// variance `var = m2 / count`. The floor `min_std` keeps slots that never change (a contact bit
+/// variance `var = m2 / count`, except for the slots marked raw (`raw_slots`, a bit per slot),
+/// which pass unchanged (centre 0, divisor 1) while their statistics are still kept: ref. [9]
+/// passes the contact bits so ("Don't normalize contacts - must stay 0/1"). The floor `min_std` keeps slots that never change (a contact bit
 /// always 1 on flat ground, the phase of a foot sampled at one instant) from dividing by ~0 when
 /// they do change later. With no sample yet the mean is 0 and the divisor 1, so
 /// `normalize(o) = o`.
@@ -154,6 +156,13 @@ pub struct Normalizer {
     pub epsilon: f64,
     /// Floor of the standard deviation.
     pub min_std: f64,
+    /// Slots passed raw: bit i set = slot i is not normalized (default none).
+    #[serde(default, skip_serializing_if = "no_raw_slots")]
+    pub raw_slots: u64,
+}
+
+fn no_raw_slots(mask: &u64) -> bool {
+    *mask == 0
 }
 
 impl Normalizer {
@@ -165,6 +174,34 @@ impl Normalizer {
             m2: vec![0.0; dim],
             epsilon: DEFAULT_NORMALIZER_EPSILON,
             min_std: DEFAULT_NORMALIZER_MIN_STD,
+            raw_slots: 0,
+        }
+    }
+
+    /// This normalizer with the slots of `mask` passed raw.
+    pub fn with_raw_slots(mut self, mask: u64) -> Self {
+        self.raw_slots = mask;
+        self
+    }
+
+    /// Whether slot `i` passes raw.
+    pub fn is_raw(&self, i: usize) -> bool {
+        i < 64 && self.raw_slots >> i & 1 == 1
+    }
+
+    /// The centre subtracted from slot `i`: its mean, or 0 for a raw slot.
+    pub fn center(&self, i: usize) -> f64 {
+        if self.is_raw(i) {
+            0.0
+        } else {
+            self.mean[i]
+        }
+    }
+
+    /// The centres of every slot, into `out[..dim()]`.
+    pub fn centers(&self, out: &mut [f64]) {
+        for (i, c) in out.iter_mut().take(self.dim()).enumerate() {
+            *c = self.center(i);
         }
     }
 
@@ -223,8 +260,11 @@ impl Normalizer {
         }
     }
 
-    /// The divisor used for slot `i` ([`quadsim_controller::normalizer_std`]).
+    /// The divisor used for slot `i` ([`quadsim_controller::normalizer_std`]; 1 for a raw slot).
     pub fn std(&self, i: usize) -> f64 {
+        if self.is_raw(i) {
+            return 1.0;
+        }
         quadsim_controller::normalizer_std(self.count, self.variance(i), self.epsilon, self.min_std)
     }
 
@@ -238,7 +278,7 @@ impl Normalizer {
     /// Writes `normalize(o)` into `out[..dim()]`.
     pub fn normalize(&self, o: &[f64], out: &mut [f64]) {
         for (i, (x, y)) in o.iter().zip(out.iter_mut()).take(self.dim()).enumerate() {
-            *y = (x - self.mean[i]) / self.std(i);
+            *y = (x - self.center(i)) / self.std(i);
         }
     }
 
@@ -273,6 +313,12 @@ impl Normalizer {
             return Err(PolicyError::Invalid {
                 field: "normalizer.min_std",
                 reason: "must be finite and > 0",
+            });
+        }
+        if space.dim() < 64 && self.raw_slots >> space.dim() != 0 {
+            return Err(PolicyError::Invalid {
+                field: "normalizer.raw_slots",
+                reason: "marks a slot beyond the observation space",
             });
         }
         Ok(())
@@ -338,13 +384,9 @@ impl Policy {
         let n = self.linear.cols();
         let mut std = [1.0; MAX_OBS_DIM];
         self.normalizer.stds(&mut std[..n]);
-        quadsim_controller::linear_actions(
-            self.linear.theta(),
-            &self.normalizer.mean[..n],
-            &std[..n],
-            o,
-            out,
-        );
+        let mut center = [0.0; MAX_OBS_DIM];
+        self.normalizer.centers(&mut center[..n]);
+        quadsim_controller::linear_actions(self.linear.theta(), &center[..n], &std[..n], o, out);
     }
 }
 
@@ -379,6 +421,50 @@ mod tests {
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300)
+    }
+
+    #[test]
+    fn raw_slots_pass_unchanged_and_keep_their_statistics() {
+        let space = ObservationSpace::ImuContacts;
+        let mut n = Normalizer::new(space.dim()).with_raw_slots(0b1111 << 12);
+        for s in samples(50, space.dim(), 3) {
+            n.push(&s);
+        }
+        assert!(n.variance(13) > 0.0, "statistics are still kept");
+        let o: Vec<f64> = (0..space.dim()).map(|i| i as f64 * 0.5).collect();
+        let mut x = vec![0.0; space.dim()];
+        n.normalize(&o, &mut x);
+        for i in 0..space.dim() {
+            if i >= 12 {
+                assert_eq!(x[i], o[i], "slot {i} raw");
+                assert_eq!((n.center(i), n.std(i)), (0.0, 1.0));
+            } else {
+                assert_eq!(x[i], (o[i] - n.mean[i]) / n.std(i), "slot {i} normalized");
+            }
+        }
+        // The policy's arithmetic sees the same: θ = unit rows on slots 3 and 14.
+        let mut theta = vec![0.0; NUM_ACTIONS * space.dim()];
+        theta[3] = 1.0;
+        theta[space.dim() + 14] = 1.0;
+        let p = Policy::new(
+            LinearPolicy::from_theta(space, theta).unwrap(),
+            n.clone(),
+            ActionScaling::default(),
+        )
+        .unwrap();
+        let mut a = [0.0; NUM_ACTIONS];
+        p.raw_actions(&o, &mut a);
+        assert_eq!(a[0], x[3]);
+        assert_eq!(a[1], o[14]);
+        // JSON: written when set, absent (old files unchanged) when not.
+        let json = serde_json::to_string(&n).unwrap();
+        assert!(json.contains("\"raw_slots\":61440"), "{json}");
+        assert_eq!(serde_json::from_str::<Normalizer>(&json).unwrap(), n);
+        let plain = serde_json::to_string(&Normalizer::new(4)).unwrap();
+        assert!(!plain.contains("raw_slots"), "{plain}");
+        // A slot beyond the space is refused.
+        let bad = Normalizer::new(12).with_raw_slots(1 << 12);
+        assert!(bad.validate(ObservationSpace::Imu).is_err());
     }
 
     #[test]

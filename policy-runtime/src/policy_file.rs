@@ -219,7 +219,7 @@ impl PolicyFile {
             std: [1.0; quadsim_controller::MAX_OBS_DIM],
             theta: [0.0; quadsim_controller::policy::MAX_THETA],
         };
-        spec.mean[..n].copy_from_slice(&policy.normalizer.mean);
+        policy.normalizer.centers(&mut spec.mean[..n]);
         policy.normalizer.stds(&mut spec.std[..n]);
         spec.theta[..policy.linear.theta().len()].copy_from_slice(policy.linear.theta());
         Ok(spec)

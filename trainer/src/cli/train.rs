@@ -86,6 +86,9 @@ pub struct TrainArgs {
     /// (tanh, the 0.7 filter on the gait-shape pair, residuals 0.03 m, 21 muted steps).
     #[arg(long, value_enum, default_value = "ours")]
     pub actions: ActionPipeline,
+    /// imu-contacts: pass the contact bits raw (0 / 1) instead of normalized, as ref. [9].
+    #[arg(long)]
+    pub raw_contacts: bool,
     /// Run folder (default: runs/<obs>-seed<seed>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -144,6 +147,7 @@ pub fn run(
                 ..DynamicsRandomization::default()
             },
             action_scaling: args.actions.scaling(),
+            raw_contacts: args.raw_contacts,
             seed: args.seed,
         },
         iterations: args.iterations,
