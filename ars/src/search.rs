@@ -13,6 +13,7 @@
 //! in between changes nothing. The two rollouts of a direction share their episode seed — the
 //! same terrain and dynamics — so that r_k+ − r_k− measures the policy, not the ground.
 
+use policy_runtime::policy::DEFAULT_NORMALIZER_MIN_STD;
 use policy_runtime::{ActionScaling, Normalizer, NUM_ACTIONS};
 use rand::RngExt;
 use rollouts::rollout::EpisodeResult;
@@ -53,6 +54,10 @@ impl FallScoring {
     }
 }
 
+fn default_min_std() -> f64 {
+    DEFAULT_NORMALIZER_MIN_STD
+}
+
 /// ARS hyperparameters (paper §IV defaults).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -90,6 +95,10 @@ pub struct ArsConfig {
     /// (default false: every slot normalized). Only the imu-contacts space has them.
     #[serde(default)]
     pub raw_contacts: bool,
+    /// The normalizer's floor on a slot's standard deviation (default 0.01, the unit of the
+    /// slot; ref. [9] floors the variance at 1e-2, i.e. the std at 0.1).
+    #[serde(default = "default_min_std")]
+    pub normalizer_min_std: f64,
     /// How a rollout that fell is scored (default [`FallScoring::HoldLast`]).
     pub fall_scoring: FallScoring,
     /// Base seed.
@@ -113,6 +122,7 @@ impl Default for ArsConfig {
             dynamics: DynamicsRandomization::default(),
             action_scaling: ActionScaling::default(),
             raw_contacts: false,
+            normalizer_min_std: DEFAULT_NORMALIZER_MIN_STD,
             fall_scoring: FallScoring::HoldLast,
             seed: 0,
         }
@@ -178,6 +188,14 @@ impl ArsConfig {
         if !(m.is_finite() && (0.0..1.0).contains(&m)) {
             return bad("dynamics.mass_scale", m.to_string(), "must be in [0, 1)");
         }
+        let s = self.normalizer_min_std;
+        if !(s.is_finite() && s > 0.0) {
+            return bad(
+                "normalizer_min_std",
+                s.to_string(),
+                "must be finite and > 0",
+            );
+        }
         if !self.action_scaling.is_valid() {
             return bad(
                 "action_scaling",
@@ -190,7 +208,10 @@ impl ArsConfig {
 
     /// The normalizer a training starts from: empty, with the contact slots raw if asked for.
     pub fn initial_normalizer(&self) -> Normalizer {
-        let n = Normalizer::new(self.obs.dim());
+        let n = Normalizer {
+            min_std: self.normalizer_min_std,
+            ..Normalizer::new(self.obs.dim())
+        };
         if self.raw_contacts && self.obs.has_contacts() {
             let first = shared_types::observation::SENSOR_OFFSET;
             let mask = (first..self.obs.dim()).fold(0u64, |m, i| m | 1 << i);
@@ -350,6 +371,21 @@ mod tests {
         );
         assert_eq!(cfg(ObservationSpace::Imu).initial_normalizer().raw_slots, 0);
         assert_eq!(ArsConfig::default().initial_normalizer().raw_slots, 0);
+        let floor = ArsConfig {
+            normalizer_min_std: 0.1,
+            ..ArsConfig::default()
+        };
+        assert_eq!(floor.initial_normalizer().min_std, 0.1);
+        assert_eq!(ArsConfig::default().initial_normalizer().min_std, 0.01);
+        let bad = ArsConfig {
+            normalizer_min_std: 0.0,
+            ..ArsConfig::default()
+        };
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("normalizer_min_std"));
     }
 
     #[test]

@@ -89,6 +89,9 @@ pub struct TrainArgs {
     /// imu-contacts: pass the contact bits raw (0 / 1) instead of normalized, as ref. [9].
     #[arg(long)]
     pub raw_contacts: bool,
+    /// The normalizer's floor on a slot's standard deviation (ref. [9]: 0.1).
+    #[arg(long, default_value_t = 0.01)]
+    pub normalizer_min_std: f64,
     /// Run folder (default: runs/<obs>-seed<seed>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -148,6 +151,7 @@ pub fn run(
             },
             action_scaling: args.actions.scaling(),
             raw_contacts: args.raw_contacts,
+            normalizer_min_std: args.normalizer_min_std,
             seed: args.seed,
         },
         iterations: args.iterations,
