@@ -7,7 +7,9 @@ use serde::Serialize;
 /// Training checkpoints.
 pub const CHECKPOINT: Kind = Kind {
     magic: *b"QSIMCKPT",
-    version: 2,
+    // 3: the plan's action pipeline, friction range and normalizer settings; the normalizer's
+    // raw slots.
+    version: 3,
     name: "checkpoint",
     max_bytes: 256 << 20,
 };

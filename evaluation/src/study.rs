@@ -228,6 +228,8 @@ pub struct TrainingStatus {
     pub finished: bool,
     /// Its curve so far.
     pub curve: Vec<CurveRow>,
+    /// The best iteration so far (the policy `best.json` holds).
+    pub best_iteration: Option<u64>,
 }
 
 /// What a piece did.
@@ -320,14 +322,15 @@ pub fn status(
         .map(|t| {
             let d = training_dir(dir, t);
             let tp = plan.train_plan(t, sim, robot);
-            let (done, finished, curve) = if d.join("checkpoint.bin").exists() {
+            let (done, finished, curve, best) = if d.join("checkpoint.bin").exists() {
                 let state = train::load_state(&d).map_err(|source| StudyError::Train {
                     name: t.name(),
                     source,
                 })?;
-                (state.iterations_done, state.finished(), state.curve)
+                let best = state.best.as_ref().map(|b| b.iteration);
+                (state.iterations_done, state.finished(), state.curve, best)
             } else {
-                (0, false, Vec::new())
+                (0, false, Vec::new(), None)
             };
             Ok(TrainingStatus {
                 training: t,
@@ -335,9 +338,103 @@ pub fn status(
                 iterations: tp.iterations,
                 finished,
                 curve,
+                best_iteration: best,
             })
         })
         .collect()
+}
+
+/// The study's report as data: what [`render`] turns into `report.md`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudyReport {
+    /// Every training's state.
+    pub trainings: Vec<TrainingStatus>,
+    /// The plan's iterations per training.
+    pub iterations: u64,
+}
+
+/// Reads the study's state from its folder.
+pub fn report(
+    dir: &Path,
+    sim: &SimConfig,
+    robot: &RobotDescription,
+) -> Result<StudyReport, StudyError> {
+    let plan = StudyPlan::load(dir)?;
+    Ok(StudyReport {
+        trainings: status(dir, &plan, sim, robot)?,
+        iterations: plan.iterations,
+    })
+}
+
+/// The figures of the report into `dir`: every training's curve, one line per training seed.
+pub fn figures(r: &StudyReport, dir: &Path) -> Result<(), crate::plot::PlotError> {
+    let names: Vec<String> = r.trainings.iter().map(|t| t.training.name()).collect();
+    let runs: Vec<(&str, &[CurveRow])> = names
+        .iter()
+        .zip(&r.trainings)
+        .filter(|(_, t)| !t.curve.is_empty())
+        .map(|(n, t)| (n.as_str(), t.curve.as_slice()))
+        .collect();
+    if runs.is_empty() {
+        return Ok(());
+    }
+    crate::report::training_figures(&runs, dir, "training")
+}
+
+/// `report.md` for the state read: the trainings' progress and learning curves so far.
+pub fn render(r: &StudyReport) -> String {
+    let done = r.trainings.iter().filter(|t| t.finished).count();
+    let mut md = format!(
+        "# The multi-seed study: report\n\nBuilt by `trainer study report` from the committed state \
+         under `docs/study/runs/` alone; the plan is `PLAN.md` (frozen) and `plan.json`.\n\n\
+         **State:** {done} of {} trainings finished ({} iterations each). No evaluation of §1–§3 \
+         has run yet, so no claim of `PLAN.md` §5 is marked here: every verdict waits for all \
+         15 trainings and their evaluations.\n\n## Trainings\n\n",
+        r.trainings.len(),
+        r.iterations
+    );
+    let rows: Vec<Vec<String>> = r
+        .trainings
+        .iter()
+        .map(|t| {
+            let best = t
+                .best_iteration
+                .and_then(|b| t.curve.iter().find(|c| c.iteration == b));
+            let wall: f64 = t.curve.iter().map(|c| c.wall_s).sum();
+            vec![
+                t.training.name(),
+                format!("{}/{}", t.iterations_done, t.iterations),
+                t.curve
+                    .first()
+                    .map_or("-".into(), |c| format!("{:+.3}", c.eval_return_per_step)),
+                best.map_or("-".into(), |c| {
+                    format!(
+                        "{} ({:+.3}, {:.2} m)",
+                        c.iteration, c.eval_return_per_step, c.eval_distance_m
+                    )
+                }),
+                t.curve.last().map_or("-".into(), |c| {
+                    format!("{:+.3}, {:.2} m", c.eval_return_per_step, c.eval_distance_m)
+                }),
+                format!("{:.0} s", wall),
+            ]
+        })
+        .collect();
+    md += &crate::table::markdown_table(
+        &[
+            "training",
+            "iterations",
+            "eval return/step at θ = 0",
+            "best iteration (return, distance)",
+            "last row (return, distance)",
+            "wall",
+        ],
+        &rows,
+    );
+    md += "\nThe evaluation figures of a row are the training's own 4 fixed evaluation episodes \
+           (training-terrain seeds), not the study's evaluation seeds.\n\n\
+           ![return](training.png)\n![distance](training-distance.png)\n";
+    md
 }
 
 #[cfg(test)]

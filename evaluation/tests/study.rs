@@ -22,6 +22,8 @@ fn plan() -> StudyPlan {
             eval_episodes: 1,
             terrain: Terrain::Rough { max_height_m: 0.08 },
             action_scaling: policy_runtime::ActionScaling::ref9(),
+            raw_contacts: true,
+            normalizer_min_std: 0.1,
             dynamics: DynamicsRandomization {
                 friction_range: [0.8, 1.5],
                 ..DynamicsRandomization::default()
@@ -87,6 +89,15 @@ fn a_study_in_pieces_ends_with_the_bits_of_one_run() {
         assert_eq!(r.iterations_run, 1);
     }
     assert_eq!(pieces, 6);
+    let r = study::report(
+        parts.path(),
+        &SimConfig::default(),
+        &RobotDescription::bundled(),
+    )
+    .unwrap();
+    let md = study::render(&r);
+    assert!(md.contains("2 of 2 trainings finished"), "{md}");
+    assert!(md.contains("| imu-contacts-11 | 2/2 "), "{md}");
     let again = piece(parts.path(), None);
     assert_eq!(
         again.iterations_run, 0,
@@ -127,5 +138,12 @@ fn a_study_in_pieces_ends_with_the_bits_of_one_run() {
         )
         .unwrap();
         assert_eq!(best.action_scaling, policy_runtime::ActionScaling::ref9());
+        let raw = if t.space == ObservationSpace::ImuContacts {
+            0b1111 << 12
+        } else {
+            0
+        };
+        assert_eq!(best.normalizer.raw_slots, raw, "{}", t.name());
+        assert_eq!(best.normalizer.min_std, 0.1);
     }
 }

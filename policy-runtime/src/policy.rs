@@ -143,7 +143,7 @@ pub const DEFAULT_NORMALIZER_MIN_STD: f64 = 1e-2;
 /// reordering, so the state depends only on the sequence of calls. Callers that gather statistics
 /// from several workers merge them in a fixed order (the trainer: direction order, never arrival
 /// order); the same sequence of calls gives the same bits.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Normalizer {
     /// Number of observations seen.
@@ -157,12 +157,30 @@ pub struct Normalizer {
     /// Floor of the standard deviation.
     pub min_std: f64,
     /// Slots passed raw: bit i set = slot i is not normalized (default none).
-    #[serde(default, skip_serializing_if = "no_raw_slots")]
+    #[serde(default)]
     pub raw_slots: u64,
 }
 
-fn no_raw_slots(mask: &u64) -> bool {
-    *mask == 0
+/// Written by hand for one field: `raw_slots` is left out of human-readable formats when 0, so
+/// that policy files without raw slots keep the text (and hash) they always had, and always
+/// written in binary ones (checkpoints), which read fields by position.
+impl Serialize for Normalizer {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let raw = self.raw_slots != 0 || !s.is_human_readable();
+        let mut st = s.serialize_struct("Normalizer", 5 + usize::from(raw))?;
+        st.serialize_field("count", &self.count)?;
+        st.serialize_field("mean", &self.mean)?;
+        st.serialize_field("m2", &self.m2)?;
+        st.serialize_field("epsilon", &self.epsilon)?;
+        st.serialize_field("min_std", &self.min_std)?;
+        if raw {
+            st.serialize_field("raw_slots", &self.raw_slots)?;
+        } else {
+            st.skip_field("raw_slots")?;
+        }
+        st.end()
+    }
 }
 
 impl Normalizer {

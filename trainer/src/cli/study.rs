@@ -25,6 +25,8 @@ pub enum StudyAction {
     Run(RunArgs),
     /// Print where every training stands.
     Status(DirArg),
+    /// Rebuild DIR/report.md and its figures from the committed state alone.
+    Report(DirArg),
 }
 
 /// The study folder.
@@ -66,6 +68,14 @@ pub fn run(
         StudyAction::Status(d) => {
             let plan = StudyPlan::load(&d.dir)?;
             print_status(&study::status(&d.dir, &plan, &cfg, &desc)?);
+            Ok(())
+        }
+        StudyAction::Report(d) => {
+            let r = study::report(&d.dir, &cfg, &desc)?;
+            study::figures(&r, &d.dir)?;
+            let path = d.dir.join("report.md");
+            rollouts::container::write_atomic(&path, study::render(&r).as_bytes())?;
+            println!("wrote {}", path.display());
             Ok(())
         }
         StudyAction::Run(r) => {
