@@ -1,10 +1,11 @@
 #!/bin/sh
-# The pilot trainings of PLAN.md §1.1 (one per space, seeds 3001-3003, never study seeds):
-# the study's training settings on ref9:0.08. Resumable: rerun to continue.
+# The pilot training of PLAN.md §1.1: imu, seed 3001 (never a study seed), the study's
+# training settings of its day on ref9:0.08. It first looped over imu-force:3002 and
+# imu-contacts:3003 too; they were stopped before they began (PLAN.md §1.1). Resumable.
 set -e
 cd "$(dirname "$0")/../../../.."
 ITER=${ITER:-100}
-for pair in imu:3001 imu-force:3002 imu-contacts:3003; do
+for pair in imu:3001; do
   obs=${pair%%:*}; seed=${pair##*:}
   out=docs/study/pilot/train/$obs-$seed
   resume=""; [ -f "$out/checkpoint.bin" ] && resume="--resume"
