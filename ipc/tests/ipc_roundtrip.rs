@@ -7,8 +7,8 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use common::{
-    assert_clean, child_role, instance, leftovers, run_policy_lockstep, run_sim_lockstep,
-    shm_files, ChildProc, T,
+    assert_clean, assert_within, child_role, instance, leftovers, run_policy_lockstep,
+    run_sim_lockstep, shm_files, ChildProc, T,
 };
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
 use quadsim_ipc::{
@@ -48,20 +48,31 @@ fn child_process_entry() {
     }
 }
 
+/// 1000 lockstep steps between a sim side (this thread, waiting in `sim_mode`) and a policy
+/// side (a thread of its own, in `policy_mode`); the sim side is returned, still open.
+fn lockstep_in_threads(
+    name: &str,
+    sim_mode: WaitMode,
+    policy_mode: WaitMode,
+) -> (SimSide, common::SimReport) {
+    let mut sim = SimSide::create(name).expect("sim side");
+    let policy = thread::spawn({
+        let name = name.to_string();
+        move || {
+            let mut policy = PolicySide::create(&name).expect("policy side");
+            run_policy_lockstep(&mut policy, 1000, policy_mode);
+        }
+    });
+    let report = run_sim_lockstep(&mut sim, 1000, sim_mode);
+    policy.join().expect("policy thread");
+    (sim, report)
+}
+
 #[test]
 fn lockstep_1000_steps_two_threads() {
     let name = instance("lockstep-threads");
     assert_clean(&name);
-    let mut sim = SimSide::create(&name).expect("sim side");
-    let policy = thread::spawn({
-        let name = name.clone();
-        move || {
-            let mut policy = PolicySide::create(&name).expect("policy side");
-            run_policy_lockstep(&mut policy, 1000, WaitMode::Event);
-        }
-    });
-    let report = run_sim_lockstep(&mut sim, 1000, WaitMode::Event);
-    policy.join().expect("policy thread");
+    let (sim, report) = lockstep_in_threads(&name, WaitMode::Event, WaitMode::Event);
     assert_eq!(report.actions, 1000);
     assert_eq!(
         report.scenarios,
@@ -80,16 +91,8 @@ fn lockstep_1000_steps_two_threads() {
 #[test]
 fn lockstep_1000_steps_spin_and_hybrid() {
     let name = instance("lockstep-spin");
-    let mut sim = SimSide::create(&name).expect("sim side");
-    let policy = thread::spawn({
-        let name = name.clone();
-        move || {
-            let mut policy = PolicySide::create(&name).expect("policy side");
-            run_policy_lockstep(&mut policy, 1000, WaitMode::Spin);
-        }
-    });
-    let report = run_sim_lockstep(&mut sim, 1000, WaitMode::Hybrid(Duration::from_micros(50)));
-    policy.join().expect("policy thread");
+    let hybrid = WaitMode::Hybrid(Duration::from_micros(50));
+    let (sim, report) = lockstep_in_threads(&name, hybrid, WaitMode::Spin);
     assert_eq!(report.actions, 1000);
     drop(sim);
     assert_clean(&name);
@@ -99,8 +102,7 @@ fn lockstep_1000_steps_spin_and_hybrid() {
 fn lockstep_1000_steps_two_processes() {
     let name = instance("lockstep-procs");
     let mut sim = SimSide::create(&name).expect("sim side");
-    let mut child = ChildProc::spawn("policy-lockstep", &name);
-    child.wait_ready();
+    let mut child = ChildProc::ready("policy-lockstep", &name);
     let report = run_sim_lockstep(&mut sim, 1000, WaitMode::Event);
     child.wait_success();
     assert_eq!(report.actions, 1000);
@@ -108,13 +110,29 @@ fn lockstep_1000_steps_two_processes() {
     assert_clean(&name);
 }
 
-#[test]
-fn layout_version_mismatch_refused() {
-    let name = instance("layout");
+/// Asserts that `err` is the peer behind `port` gone.
+fn assert_peer_gone(err: &WaitError, port: &str) {
+    assert!(
+        matches!(err, WaitError::PeerGone { port: p, .. } if *p == port),
+        "{err:?}"
+    );
+}
+
+/// Runs `f` with a sim side and a policy side, both in this process, of a fresh instance
+/// `tag`; then checks that closing them left no file behind.
+fn with_both_sides(tag: &str, f: impl FnOnce(&str, &mut SimSide, &mut PolicySide)) {
+    let name = instance(tag);
     {
         let mut sim = SimSide::create(&name).expect("sim side");
         let mut policy = PolicySide::create(&name).expect("policy side");
+        f(&name, &mut sim, &mut policy);
+    }
+    assert_clean(&name);
+}
 
+#[test]
+fn layout_version_mismatch_refused() {
+    with_both_sides("layout", |name, sim, policy| {
         policy
             .publish_action(|a| {
                 a.layout_version = LAYOUT_VERSION + 1;
@@ -160,16 +178,12 @@ fn layout_version_mismatch_refused() {
             "{msg}"
         );
         assert_eq!(policy.counters().refused_samples, 1);
-    }
-    assert_clean(&name);
+    });
 }
 
 #[test]
 fn nan_target_refused() {
-    let name = instance("nan");
-    {
-        let mut sim = SimSide::create(&name).expect("sim side");
-        let mut policy = PolicySide::create(&name).expect("policy side");
+    with_both_sides("nan", |_, sim, policy| {
         for (joint, value) in [(4, f64::NAN), (11, f64::INFINITY), (0, f64::NEG_INFINITY)] {
             policy
                 .publish_action(|a| {
@@ -190,17 +204,12 @@ fn nan_target_refused() {
             }
         }
         assert_eq!(sim.counters().refused_samples, 3);
-    }
-    assert_clean(&name);
+    });
 }
 
 #[test]
 fn out_of_order_step_refused() {
-    let name = instance("order");
-    {
-        let mut sim = SimSide::create(&name).expect("sim side");
-        let mut policy = PolicySide::create(&name).expect("policy side");
-
+    with_both_sides("order", |_, sim, policy| {
         // An action for the wrong step of the current episode is refused.
         policy
             .publish_action(|a| {
@@ -280,8 +289,7 @@ fn out_of_order_step_refused() {
                 ..
             })
         ));
-    }
-    assert_clean(&name);
+    });
 }
 
 /// What the control server thread saw.
@@ -498,8 +506,7 @@ fn dead_nodes(name: &str) -> usize {
 fn stale_segments_after_sigkill_are_cleaned() {
     let name = instance("stale");
     assert_clean(&name);
-    let mut child = ChildProc::spawn("sim-hold", &name);
-    child.wait_ready();
+    let mut child = ChildProc::ready("sim-hold", &name);
     let before = shm_files(&name);
     assert!(!before.is_empty(), "the child's shared memory exists");
     child.kill9();
@@ -530,8 +537,7 @@ fn stale_segments_after_sigkill_are_cleaned() {
 #[test]
 fn remove_stale_resources_by_hand() {
     let name = instance("stale-hand");
-    let mut child = ChildProc::spawn("policy-hold", &name);
-    child.wait_ready();
+    let mut child = ChildProc::ready("policy-hold", &name);
     child.kill9();
     assert!(!leftovers(&name).is_empty());
     let (cleaned, failed) = quadsim_ipc::remove_stale_resources(&name).expect("cleanup node");
@@ -567,22 +573,9 @@ fn client_times_out_without_server() {
         let err = policy
             .wait_observation(Duration::from_secs(30), WaitMode::Event)
             .expect_err("no sim");
-        assert!(
-            matches!(
-                err,
-                WaitError::PeerGone {
-                    port: "publisher",
-                    ..
-                }
-            ),
-            "{err:?}"
-        );
+        assert_peer_gone(&err, "publisher");
         // Far below the 30 s timeout (the liveness interval plus load margin).
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "{:?}",
-            start.elapsed()
-        );
+        assert_within(start, Duration::from_secs(10));
     }
     {
         // With a sim that publishes nothing, the wait times out.
@@ -600,29 +593,27 @@ fn client_times_out_without_server() {
     assert_clean(&name);
 }
 
+/// A policy side of `name` attached to a `sim-hold` child that is killed 100 ms from now;
+/// join the handle once the death was seen.
+fn policy_of_a_dying_server(name: &str) -> (PolicySide, thread::JoinHandle<()>) {
+    let child = ChildProc::ready("sim-hold", name);
+    let policy = PolicySide::create(name).expect("policy side");
+    policy.wait_for_server(T).expect("server up");
+    (policy, child.kill_after(Duration::from_millis(100)))
+}
+
 #[test]
 fn policy_detects_killed_server() {
     let name = instance("dead-server");
-    let mut child = ChildProc::spawn("sim-hold", &name);
-    child.wait_ready();
     {
-        let mut policy = PolicySide::create(&name).expect("policy side");
-        policy.wait_for_server(T).expect("server up");
-        let killer = thread::spawn(move || {
-            thread::sleep(Duration::from_millis(100));
-            child.kill9();
-        });
+        let (mut policy, killer) = policy_of_a_dying_server(&name);
         let start = Instant::now();
         let err = policy
             .wait_observation(Duration::from_secs(30), WaitMode::Event)
             .expect_err("server died");
         killer.join().expect("killer");
         assert!(matches!(err, WaitError::PeerGone { .. }), "{err:?}");
-        assert!(
-            start.elapsed() < Duration::from_secs(5),
-            "{:?}",
-            start.elapsed()
-        );
+        assert_within(start, Duration::from_secs(5));
         assert!(!policy.server_present());
         let err = policy
             .request(&ControlRequest::stats(), Duration::from_millis(100))
@@ -635,15 +626,8 @@ fn policy_detects_killed_server() {
 #[test]
 fn request_to_killed_server_fails_fast() {
     let name = instance("dead-server-req");
-    let mut child = ChildProc::spawn("sim-hold", &name);
-    child.wait_ready();
     {
-        let mut policy = PolicySide::create(&name).expect("policy side");
-        policy.wait_for_server(T).expect("server up");
-        let killer = thread::spawn(move || {
-            thread::sleep(Duration::from_millis(100));
-            child.kill9();
-        });
+        let (mut policy, killer) = policy_of_a_dying_server(&name);
         // The child never serves requests; it dies while this one is pending.
         let start = Instant::now();
         let err = policy
@@ -659,11 +643,7 @@ fn request_to_killed_server_fails_fast() {
         );
         // PeerGone, not Timeout, already shows the death was seen before the 30 s timeout; the
         // bound (a few liveness intervals when quiet) leaves margin for a loaded 2-core machine.
-        assert!(
-            start.elapsed() < Duration::from_secs(15),
-            "{:?}",
-            start.elapsed()
-        );
+        assert_within(start, Duration::from_secs(15));
     }
     assert_clean(&name);
 }
@@ -673,34 +653,17 @@ fn sim_detects_killed_policy() {
     let name = instance("dead-policy");
     {
         let mut sim = SimSide::create(&name).expect("sim side");
-        let mut child = ChildProc::spawn("policy-hold", &name);
-        child.wait_ready();
+        let child = ChildProc::ready("policy-hold", &name);
         sim.wait_policy(T).expect("policy attached");
-        let killer = thread::spawn(move || {
-            thread::sleep(Duration::from_millis(100));
-            child.kill9();
-        });
+        let killer = child.kill_after(Duration::from_millis(100));
         let start = Instant::now();
         let err = sim
             .wait_action(1, 0, Duration::from_secs(30), WaitMode::Event)
             .expect_err("policy died");
         killer.join().expect("killer");
-        assert!(
-            matches!(
-                err,
-                WaitError::PeerGone {
-                    port: "publisher",
-                    ..
-                }
-            ),
-            "{err:?}"
-        );
+        assert_peer_gone(&err, "publisher");
         // As above: PeerGone before the 30 s timeout, with margin for load.
-        assert!(
-            start.elapsed() < Duration::from_secs(15),
-            "{:?}",
-            start.elapsed()
-        );
+        assert_within(start, Duration::from_secs(15));
         assert!(!sim.policy_connected());
     }
     assert_clean(&name);

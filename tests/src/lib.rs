@@ -216,6 +216,101 @@ impl Proc {
     }
 }
 
+/// Polls `f` every 20 ms until it returns a value; panics naming `what` after `t`.
+pub fn wait_for<T>(what: &str, t: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(
+            start.elapsed() < t,
+            "timed out after {t:?} waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Polls `f` every 20 ms until it holds; panics naming `what` after `t`.
+pub fn wait_until(what: &str, t: Duration, mut f: impl FnMut() -> bool) {
+    wait_for(what, t, || f().then_some(()))
+}
+
+/// Waits (up to 60 s) until `instance` is served: its sim-server's node is alive. Returns the
+/// server's pid.
+pub fn wait_served(instance: &str) -> u32 {
+    let name = quadsim_ipc::InstanceName::new(instance).expect("instance name");
+    wait_for(
+        &format!("{instance} to be served"),
+        Duration::from_secs(60),
+        || quadsim_ipc::serving_pid(&name),
+    )
+}
+
+/// The entry for `instance` in the output of `sim-server instances --json` (panics, with the
+/// output, when it is not listed).
+pub fn listed_instance(list: &Output, instance: &str) -> serde_json::Value {
+    let v: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap_or_else(|e| {
+        panic!(
+            "instances --json is not JSON ({e}): {}",
+            String::from_utf8_lossy(&list.stdout)
+        )
+    });
+    v.as_array()
+        .expect("instances --json is an array")
+        .iter()
+        .find(|i| i["name"] == instance)
+        .unwrap_or_else(|| panic!("{instance} not listed: {v}"))
+        .clone()
+}
+
+/// An instance name of a test, whose leftovers are removed on drop: the shared memory of dead
+/// nodes, and every file of a dead instance of that name. Declare it before the processes
+/// that serve it, so that it drops after them.
+pub struct InstanceGuard {
+    name: String,
+    nodes: bool,
+}
+
+impl InstanceGuard {
+    /// Guards `name`.
+    pub fn new(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            nodes: true,
+        }
+    }
+
+    /// Guards `name`'s files only, without creating a node to clean dead nodes' resources
+    /// (for instances whose files a node of this user must not touch).
+    pub fn files_only(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            nodes: false,
+        }
+    }
+}
+
+impl std::ops::Deref for InstanceGuard {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.name
+    }
+}
+
+impl Drop for InstanceGuard {
+    fn drop(&mut self) {
+        if self.nodes {
+            let _ = quadsim_ipc::remove_stale_resources(&self.name);
+        }
+        for i in quadsim_ipc::instances::list().unwrap_or_default() {
+            if i.name == self.name && !i.alive() {
+                quadsim_ipc::instances::clean(&i);
+            }
+        }
+    }
+}
+
 /// The colour of a figure's first series (`evaluation::plot`'s palette), RGB.
 pub const FIRST_SERIES_RGB: [u8; 3] = [31, 119, 180];
 

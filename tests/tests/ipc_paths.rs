@@ -2,28 +2,13 @@
 //! deployment (a dead policy, a killed server, bad samples) are handled, over real processes.
 
 use quadsim_ipc::{ControlClient, PolicySide, WaitError, WaitMode};
-use quadsim_tests::{run_json, Proc};
+use quadsim_tests::{run_json, wait_until, InstanceGuard, Proc};
 use shared_types::scenario::Scenario;
 use shared_types::wire::{ControlRequest, ControlResponse, Done};
 use std::time::{Duration, Instant};
 
-/// An instance name whose leftovers (dead nodes' shared memory) are removed on drop. Declare
-/// it before the processes so that it drops after them.
-struct Instance(String);
-impl Drop for Instance {
-    fn drop(&mut self) {
-        let _ = quadsim_ipc::remove_stale_resources(&self.0);
-    }
-}
-impl std::ops::Deref for Instance {
-    type Target = str;
-    fn deref(&self) -> &str {
-        &self.0
-    }
-}
-
-fn instance(tag: &str) -> Instance {
-    Instance(format!("e2e-{tag}-{}", std::process::id()))
+fn instance(tag: &str) -> InstanceGuard {
+    InstanceGuard::new(&format!("e2e-{tag}-{}", std::process::id()))
 }
 
 fn hash_via(via: &str, terrain: &str, seed: &str) -> String {
@@ -97,12 +82,19 @@ fn stats(client: &mut ControlClient) -> ControlResponse {
         .expect("stats")
 }
 
-fn wait_until(what: &str, t: Duration, mut f: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !f() {
-        assert!(start.elapsed() < t, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+/// A control client of `name`'s sim-server, once it serves, that has started an episode on
+/// flat ground (`seed`, `horizon_steps`; 0: until a fall).
+fn client_with_episode(name: &str, seed: u64, horizon_steps: u64) -> ControlClient {
+    let mut client = ControlClient::create(name).unwrap();
+    client.wait_for_server(Duration::from_secs(20)).unwrap();
+    let r = client
+        .request(
+            &ControlRequest::reset(seed, &Scenario::flat(), horizon_steps),
+            Duration::from_secs(20),
+        )
+        .unwrap();
+    assert!(r.is_ok(), "reset refused: {r:?}");
+    client
 }
 
 #[test]
@@ -113,15 +105,7 @@ fn lockstep_server_survives_a_dead_policy_and_serves_the_next_one() {
         &["serve", "--instance", &*name, "--peer-timeout-s", "1"],
     );
     let mut policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
-    let mut client = ControlClient::create(&name).unwrap();
-    client.wait_for_server(Duration::from_secs(20)).unwrap();
-    let r = client
-        .request(
-            &ControlRequest::reset(1, &Scenario::flat(), 0),
-            Duration::from_secs(20),
-        )
-        .unwrap();
-    assert!(r.is_ok());
+    let mut client = client_with_episode(&name, 1, 0);
     wait_until("steps", Duration::from_secs(20), || {
         stats(&mut client).stats.steps > 50
     });
@@ -162,14 +146,7 @@ fn realtime_episode(name: &str, rate_hz: Option<&str>, steps: u64) -> (Proc, Pro
     }
     let server = Proc::spawn_quiet("sim-server", &args);
     let policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", name]);
-    let mut client = ControlClient::create(name).unwrap();
-    client.wait_for_server(Duration::from_secs(20)).unwrap();
-    client
-        .request(
-            &ControlRequest::reset(1, &Scenario::flat(), 0),
-            Duration::from_secs(20),
-        )
-        .unwrap();
+    let mut client = client_with_episode(name, 1, 0);
     wait_until("steps", Duration::from_secs(10), || {
         stats(&mut client).stats.steps > steps
     });
@@ -220,16 +197,8 @@ fn a_killed_server_leaves_nothing_that_stops_the_next_one() {
     assert!(start.elapsed() < Duration::from_secs(5));
     drop(client);
     let _second = Proc::spawn_quiet("sim-server", &["serve", "--instance", &*name]);
-    let mut client = ControlClient::create(&name).unwrap();
-    client.wait_for_server(Duration::from_secs(20)).unwrap();
     let _policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
-    let r = client
-        .request(
-            &ControlRequest::reset(1, &Scenario::flat(), 20),
-            Duration::from_secs(20),
-        )
-        .unwrap();
-    assert!(r.is_ok());
+    let mut client = client_with_episode(&name, 1, 20);
     wait_until("episode on the new server", Duration::from_secs(20), || {
         stats(&mut client).stats.done == Done::Horizon.code()
     });
@@ -241,14 +210,7 @@ fn policy_runtime_exits_when_its_server_is_killed() {
     let name = instance("orphan");
     let mut server = Proc::spawn_quiet("sim-server", &["serve", "--instance", &*name]);
     let mut policy = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &*name]);
-    let mut client = ControlClient::create(&name).unwrap();
-    client.wait_for_server(Duration::from_secs(20)).unwrap();
-    client
-        .request(
-            &ControlRequest::reset(1, &Scenario::flat(), 0),
-            Duration::from_secs(20),
-        )
-        .unwrap();
+    let mut client = client_with_episode(&name, 1, 0);
     wait_until("steps", Duration::from_secs(10), || {
         stats(&mut client).stats.steps > 20
     });
@@ -262,20 +224,12 @@ fn policy_runtime_exits_when_its_server_is_killed() {
 #[test]
 fn bad_actions_are_refused_and_counted_by_a_real_server() {
     let name = instance("badaction");
-    let _server = Proc::spawn_quiet("sim-server", &["serve", "--instance", &*name]);
-    let mut side = PolicySide::create(&name).unwrap();
-    side.wait_for_server(Duration::from_secs(20)).unwrap();
-    let r = side
-        .request(
-            &ControlRequest::reset(1, &Scenario::flat(), 10),
-            Duration::from_secs(20),
-        )
-        .unwrap();
-    let episode = r.episode;
+    let (_server, mut side) = server_and_side(&name, &[], 1, 10);
     let obs = side
         .wait_observation(Duration::from_secs(10), WaitMode::Event)
         .unwrap();
     assert_eq!(obs.step, 0);
+    let episode = obs.episode;
     let good = obs.sensor.q_joint;
     // NaN target, a step from the future, another layout version: each refused.
     side.publish_action(|a| {

@@ -5,7 +5,9 @@
 //! and allows an order of magnitude more. The assertions that matter are on exit codes, files
 //! and counters.
 
-use quadsim_tests::{bin, run, run_failing, Proc, TempDir};
+use quadsim_tests::{
+    bin, listed_instance, run, run_failing, wait_served, wait_until, InstanceGuard, Proc, TempDir,
+};
 use std::io::{BufRead, BufReader, Read};
 use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
@@ -21,39 +23,10 @@ fn files_of(instance: &str) -> Vec<PathBuf> {
     quadsim_ipc::instances::files_of(instance).expect("list instances")
 }
 
-/// Waits until `instance` is served (its sim-server's node is alive).
-fn wait_served(instance: &str) -> u32 {
-    let i = quadsim_ipc::InstanceName::new(instance).unwrap();
-    let start = Instant::now();
-    loop {
-        if let Some(pid) = quadsim_ipc::serving_pid(&i) {
-            return pid;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "{instance} not served"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-/// Removes what a failed test may leave.
-struct Cleanup(String);
-impl Drop for Cleanup {
-    fn drop(&mut self) {
-        let _ = quadsim_ipc::remove_stale_resources(&self.0);
-        for i in quadsim_ipc::instances::list().unwrap_or_default() {
-            if i.name == self.0 && !i.alive() {
-                quadsim_ipc::instances::clean(&i);
-            }
-        }
-    }
-}
-
 #[test]
 fn sigterm_stops_a_lone_server_with_exit_0_and_no_files_left() {
     let inst = name("lone");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::new(&inst);
     let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     wait_served(&inst);
     assert!(!files_of(&inst).is_empty());
@@ -70,7 +43,7 @@ fn sigterm_stops_a_lone_server_with_exit_0_and_no_files_left() {
 #[test]
 fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
     let inst = name("pair");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::new(&inst);
     let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     wait_served(&inst);
     let mut r = Proc::spawn("policy-runtime", &["run", "--instance", &inst]);
@@ -107,13 +80,12 @@ fn sigterm_to_a_server_with_a_runtime_attached_ends_both() {
 #[test]
 fn a_runtime_waiting_for_its_server_stops_on_sigint() {
     let inst = name("nobody");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::new(&inst);
     let mut r = Proc::spawn("policy-runtime", &["run", "--instance", &inst]);
     // Wait for its node (it creates the services while waiting).
-    let start = Instant::now();
-    while files_of(&inst).is_empty() && start.elapsed() < Duration::from_secs(30) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until("its node", Duration::from_secs(30), || {
+        !files_of(&inst).is_empty()
+    });
     r.signal(libc::SIGINT);
     // The connect timeout is 30 s: exiting well before it shows SIGINT was honoured.
     let (code, took) = r.exit_within(Duration::from_secs(20)).expect("exits");
@@ -126,7 +98,7 @@ fn a_runtime_waiting_for_its_server_stops_on_sigint() {
 #[test]
 fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
     let inst = name("stop");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::new(&inst);
     let mut s = Proc::spawn(
         "sim-server",
         &[
@@ -145,20 +117,15 @@ fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
     let mut r = Proc::spawn("policy-runtime", &["run", "--instance", &inst, "--json"]);
     // Let the episode run a while (stats through a control client of our own).
     let mut client = quadsim_ipc::ControlClient::create(&inst).unwrap();
-    let start = Instant::now();
-    loop {
+    wait_until("50 steps", Duration::from_secs(60), || {
         let st = client
             .request(
                 &shared_types::wire::ControlRequest::stats(),
                 Duration::from_secs(10),
             )
             .unwrap();
-        if st.stats.steps >= 50 {
-            break;
-        }
-        assert!(start.elapsed() < Duration::from_secs(60), "no progress");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+        st.stats.steps >= 50
+    });
     drop(client);
     r.signal(libc::SIGSTOP);
     std::thread::sleep(Duration::from_secs(1));
@@ -193,7 +160,7 @@ fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
 #[test]
 fn a_second_server_is_told_who_serves_and_files_are_private() {
     let inst = name("twice");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::new(&inst);
     let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     let pid = wait_served(&inst);
     assert_eq!(pid, s.0.id());
@@ -218,18 +185,10 @@ fn a_second_server_is_told_who_serves_and_files_are_private() {
 #[test]
 fn instances_lists_a_killed_server_as_dead_and_cleans_it() {
     let inst = name("dead");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::new(&inst);
     let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
     let pid = wait_served(&inst);
-    let list = run("sim-server", &["instances", "--json"]);
-    let v: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
-    let me = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|i| i["name"] == inst.as_str())
-        .expect("listed")
-        .clone();
+    let me = listed_instance(&run("sim-server", &["instances", "--json"]), &inst);
     assert_eq!(me["server_pid"], pid);
     assert_eq!(me["alive"], true);
     assert!(me["bytes"].as_u64().unwrap() > 0);
@@ -238,15 +197,7 @@ fn instances_lists_a_killed_server_as_dead_and_cleans_it() {
     assert!(!files_of(&inst).is_empty());
     s.0.kill().unwrap();
     s.0.wait().unwrap();
-    let list = run("sim-server", &["instances", "--json"]);
-    let v: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
-    let me = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|i| i["name"] == inst.as_str())
-        .expect("still listed")
-        .clone();
+    let me = listed_instance(&run("sim-server", &["instances", "--json"]), &inst);
     assert_eq!(me["alive"], false, "{me}");
     assert!(me["files"].as_u64().unwrap() > 0);
     let out = run("sim-server", &["instances", "--clean"]);
@@ -282,11 +233,9 @@ fn a_run_folder_has_one_writer_and_sigterm_leaves_it_resumable() {
         out_s,
     ];
     let mut first = Proc::spawn("trainer", &args);
-    let start = Instant::now();
-    while !out.join("checkpoint.bin").exists() {
-        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until("a checkpoint", Duration::from_secs(120), || {
+        out.join("checkpoint.bin").exists()
+    });
     let err = run_failing("trainer", &[&args[..], &["--seed", "5"]].concat());
     assert!(
         err.contains(&format!("in use by another trainer (pid {})", first.0.id())),
@@ -424,14 +373,9 @@ fn proc_state(pid: u32) -> Option<char> {
 fn two_signals_at_once(p: &Proc) {
     let pid = p.0.id();
     p.signal(libc::SIGSTOP);
-    let start = Instant::now();
-    while proc_state(pid) != Some('T') {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "{pid} never stopped"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    wait_until(&format!("{pid} to stop"), Duration::from_secs(30), || {
+        proc_state(pid) == Some('T')
+    });
     p.signal(libc::SIGINT);
     p.signal(libc::SIGTERM);
     p.signal(libc::SIGCONT);
@@ -445,7 +389,7 @@ fn two_signals_at_once(p: &Proc) {
 fn a_second_signal_exits_at_once_with_128_plus_its_number() {
     // The sim-server, serving.
     let inst = name("second");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::new(&inst);
     let mut s = Proc::spawn_quiet("sim-server", &["serve", "--instance", &inst]);
     wait_served(&inst);
     two_signals_at_once(&s);
@@ -459,16 +403,11 @@ fn a_second_signal_exits_at_once_with_128_plus_its_number() {
 
     // The policy-runtime, waiting for a server.
     let inst = name("second-rt");
-    let _c2 = Cleanup(inst.clone());
+    let _c2 = InstanceGuard::new(&inst);
     let mut r = Proc::spawn_quiet("policy-runtime", &["run", "--instance", &inst]);
-    let start = Instant::now();
-    while files_of(&inst).is_empty() {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "the runtime never opened"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until("the runtime to open", Duration::from_secs(30), || {
+        !files_of(&inst).is_empty()
+    });
     two_signals_at_once(&r);
     let (code, _) = r.exit_within(Duration::from_secs(10)).expect("exits");
     assert!(second.contains(&code), "policy-runtime: {code:?}");
@@ -495,11 +434,9 @@ fn a_second_signal_exits_at_once_with_128_plus_its_number() {
             out.to_str().unwrap(),
         ],
     );
-    let start = Instant::now();
-    while !out.join("config.json").exists() {
-        assert!(start.elapsed() < Duration::from_secs(60), "no run folder");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until("a run folder", Duration::from_secs(60), || {
+        out.join("config.json").exists()
+    });
     two_signals_at_once(&t);
     let (code, took) = t.exit_within(Duration::from_secs(20)).expect("exits");
     assert!(second.contains(&code), "trainer: {code:?}");

@@ -93,60 +93,42 @@ fn fifos_are_refused_up_front_as_not_regular_files() {
 
 #[test]
 fn huge_numbers_are_range_errors_that_give_the_range() {
-    let cases: [(&str, Vec<&str>, &str); 7] = [
+    // (binary, its command line, what the error must say)
+    let cases = [
         (
             "policy-runtime",
-            vec!["run", "--instance", "x", "--connect-timeout-s", "1e300"],
+            "run --instance x --connect-timeout-s 1e300",
             "--connect-timeout-s 1e300: out of range; must be > 0 and at most 86400 s",
         ),
         (
             "sim-server",
-            vec!["serve", "--instance", "x", "--peer-timeout-s", "1e300"],
+            "serve --instance x --peer-timeout-s 1e300",
             "--peer-timeout-s 1e300: out of range",
         ),
         (
             "sim-server",
-            vec![
-                "serve",
-                "--instance",
-                "x",
-                "--episodes",
-                "1",
-                "--attach-timeout-s",
-                "1e300",
-            ],
+            "serve --instance x --episodes 1 --attach-timeout-s 1e300",
             "--attach-timeout-s 1e300: out of range",
         ),
         (
             "sim-server",
-            vec![
-                "serve",
-                "--instance",
-                "x",
-                "--episodes",
-                "1",
-                "--steps",
-                "0",
-            ],
+            "serve --instance x --episodes 1 --steps 0",
             "--steps 0: out of range; must be from 1 to 10000000 steps",
         ),
         (
             "trainer",
-            vec!["rollout", "--steps", "18446744073709551615"],
+            "rollout --steps 18446744073709551615",
             "--steps 18446744073709551615: out of range",
         ),
-        (
-            "trainer",
-            vec!["rollout", "--steps", "0"],
-            "--steps 0: out of range",
-        ),
+        ("trainer", "rollout --steps 0", "--steps 0: out of range"),
         (
             "sim-server",
-            vec!["stand", "--seconds", "1e300"],
+            "stand --seconds 1e300",
             "--seconds 1e300: out of range; must be > 0 and at most 86400 s",
         ),
     ];
-    for (bin, args, want) in cases {
+    for (bin, line, want) in cases {
+        let args: Vec<&str> = line.split_whitespace().collect();
         let out = run(bin, &args);
         let err = String::from_utf8_lossy(&out.stderr);
         // 1: a bad value (2 is clap's, for a command line that does not parse); never 101.

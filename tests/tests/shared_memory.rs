@@ -6,7 +6,7 @@
 //! The second user is uid 65534 (`nobody`): the tests that need it run as root, which may
 //! create files for it and start processes as it; as another user they say so and pass.
 
-use quadsim_tests::{bin, run, Proc, TempDir};
+use quadsim_tests::{bin, listed_instance, run, wait_for, InstanceGuard, Proc, TempDir};
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -51,18 +51,6 @@ impl Drop for Planted {
     fn drop(&mut self) {
         for p in &self.0 {
             let _ = std::fs::remove_file(p);
-        }
-    }
-}
-
-/// Removes what a failed test may leave of instance `.0`.
-struct Cleanup(String);
-impl Drop for Cleanup {
-    fn drop(&mut self) {
-        for i in quadsim_ipc::instances::list().unwrap_or_default() {
-            if i.name == self.0 && !i.alive() {
-                quadsim_ipc::instances::clean(&i);
-            }
         }
     }
 }
@@ -125,7 +113,7 @@ fn no_segment_is_ever_open_to_another_user() {
         return;
     }
     let inst = name("window");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::files_only(&inst);
     let prefix = instance(&inst).file_prefix();
     // The other user runs a copy of this test binary from a folder anyone may enter: the
     // checkout (a fresh clone under a 0700 temporary folder, say) may be closed to it.
@@ -199,7 +187,7 @@ fn another_users_files_under_a_served_name_are_refused_in_one_line() {
     ];
     for (tag, plant) in cases {
         let inst = name(&format!("foreign-{tag}"));
-        let _c = Cleanup(inst.clone());
+        let _c = InstanceGuard::files_only(&inst);
         let path = global_mgmt(&inst);
         let _p = Planted(vec![path.clone()]);
         plant(&path);
@@ -302,7 +290,7 @@ fn other_users_leftovers_cost_a_rollout_nothing() {
 fn a_half_made_segment_of_a_dead_creator_is_removed_with_one_line() {
     let _one = one_at_a_time();
     let inst = name("halfdead");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::files_only(&inst);
     let path = global_mgmt(&inst);
     let _p = Planted(vec![path.clone()]);
     std::fs::write(&path, b"").unwrap();
@@ -340,7 +328,7 @@ fn a_half_made_segment_of_a_dead_creator_is_removed_with_one_line() {
 fn a_half_made_segment_of_a_live_process_is_reported_after_a_bounded_wait() {
     let _one = one_at_a_time();
     let inst = name("halflive");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::files_only(&inst);
     // This process holds the instance (as a server starting up would) ...
     let lock = quadsim_ipc::lock::ServeLock::acquire(&instance(&inst)).unwrap();
     // ... and its segment is half-made.
@@ -366,24 +354,18 @@ fn a_half_made_segment_of_a_live_process_is_reported_after_a_bounded_wait() {
 /// Waits until `inst` is served (its lock is held).
 fn wait_locked(inst: &str) -> u32 {
     let lock = quadsim_ipc::lock::lock_path(&instance(inst));
-    let start = Instant::now();
-    loop {
-        if let Some(pid) = quadsim_ipc::lock::holder(&lock) {
-            return pid;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "{inst} not served"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for(
+        &format!("{inst} to be served"),
+        Duration::from_secs(60),
+        || quadsim_ipc::lock::holder(&lock),
+    )
 }
 
 #[test]
 fn a_live_instance_is_kept_and_its_name_refused_from_another_ipc_root() {
     let _one = one_at_a_time();
     let inst = name("roots");
-    let _c = Cleanup(inst.clone());
+    let _c = InstanceGuard::files_only(&inst);
     let other = TempDir::new("other-root");
     let root = other.join("ipc");
     let mut s = Proc::spawn("sim-server", &["serve", "--instance", &inst]);
@@ -406,15 +388,7 @@ fn a_live_instance_is_kept_and_its_name_refused_from_another_ipc_root() {
             .output()
             .unwrap()
     };
-    let list = under_other(&["instances", "--json"]);
-    let v: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
-    let me = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|i| i["name"] == inst.as_str())
-        .expect("listed under the other root")
-        .clone();
+    let me = listed_instance(&under_other(&["instances", "--json"]), &inst);
     assert_eq!(me["alive"], true, "{me}");
     assert_eq!(me["server_pid"], pid, "{me}");
     let clean = under_other(&["instances", "--clean"]);

@@ -51,6 +51,13 @@ pub fn shm_files(instance: &str) -> Vec<String> {
     files
 }
 
+/// Asserts that less than `bound` passed since `start`: a peer's death was seen well before
+/// the wait's own timeout.
+pub fn assert_within(start: std::time::Instant, bound: Duration) {
+    let took = start.elapsed();
+    assert!(took < bound, "took {took:?}, more than {bound:?}");
+}
+
 pub fn assert_clean(instance: &str) {
     let left = leftovers(instance);
     assert!(left.is_empty(), "leftovers of {instance}: {left:#?}");
@@ -80,6 +87,22 @@ impl ChildProc {
             .expect("spawn child test process");
         let stdout = BufReader::new(child.stdout.take().expect("piped stdout"));
         Self { child, stdout }
+    }
+
+    /// [`ChildProc::spawn`], then [`ChildProc::wait_ready`].
+    pub fn ready(role: &str, instance: &str) -> Self {
+        let mut child = Self::spawn(role, instance);
+        child.wait_ready();
+        child
+    }
+
+    /// Kills the child (SIGKILL) `after` from now, from a thread of its own, so that the test
+    /// can be waiting on it when it dies; join the handle once the death was seen.
+    pub fn kill_after(mut self, after: Duration) -> std::thread::JoinHandle<()> {
+        std::thread::spawn(move || {
+            std::thread::sleep(after);
+            self.kill9();
+        })
     }
 
     /// Reads stdout lines until `READY` (libtest prints its own lines first).
