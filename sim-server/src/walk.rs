@@ -1,8 +1,8 @@
 //! The walking GRF check: the foot-joint GRF sensor against the contact-impulse
 //! truth while the robot walks, not only while it stands (Tables I–II).
 //!
-//! The open-loop Bezier gait (θ = 0, the same controller `trainer rollout --policy zero` runs)
-//! walks on flat ground. Every control step, for every foot, the difference between the sensor
+//! The open-loop Bezier gait (θ = 0, the controller core that `trainer rollout --policy zero`
+//! runs, driven here without a policy) walks on flat ground. Every control step, for every foot, the difference between the sensor
 //! reading `F_l` (eq. 1–2: foot-joint reaction rotated by the FK of the measured angles) and
 //! the narrow phase's contact force on that foot, both in the base frame (N), is a 3-vector
 //! `d`; the figure is `sqrt(mean over steps and feet of |d|²)` as a percentage of the robot's
@@ -10,8 +10,9 @@
 //! swing) and by how far the solver's joint impulse has converged within the substep.
 
 use crate::sim::{Sim, StepError, GRAVITY_M_S2};
-use policy_runtime::{Controller, ControllerError, GaitConfig, Policy};
+use quadsim_controller::{ActionScaling, Controller, ControllerError, GaitConfig, NominalStance};
 use serde::Serialize;
+use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::scenario::Scenario;
 use shared_types::NUM_LEGS;
@@ -19,7 +20,7 @@ use shared_types::NUM_LEGS;
 /// Why the walk stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum WalkError {
-    /// The controller could not be built or refused a sample.
+    /// The controller core could not be built or refused a reading.
     #[error("controller: {0}")]
     Controller(#[from] ControllerError),
     /// The sim refused the targets.
@@ -50,14 +51,19 @@ pub struct WalkReport {
 
 /// Walks the open-loop gait on flat ground (seed 0) for `steps` control steps and compares the
 /// GRF sensor with the contact truth at every step.
+///
+/// The gait is the controller core's open loop (θ = 0, identity normalization, default gait
+/// and action scaling), its stance the default standing pose: the targets every quadsim
+/// process computes for the zero policy.
 pub fn walk(sim: &mut Sim, steps: u64) -> Result<WalkReport, WalkError> {
-    let mut controller = Controller::new(
+    let mut controller = Controller::<f64>::new(
         sim.kinematics(),
-        Policy::zero(ObservationSpace::ImuContacts),
-        GaitConfig::default(),
+        ObservationSpace::ImuContacts,
+        &GaitConfig::default(),
+        &ActionScaling::default(),
         sim.config().control_dt_s,
+        NominalStance::JointAngles(SimConfig::default().stand_q_joint),
     )?;
-    controller.reset();
     let mut sample = *sim.reset(&Scenario::flat(), 0);
     let start = sample.truth.base_pos_f_world;
     let weight_n = sim.robot_mass_kg() * GRAVITY_M_S2;
@@ -65,7 +71,7 @@ pub fn walk(sim: &mut Sim, steps: u64) -> Result<WalkReport, WalkError> {
     let mut max_n: f64 = 0.0;
     let mut n = 0u64;
     while n < steps && !sample.has_fallen() {
-        let targets = controller.step(&sample)?;
+        let targets = controller.step(&sample.sensors())?;
         sample = *sim.step(&targets)?;
         n += 1;
         for (leg, acc) in sum_sq.iter_mut().enumerate() {
