@@ -124,14 +124,77 @@ pub struct EpisodeResult {
     pub state_hash: u64,
 }
 
+/// An episode's running totals: what the samples add up to, whoever keeps them. A sim-server
+/// reports them in its `stats` answers ([`EpisodeTotals::to_wire`]), beside what only the
+/// transport knows (episode number, refused samples, deadline misses, wall time).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpisodeTotals {
+    /// Control steps taken.
+    pub steps: u64,
+    /// Sum of the per-step rewards (paper eq. 4); the reset sample's reward is not a step's.
+    pub total_reward: f64,
+    /// The reward of the last step (0 before the first).
+    pub last_reward: f64,
+    /// Base origin in the world frame at the last sample (m).
+    pub base_pos_f_world: [f64; 3],
+    /// Joint targets clipped to the URDF limits, summed over the steps.
+    pub clipped_targets: u64,
+}
+
+impl EpisodeTotals {
+    /// The totals as the wire carries them, with `done` as the episode's state; the fields
+    /// that are the reporter's (episode number, transport counters, wall time, state hash)
+    /// are 0.
+    pub fn to_wire(&self, done: Done) -> EpisodeStatsWire {
+        EpisodeStatsWire {
+            steps: self.steps,
+            done: done.code(),
+            total_reward: self.total_reward,
+            last_reward: self.last_reward,
+            base_pos_f_world: self.base_pos_f_world,
+            clipped_targets: self.clipped_targets,
+            ..EpisodeStatsWire::default()
+        }
+    }
+}
+
+impl From<&EpisodeStatsWire> for EpisodeTotals {
+    fn from(w: &EpisodeStatsWire) -> Self {
+        Self {
+            steps: w.steps,
+            total_reward: w.total_reward,
+            last_reward: w.last_reward,
+            base_pos_f_world: w.base_pos_f_world,
+            clipped_targets: w.clipped_targets,
+        }
+    }
+}
+
 impl EpisodeResult {
     /// The result an episode's statistics describe: `start_f_world` is the base origin at the
-    /// reset (m), `stats` the totals at the end (its `state_hash` included). The one place a
-    /// result is built, whether the totals were kept here ([`EpisodeTracker`]) or by a
-    /// sim-server (`trainer rollout --via runtime` reads them from its `stats` answer).
+    /// reset (m), `stats` the totals at the end with the sim's `state_hash`. What
+    /// `trainer rollout --via runtime` builds from a sim-server's `stats` answer; see
+    /// [`EpisodeResult::from_totals`].
     pub fn from_stats(start_f_world: [f64; 3], stats: &EpisodeStatsWire, end: EpisodeEnd) -> Self {
-        let steps = stats.steps;
-        let p = stats.base_pos_f_world;
+        Self::from_totals(
+            start_f_world,
+            &EpisodeTotals::from(stats),
+            stats.state_hash,
+            end,
+        )
+    }
+
+    /// The result of an episode that started with the base at `start_f_world` (m) and ended
+    /// (`end`) with `totals` and the sim's `state_hash`. The one place a result is built,
+    /// whether the totals were kept here ([`EpisodeTracker`]) or by a sim-server.
+    pub fn from_totals(
+        start_f_world: [f64; 3],
+        totals: &EpisodeTotals,
+        state_hash: u64,
+        end: EpisodeEnd,
+    ) -> Self {
+        let steps = totals.steps;
+        let p = totals.base_pos_f_world;
         Self {
             distance_m: p[0] - start_f_world[0],
             lateral_m: p[1] - start_f_world[1],
@@ -139,12 +202,12 @@ impl EpisodeResult {
             fallen: end == EpisodeEnd::Fallen,
             end,
             return_per_step: if steps > 0 {
-                stats.total_reward / steps as f64
+                totals.total_reward / steps as f64
             } else {
                 0.0
             },
-            last_reward: if steps > 0 { stats.last_reward } else { 0.0 },
-            state_hash: stats.state_hash,
+            last_reward: if steps > 0 { totals.last_reward } else { 0.0 },
+            state_hash,
         }
     }
 
@@ -168,7 +231,7 @@ impl EpisodeResult {
 pub struct EpisodeTracker {
     spec: EpisodeSpec,
     start_f_world: [f64; 3],
-    totals: EpisodeStatsWire,
+    totals: EpisodeTotals,
     end: Option<EpisodeEnd>,
     last: SensorSample,
 }
@@ -179,9 +242,9 @@ impl EpisodeTracker {
         Self {
             spec,
             start_f_world: first.truth.base_pos_f_world,
-            totals: EpisodeStatsWire {
+            totals: EpisodeTotals {
                 base_pos_f_world: first.truth.base_pos_f_world,
-                ..EpisodeStatsWire::default()
+                ..EpisodeTotals::default()
             },
             end: None,
             last: *first,
@@ -229,25 +292,24 @@ impl EpisodeTracker {
         self.start_f_world
     }
 
-    /// The totals so far as the sim-server reports them: steps, rewards, base position and
-    /// clipped targets, with `done` the end if there is one ([`Done::Running`] before).
-    /// Episode number, transport counters, wall time and state hash are the reporter's to fill.
+    /// The totals so far.
+    pub fn totals(&self) -> &EpisodeTotals {
+        &self.totals
+    }
+
+    /// The totals so far as the sim-server reports them ([`EpisodeTotals::to_wire`]), with
+    /// `done` the end if there is one ([`Done::Running`] before).
     pub fn stats(&self) -> EpisodeStatsWire {
-        EpisodeStatsWire {
-            done: self.end.map_or(Done::Running, EpisodeEnd::done).code(),
-            ..self.totals
-        }
+        self.totals
+            .to_wire(self.end.map_or(Done::Running, EpisodeEnd::done))
     }
 
     /// The result, with the sim's state hash at the end.
     pub fn result(&self, state_hash: u64) -> EpisodeResult {
-        let stats = EpisodeStatsWire {
-            state_hash,
-            ..self.totals
-        };
-        EpisodeResult::from_stats(
+        EpisodeResult::from_totals(
             self.start_f_world,
-            &stats,
+            &self.totals,
+            state_hash,
             self.end.unwrap_or(EpisodeEnd::Horizon),
         )
     }
@@ -428,6 +490,32 @@ mod tests {
         assert_eq!(r.return_per_step, 0.5 / 3.0);
         assert_eq!(r.last_reward, -0.25);
         assert_eq!((r.state_hash, r.fallen), (7, false));
+    }
+
+    #[test]
+    fn totals_go_to_the_wire_and_back_unchanged() {
+        let totals = EpisodeTotals {
+            steps: 12,
+            total_reward: -0.1,
+            last_reward: 0.3,
+            base_pos_f_world: [1.0, -2.0, 0.19],
+            clipped_targets: 4,
+        };
+        let w = totals.to_wire(Done::Fallen);
+        assert_eq!(
+            (w.done, w.episode, w.state_hash),
+            (Done::Fallen.code(), 0, 0)
+        );
+        assert_eq!(EpisodeTotals::from(&w), totals);
+        let r = EpisodeResult::from_stats(
+            [0.5, 0.0, 0.0],
+            &EpisodeStatsWire { state_hash: 9, ..w },
+            EpisodeEnd::Fallen,
+        );
+        assert_eq!(
+            r,
+            EpisodeResult::from_totals([0.5, 0.0, 0.0], &totals, 9, EpisodeEnd::Fallen)
+        );
     }
 
     #[test]
