@@ -436,20 +436,22 @@ impl ObservationOrder {
     }
 }
 
-/// Terrain tags of [`ScenarioWire::terrain`].
-pub mod terrain_tag {
-    /// [`crate::scenario::Terrain::Flat`].
-    pub const FLAT: u32 = 0;
-    /// [`crate::scenario::Terrain::Incline`]; `terrain_param` is `slope_rad`.
-    pub const INCLINE: u32 = 1;
-    /// [`crate::scenario::Terrain::Rough`]; `terrain_param` is `max_height_m`.
-    pub const ROUGH: u32 = 2;
-    /// [`crate::scenario::Terrain::Slope`].
-    pub const SLOPE: u32 = 3;
-    /// [`crate::scenario::Terrain::Blocks`]; `terrain_param` is `max_height_m`.
-    pub const BLOCKS: u32 = 4;
-    /// [`crate::scenario::Terrain::Ref9`]; `terrain_param` is `height_m`.
-    pub const REF9: u32 = 5;
+wire_code! {
+    /// The terrain tag of [`ScenarioWire::terrain`]: which [`Terrain`] variant it carries.
+    pub enum TerrainTag {
+        /// [`Terrain::Flat`].
+        Flat = 0,
+        /// [`Terrain::Incline`]; `terrain_param` is `slope_rad`.
+        Incline = 1,
+        /// [`Terrain::Rough`]; `terrain_param` is `max_height_m`.
+        Rough = 2,
+        /// [`Terrain::Slope`].
+        Slope = 3,
+        /// [`Terrain::Blocks`]; `terrain_param` is `max_height_m`.
+        Blocks = 4,
+        /// [`Terrain::Ref9`]; `terrain_param` is `height_m`.
+        Ref9 = 5,
+    }
 }
 
 /// Bits of [`ScenarioWire::flags`].
@@ -470,7 +472,7 @@ pub mod scenario_flag {
 #[type_name("quadsim::ScenarioWire")]
 #[repr(C)]
 pub struct ScenarioWire {
-    /// Terrain tag, see [`terrain_tag`].
+    /// Terrain tag, a [`TerrainTag`] code.
     pub terrain: u32,
     /// Presence bits, see [`scenario_flag`].
     pub flags: u32,
@@ -497,15 +499,15 @@ pub struct ScenarioWire {
 impl From<&Scenario> for ScenarioWire {
     fn from(s: &Scenario) -> Self {
         let (terrain, terrain_param) = match s.terrain {
-            Terrain::Flat => (terrain_tag::FLAT, 0.0),
-            Terrain::Incline { slope_rad } => (terrain_tag::INCLINE, slope_rad),
-            Terrain::Rough { max_height_m } => (terrain_tag::ROUGH, max_height_m),
-            Terrain::Slope => (terrain_tag::SLOPE, 0.0),
-            Terrain::Blocks { max_height_m } => (terrain_tag::BLOCKS, max_height_m),
-            Terrain::Ref9 { height_m } => (terrain_tag::REF9, height_m),
+            Terrain::Flat => (TerrainTag::Flat, 0.0),
+            Terrain::Incline { slope_rad } => (TerrainTag::Incline, slope_rad),
+            Terrain::Rough { max_height_m } => (TerrainTag::Rough, max_height_m),
+            Terrain::Slope => (TerrainTag::Slope, 0.0),
+            Terrain::Blocks { max_height_m } => (TerrainTag::Blocks, max_height_m),
+            Terrain::Ref9 { height_m } => (TerrainTag::Ref9, height_m),
         };
         let mut w = ScenarioWire {
-            terrain,
+            terrain: terrain.code(),
             terrain_param,
             ..ScenarioWire::default()
         };
@@ -550,28 +552,28 @@ impl TryFrom<&ScenarioWire> for Scenario {
                 w.flags & !scenario_flag::ALL,
             ));
         }
-        let terrain = match w.terrain {
-            terrain_tag::FLAT => {
+        let tag = TerrainTag::decode(w.terrain).ok_or(SampleError::UnknownTerrain(w.terrain))?;
+        let terrain = match tag {
+            TerrainTag::Flat => {
                 require_zero("terrain_param", w.terrain_param)?;
                 Terrain::Flat
             }
-            terrain_tag::INCLINE => Terrain::Incline {
+            TerrainTag::Incline => Terrain::Incline {
                 slope_rad: w.terrain_param,
             },
-            terrain_tag::ROUGH => Terrain::Rough {
+            TerrainTag::Rough => Terrain::Rough {
                 max_height_m: w.terrain_param,
             },
-            terrain_tag::SLOPE => {
+            TerrainTag::Slope => {
                 require_zero("terrain_param", w.terrain_param)?;
                 Terrain::Slope
             }
-            terrain_tag::BLOCKS => Terrain::Blocks {
+            TerrainTag::Blocks => Terrain::Blocks {
                 max_height_m: w.terrain_param,
             },
-            terrain_tag::REF9 => Terrain::Ref9 {
+            TerrainTag::Ref9 => Terrain::Ref9 {
                 height_m: w.terrain_param,
             },
-            other => return Err(SampleError::UnknownTerrain(other)),
         };
         let ball = if w.flags & scenario_flag::BALL != 0 {
             Some(BallLaunch {
@@ -1246,6 +1248,12 @@ mod tests {
             assert_eq!(ControlErrorCode::from_code(c.code()), c);
         }
         assert_eq!(ControlErrorCode::from_code(7), ControlErrorCode::Unknown);
+        let tags: Vec<u32> = TerrainTag::ALL.iter().map(|t| t.code()).collect();
+        assert_eq!(tags, [0, 1, 2, 3, 4, 5]);
+        for &t in TerrainTag::ALL {
+            assert_eq!(TerrainTag::decode(t.code()), Some(t));
+        }
+        assert_eq!(TerrainTag::decode(6), None);
         assert!(!Done::Running.is_terminal());
         assert!(Done::Horizon.is_terminal());
     }
