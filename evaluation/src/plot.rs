@@ -248,8 +248,8 @@ const MAX_FONT_BYTES: u64 = 64 << 20;
 
 /// Reads a font file and checks its sfnt signature (TrueType, OpenType, or a collection).
 fn read_font(path: &Path) -> Result<Vec<u8>, String> {
-    let bytes = shared_types::config::read_limited_bytes(path, MAX_FONT_BYTES)
-        .map_err(|e| e.to_string())?;
+    let bytes =
+        shared_types::fs::read_limited_bytes(path, MAX_FONT_BYTES).map_err(|e| e.to_string())?;
     let signature_ok = bytes.len() >= 12
         && matches!(
             &bytes[..4],

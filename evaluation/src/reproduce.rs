@@ -448,7 +448,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
     // Wall time summed over every invocation of this reproduction (resumes included), kept in
     // `wall.json` beside the report.
     let wall_file = out.join("wall.json");
-    let before: f64 = shared_types::config::read_limited(&wall_file, 4096)
+    let before: f64 = shared_types::fs::read_limited(&wall_file, 4096)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|v| v["wall_s"].as_f64())

@@ -249,7 +249,7 @@ impl PolicyFile {
     pub fn load(path: &Path) -> Result<Self, PolicyFileError> {
         let file = path.display().to_string();
         // θ and the normalizer of the largest space are a few KB of JSON: 16 MiB is generous.
-        let text = shared_types::config::read_limited(path, 16 << 20).map_err(|source| {
+        let text = shared_types::fs::read_limited(path, 16 << 20).map_err(|source| {
             PolicyFileError::Io {
                 file: file.clone(),
                 action: "cannot read",

@@ -276,14 +276,13 @@ pub fn save<T: Serialize>(kind: Kind, value: &T, path: &Path) -> Result<(), Cont
 
 /// Reads a container file.
 pub fn load<T: DeserializeOwned>(kind: Kind, path: &Path) -> Result<T, ContainerError> {
-    let bytes =
-        shared_types::config::read_limited_bytes(path, kind.max_bytes).map_err(|source| {
-            ContainerError::Io {
-                file: path.to_path_buf(),
-                action: "read",
-                source,
-            }
-        })?;
+    let bytes = shared_types::fs::read_limited_bytes(path, kind.max_bytes).map_err(|source| {
+        ContainerError::Io {
+            file: path.to_path_buf(),
+            action: "read",
+            source,
+        }
+    })?;
     decode(kind, &bytes, path)
 }
 

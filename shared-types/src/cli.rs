@@ -62,7 +62,7 @@ impl CommonArgs {
     /// error names the file.
     pub fn robot_urdf_text(&self) -> std::io::Result<String> {
         match &self.urdf {
-            Some(p) => crate::config::read_limited(p, MAX_URDF_BYTES)
+            Some(p) => crate::fs::read_limited(p, MAX_URDF_BYTES)
                 .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", p.display()))),
             None => Ok(crate::robot::BUNDLED_URDF.to_string()),
         }

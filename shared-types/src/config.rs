@@ -4,8 +4,12 @@
 //! the field, never a silently ignored setting. Every field has the default documented on it;
 //! `SimConfig::default()` is the configuration every test and benchmark figure refers to.
 
+use crate::json::json_error_with_field;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The bounded file readers, under the path they had when they lived here.
+pub use crate::fs::{read_limited, read_limited_bytes};
 
 /// How the GRF observation is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -513,150 +517,8 @@ impl SimConfig {
     }
 }
 
-/// Reads a text file of at most `limit` bytes. A larger file fails before it is read, with
-/// an `InvalidData` error that states the limit; a file that is not UTF-8 fails likewise. Only
-/// regular files are read: a FIFO, socket or device (`/dev/zero`, a named pipe nobody writes
-/// to) is refused up front with `InvalidInput`, without blocking.
-pub fn read_limited(path: &Path, limit: u64) -> std::io::Result<String> {
-    let bytes = read_limited_bytes(path, limit)?;
-    String::from_utf8(bytes).map_err(|e| {
-        std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
-        )
-    })
-}
-
-/// [`read_limited`] for binary files.
-pub fn read_limited_bytes(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
-    use std::io::Read;
-    use std::os::unix::fs::OpenOptionsExt;
-    // Non-blocking, so that opening a FIFO without a writer returns at once; a regular file
-    // reads the same either way.
-    let file = std::fs::OpenOptions::new()
-        .read(true)
-        .custom_flags(libc::O_NONBLOCK)
-        .open(path)?;
-    let too_big = |size: String| {
-        std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            format!("{size} bytes, more than the {limit}-byte limit for this kind of file"),
-        )
-    };
-    let meta = file.metadata()?;
-    {
-        use std::os::unix::fs::FileTypeExt;
-        let t = meta.file_type();
-        // A device (`/dev/zero`) or a FIFO may never end, or never start: refuse it unread.
-        let kind = if t.is_char_device() || t.is_block_device() {
-            Some("a device")
-        } else if t.is_fifo() {
-            Some("a FIFO (named pipe)")
-        } else if t.is_socket() {
-            Some("a socket")
-        } else if t.is_dir() {
-            Some("a folder")
-        } else {
-            None
-        };
-        if let Some(kind) = kind {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::InvalidInput,
-                format!("{kind}, not a regular file"),
-            ));
-        }
-        if meta.len() > limit {
-            return Err(too_big(meta.len().to_string()));
-        }
-    }
-    let mut bytes = Vec::new();
-    file.take(limit + 1).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > limit {
-        return Err(too_big("at least ".to_string() + &(limit + 1).to_string()));
-    }
-    Ok(bytes)
-}
-
 /// Largest config file read (a config is a few hundred bytes; `/dev/zero` must fail fast).
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
-
-/// serde_json's message, with the path of the field it failed in when serde does not name it
-/// (a number out of range such as `1e400` is reported by position only).
-pub fn json_error_with_field(text: &str, e: &serde_json::Error) -> String {
-    let message = e.to_string();
-    if e.line() == 0 || message.contains("field `") {
-        return message;
-    }
-    match json_path_at(text, e.line(), e.column()) {
-        Some(path) if !path.is_empty() => format!("field '{path}': {message}"),
-        _ => message,
-    }
-}
-
-/// The key path (`servo.kp_nm_per_rad`, `stand_q_joint[1]`) of the value at `line`:`column`
-/// (1-based, as serde_json reports) of a JSON text, from a minimal scan of its structure.
-pub fn json_path_at(text: &str, line: usize, column: usize) -> Option<String> {
-    enum Frame {
-        Object(Option<String>),
-        Array(usize),
-    }
-    let offset = text
-        .split_inclusive('\n')
-        .take(line.saturating_sub(1))
-        .map(str::len)
-        .sum::<usize>()
-        + column.saturating_sub(1);
-    let bytes = text.as_bytes();
-    let mut stack: Vec<Frame> = Vec::new();
-    let mut i = 0;
-    let mut last_string: Option<String> = None;
-    while i < bytes.len().min(offset) {
-        match bytes[i] {
-            b'"' => {
-                let start = i + 1;
-                i += 1;
-                while i < bytes.len() && bytes[i] != b'"' {
-                    if bytes[i] == b'\\' {
-                        i += 1;
-                    }
-                    i += 1;
-                }
-                last_string = text.get(start..i.min(text.len())).map(str::to_owned);
-            }
-            b'{' => stack.push(Frame::Object(None)),
-            b'[' => stack.push(Frame::Array(0)),
-            b'}' | b']' => {
-                stack.pop();
-            }
-            b':' => {
-                if let Some(Frame::Object(key)) = stack.last_mut() {
-                    *key = last_string.take();
-                }
-            }
-            b',' => match stack.last_mut() {
-                Some(Frame::Array(n)) => *n += 1,
-                Some(Frame::Object(key)) => *key = None,
-                None => {}
-            },
-            _ => {}
-        }
-        i += 1;
-    }
-    let mut path = String::new();
-    for f in &stack {
-        match f {
-            Frame::Object(Some(k)) => {
-                if !path.is_empty() {
-                    path.push('.');
-                }
-                path.push_str(k);
-            }
-            Frame::Object(None) => {}
-            Frame::Array(n) => path.push_str(&format!("[{n}]")),
-        }
-    }
-    Some(path)
-}
 
 /// Allowed ranges of the values today's fields can hold (called by [`SimConfig::validate`]).
 /// Each error names the field, its value and the allowed range.

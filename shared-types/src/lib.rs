@@ -5,6 +5,8 @@
 //!   sim's GRF transform (paper eq. 1) and the controller's inverse kinematics both read it.
 //! - `cli` (feature `cli`): the `--urdf` / `--config` arguments every binary shares.
 //! - [`config`]: the simulation configuration (serde, unknown fields refused).
+//! - [`fs`]: reading the files a user names, bounded and regular files only.
+//! - [`json`]: JSON error messages that name the field.
 //! - [`scenario`]: what an episode's world is (terrain, disturbances, randomized dynamics).
 //! - [`sample`]: one control step's sensor reading as the controller sees it.
 //! - [`episode`]: what an episode is and ends as, the sim's and the policy's endpoints, and the
@@ -21,7 +23,9 @@
 pub mod cli;
 pub mod config;
 pub mod episode;
+pub mod fs;
 pub mod hash;
+pub mod json;
 pub mod kinematics;
 pub mod observation;
 pub mod robot;

@@ -335,7 +335,7 @@ impl RobotDescription {
     pub fn from_urdf_file(path: &Path) -> Result<Self, UrdfError> {
         let file = path.display().to_string();
         // A URDF is text of a few KB (meshes are separate files): 16 MiB is generous.
-        let text = crate::config::read_limited(path, 16 << 20).map_err(|source| UrdfError::Io {
+        let text = crate::fs::read_limited(path, 16 << 20).map_err(|source| UrdfError::Io {
             file: file.clone(),
             source,
         })?;
