@@ -21,6 +21,7 @@ use rollouts::rollout::{EpisodeResult, EpisodeSpec};
 use rollouts::trace::{self, Trace, TraceHeader};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
+use shared_types::fs::{FileError, FileOp};
 use shared_types::hash;
 use shared_types::scenario::{BallLaunch, DynamicsRandomization, Scenario, Terrain};
 use shared_types::seed::{self, Stream};
@@ -323,7 +324,16 @@ pub enum EvalError {
     /// The workers failed.
     #[error(transparent)]
     Pool(#[from] PoolError),
-    /// A file could not be written or read.
+    /// A file or folder could not be read, written or created (the OS's error is the cause).
+    #[error(transparent)]
+    Io(#[from] FileError),
+    /// A run-folder file could not be written atomically.
+    #[error(transparent)]
+    Container(#[from] rollouts::container::ContainerError),
+    /// A figure could not be drawn or written.
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+    /// A file's content cannot be used.
     #[error("{file}: {message}")]
     File {
         /// The file.
@@ -705,17 +715,17 @@ impl EvalSummary {
 
 /// Writes `episodes.jsonl` and `summary.json` into `dir`.
 pub fn write(report: &EvalReport, dir: &Path) -> Result<(), EvalError> {
-    std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
+    std::fs::create_dir_all(dir).map_err(FileError::of(FileOp::CreateFolder, dir))?;
     let mut lines = serde_json::to_string(&report.plan).map_err(|e| file_err(dir, e))? + "\n";
     for r in &report.records {
         lines += &(serde_json::to_string(r).map_err(|e| file_err(dir, e))? + "\n");
     }
     let p = dir.join("episodes.jsonl");
-    rollouts::container::write_atomic(&p, lines.as_bytes()).map_err(|e| file_err(&p, e))?;
+    rollouts::container::write_atomic(&p, lines.as_bytes())?;
     let s = dir.join("summary.json");
     let text =
         serde_json::to_string_pretty(&EvalSummary::of(report)).map_err(|e| file_err(&s, e))?;
-    rollouts::container::write_atomic(&s, text.as_bytes()).map_err(|e| file_err(&s, e))?;
+    rollouts::container::write_atomic(&s, text.as_bytes())?;
     Ok(())
 }
 
@@ -726,8 +736,8 @@ const MAX_EPISODES_BYTES: u64 = 1 << 30;
 /// Reads a folder's `episodes.jsonl`.
 pub fn read(dir: &Path) -> Result<EvalReport, EvalError> {
     let p = dir.join("episodes.jsonl");
-    let text =
-        shared_types::config::read_limited(&p, MAX_EPISODES_BYTES).map_err(|e| file_err(&p, e))?;
+    let text = shared_types::fs::read_limited(&p, MAX_EPISODES_BYTES)
+        .map_err(FileError::of(FileOp::Read, &p))?;
     let mut lines = text.lines().enumerate();
     let plan: EvalPlan = match lines.next() {
         Some((_, l)) => {

@@ -9,13 +9,6 @@ use crate::table::{self, SurvivalTable};
 use ars::train::CurveRow;
 use std::path::Path;
 
-fn plot_err(e: plot::PlotError) -> EvalError {
-    EvalError::File {
-        file: "figure".into(),
-        message: e.to_string(),
-    }
-}
-
 /// The terminal rendering of an evaluation summary.
 pub fn summary_text(report: &EvalReport) -> String {
     summary_text_of(&[("policy", report)])
@@ -166,8 +159,7 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                 "distance (m)",
                 &dist,
                 &opts,
-            )
-            .map_err(plot_err)?;
+            )?;
             if exp != Experiment::Slope {
                 let time: Vec<SortedSeries> = runs
                     .iter()
@@ -185,8 +177,7 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                     "time steps",
                     &time,
                     &SortedOptions::default(),
-                )
-                .map_err(plot_err)?;
+                )?;
             }
         }
         Experiment::Flat | Experiment::Push => {
@@ -234,8 +225,7 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                     "time (s)",
                     &format!("{label} (deg)"),
                     &series,
-                )
-                .map_err(plot_err)?;
+                )?;
             }
         }
         Experiment::Sweep => {
@@ -257,8 +247,7 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                 "max terrain height (m)",
                 "mean distance (m)",
                 &per(&|_, _, mean| mean),
-            )
-            .map_err(plot_err)?;
+            )?;
             plot::line_chart(
                 dir,
                 "sweep-survival",
@@ -266,8 +255,7 @@ pub fn figures(runs: &[(&str, &EvalReport)], dir: &Path) -> Result<(), EvalError
                 "max terrain height (m)",
                 "alive (fraction)",
                 &per(&|n, falls, _| 1.0 - falls as f64 / n.max(1) as f64),
-            )
-            .map_err(plot_err)?;
+            )?;
         }
     }
     Ok(())

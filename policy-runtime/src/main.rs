@@ -90,7 +90,11 @@ fn pin(cpu: usize) -> Result<()> {
     Ok(())
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    shared_types::cli::exit_code(try_main())
+}
+
+fn try_main() -> Result<()> {
     let cli = Cli::<Command>::parse_as(
         "policy-runtime",
         "quadsim's controller as a real-time process",

@@ -22,6 +22,7 @@ use crate::controller::Controller;
 use crate::gait::GaitConfig;
 use crate::policy::{ActionScaling, LinearPolicy, Normalizer, Policy, PolicyError, NUM_ACTIONS};
 use serde::{Deserialize, Serialize};
+use shared_types::fs::{FileError, FileOp};
 use shared_types::kinematics::RobotKinematics;
 use shared_types::observation::ObservationSpace;
 use std::path::Path;
@@ -87,17 +88,9 @@ pub struct PolicyFile {
 /// A policy file that cannot be used; every message starts with the file's name.
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyFileError {
-    /// The file could not be read or written.
-    #[error("{file}: {action}: {source}")]
-    Io {
-        /// The file.
-        file: String,
-        /// "cannot read" or "cannot write".
-        action: &'static str,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// The file could not be read or written (the OS's error is the cause).
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// Malformed or truncated JSON, an unknown field, or a value of the wrong type.
     #[error("{file}: {message}")]
     Parse {
@@ -247,16 +240,10 @@ impl PolicyFile {
 
     /// Reads and validates a policy file.
     pub fn load(path: &Path) -> Result<Self, PolicyFileError> {
-        let file = path.display().to_string();
         // θ and the normalizer of the largest space are a few KB of JSON: 16 MiB is generous.
-        let text = shared_types::fs::read_limited(path, 16 << 20).map_err(|source| {
-            PolicyFileError::Io {
-                file: file.clone(),
-                action: "cannot read",
-                source,
-            }
-        })?;
-        Self::from_json_str(&text, &file)
+        let text = shared_types::fs::read_limited(path, 16 << 20)
+            .map_err(FileError::of(FileOp::Read, path))?;
+        Self::from_json_str(&text, &path.display().to_string())
     }
 
     /// Parses and validates JSON; `file` names it in errors.
@@ -280,14 +267,9 @@ impl PolicyFile {
 
     /// Writes the file.
     pub fn save(&self, path: &Path) -> Result<(), PolicyFileError> {
-        let file = path.display().to_string();
         let mut text = self.to_json_string()?;
         text.push('\n');
-        std::fs::write(path, text).map_err(|source| PolicyFileError::Io {
-            file,
-            action: "cannot write",
-            source,
-        })
+        Ok(std::fs::write(path, text).map_err(FileError::of(FileOp::Write, path))?)
     }
 
     /// Checks version, shapes against the observation space, and value ranges.
@@ -413,7 +395,12 @@ mod tests {
         f.save(&path).unwrap();
         assert_eq!(PolicyFile::load(&path).unwrap(), f);
         let missing = dir.join("missing.json");
-        let e = PolicyFile::load(&missing).unwrap_err().to_string();
+        let e = PolicyFile::load(&missing).unwrap_err();
+        let PolicyFileError::Io(io) = &e else {
+            panic!("{e}")
+        };
+        assert_eq!(io.source.kind(), std::io::ErrorKind::NotFound);
+        let e = e.to_string();
         assert!(
             e.contains("missing.json") && e.contains("cannot read"),
             "{e}"

@@ -33,10 +33,15 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
+/// A `ValueError` with the error's message and its causes (a file's OS error, say).
+fn cause_error(e: impl std::error::Error) -> PyErr {
+    PyValueError::new_err(shared_types::fs::error_chain(&e))
+}
+
 fn env_error(e: EnvError) -> PyErr {
     match e {
         EnvError::EpisodeOver { .. } => PyRuntimeError::new_err(e.to_string()),
-        e => value_error(e),
+        e => cause_error(e),
     }
 }
 
@@ -48,7 +53,7 @@ fn vector_error(e: VectorError) -> PyErr {
         }
         | VectorError::WorkerPanicked(_)
         | VectorError::Spawn(_) => PyRuntimeError::new_err(e.to_string()),
-        e => value_error(e),
+        e => cause_error(e),
     }
 }
 
@@ -112,7 +117,7 @@ impl PyEnvOptions {
                         value_error("gait_from: expected a quadsim.Policy or a policy file path")
                     })?;
                     let name = path.display().to_string();
-                    (PolicyFile::load(&path).map_err(value_error)?, name)
+                    (PolicyFile::load(&path).map_err(cause_error)?, name)
                 };
                 if let Some(w) = wanted.filter(|w| *w != file.observation_space) {
                     return Err(env_error(EnvError::SpaceMismatch {
@@ -124,8 +129,8 @@ impl PyEnvOptions {
                 (file, name)
             }
         };
-        let robot = RobotDescription::load(urdf.as_deref()).map_err(value_error)?;
-        let config = SimConfig::load(config.as_deref()).map_err(value_error)?;
+        let robot = RobotDescription::load(urdf.as_deref()).map_err(cause_error)?;
+        let config = SimConfig::load(config.as_deref()).map_err(cause_error)?;
         Ok(Self(EnvOptions {
             terrain,
             horizon_steps: horizon,
@@ -175,7 +180,7 @@ impl PyPolicy {
     /// Reads and validates a policy file (`trainer train` writes them).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        let file = PolicyFile::load(&path).map_err(value_error)?;
+        let file = PolicyFile::load(&path).map_err(cause_error)?;
         Self::from_file(file, path.display().to_string())
     }
 
@@ -295,7 +300,7 @@ impl PyPolicy {
 
     /// Writes the policy file (shortest round-trip floats: loads back to the same bits).
     fn save(&self, path: PathBuf) -> PyResult<()> {
-        self.file.save(Path::new(&path)).map_err(value_error)
+        self.file.save(Path::new(&path)).map_err(cause_error)
     }
 
     /// θ as a (14, n) float64 array (a copy).

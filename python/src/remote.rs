@@ -232,7 +232,7 @@ impl TrainSettings {
         }
         let sim = SimConfig::load(self.config.as_deref()).map_err(|e| RemoteError::Load {
             what: "config",
-            message: e.to_string(),
+            message: shared_types::fs::error_chain(&e),
         })?;
         Ok(TrainPlan {
             ars: ArsConfig {
@@ -265,7 +265,7 @@ pub fn setup_of(plan: &TrainPlan) -> Result<ControllerSetup, RemoteError> {
     let path = (plan.robot != BUNDLED_URDF_NAME).then(|| Path::new(&plan.robot));
     let robot = RobotDescription::load(path).map_err(|e| RemoteError::Load {
         what: "robot",
-        message: e.to_string(),
+        message: shared_types::fs::error_chain(&e),
     })?;
     Ok(ControllerSetup {
         robot,

@@ -9,6 +9,7 @@
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+use shared_types::fs::{FileError, FileOp};
 use shared_types::hash;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -18,17 +19,9 @@ const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 /// Why a container file could not be read or written.
 #[derive(Debug, thiserror::Error)]
 pub enum ContainerError {
-    /// An I/O error on the file.
-    #[error("{file}: {action}: {source}")]
-    Io {
-        /// The file.
-        file: PathBuf,
-        /// What was being done (`read`, `write`, `rename into place`, …).
-        action: &'static str,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// An I/O error on the file (the OS's error is the cause).
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// The file is not of this kind.
     #[error("{file}: not a quadsim {kind} file (magic bytes differ)")]
     Foreign {
@@ -116,13 +109,7 @@ pub struct Kind {
 /// (`tempfile`: two writers of one path never share it), fsync, rename over the target, fsync
 /// of the folder. A crash leaves either the old file or the new one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
-    let io = |action| {
-        move |source| ContainerError::Io {
-            file: path.to_path_buf(),
-            action,
-            source,
-        }
-    };
+    let io = |op| FileError::of(op, path);
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
     remove_stale_temporaries(dir, name);
@@ -133,11 +120,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContainerError> {
         // read by other tools and users, as before.
         .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644))
         .tempfile_in(dir)
-        .map_err(io("create temporary file"))?;
-    tmp.write_all(bytes).map_err(io("write"))?;
-    tmp.as_file().sync_all().map_err(io("fsync"))?;
-    tmp.persist(path)
-        .map_err(|e| io("rename into place")(e.error))?;
+        .map_err(io(FileOp::CreateTemporary))?;
+    tmp.write_all(bytes).map_err(io(FileOp::Write))?;
+    tmp.as_file().sync_all().map_err(io(FileOp::Sync))?;
+    tmp.persist(path).map_err(|e| io(FileOp::Rename)(e.error))?;
     if let Ok(d) = std::fs::File::open(dir) {
         // Persist the rename; not all filesystems support fsync on a directory.
         let _ = d.sync_all();
@@ -276,13 +262,8 @@ pub fn save<T: Serialize>(kind: Kind, value: &T, path: &Path) -> Result<(), Cont
 
 /// Reads a container file.
 pub fn load<T: DeserializeOwned>(kind: Kind, path: &Path) -> Result<T, ContainerError> {
-    let bytes = shared_types::fs::read_limited_bytes(path, kind.max_bytes).map_err(|source| {
-        ContainerError::Io {
-            file: path.to_path_buf(),
-            action: "read",
-            source,
-        }
-    })?;
+    let bytes = shared_types::fs::read_limited_bytes(path, kind.max_bytes)
+        .map_err(FileError::of(FileOp::Read, path))?;
     decode(kind, &bytes, path)
 }
 

@@ -139,6 +139,19 @@ pub fn episode_steps(flag: &'static str, steps: u64) -> Result<u64, RangeError> 
     }
 }
 
+/// The end of a binary's `main`: success exits 0; an error is printed with its causes on one
+/// line (`Error: loading the config: c.json: cannot read: No such file or directory`, the
+/// alternate form `{:#}` of an `anyhow::Error`) and exits 1.
+pub fn exit_code<E: std::fmt::Display>(result: Result<(), E>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 #[cfg(test)]
 mod range_tests {
     use super::*;

@@ -364,15 +364,9 @@ impl Default for SimConfig {
 /// A config file that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The file could not be read.
-    #[error("{file}: cannot read the file")]
-    Io {
-        /// The file.
-        file: String,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// The file could not be read (the OS's error is the cause).
+    #[error(transparent)]
+    Io(#[from] crate::fs::FileError),
     /// The JSON is malformed, has an unknown field or a value of the wrong type.
     #[error("{file}: {message}")]
     Parse {
@@ -427,12 +421,9 @@ impl SimConfig {
 
     /// Reads a JSON config file; fields not given keep their defaults.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        let file = path.display().to_string();
-        let text = read_limited(path, MAX_CONFIG_BYTES).map_err(|source| ConfigError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_json_str(&text, &file)
+        let text = read_limited(path, MAX_CONFIG_BYTES)
+            .map_err(crate::fs::FileError::of(crate::fs::FileOp::Read, path))?;
+        Self::from_json_str(&text, &path.display().to_string())
     }
 
     /// The file's config, or the default when `path` is `None`.

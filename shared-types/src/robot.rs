@@ -181,15 +181,9 @@ pub struct RobotDescription {
 /// What is wrong with a URDF file. Each variant names the file and the element.
 #[derive(Debug, thiserror::Error)]
 pub enum UrdfError {
-    /// The file could not be read.
-    #[error("{file}: cannot read the file")]
-    Io {
-        /// The file.
-        file: String,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// The file could not be read (the OS's error is the cause).
+    #[error(transparent)]
+    Io(#[from] crate::fs::FileError),
     /// The XML did not parse as URDF.
     #[error("{file}: not a valid URDF document: {message}")]
     Parse {
@@ -333,13 +327,10 @@ impl RobotDescription {
 
     /// Reads and validates a URDF file.
     pub fn from_urdf_file(path: &Path) -> Result<Self, UrdfError> {
-        let file = path.display().to_string();
         // A URDF is text of a few KB (meshes are separate files): 16 MiB is generous.
-        let text = crate::fs::read_limited(path, 16 << 20).map_err(|source| UrdfError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_urdf_str(&text, &file)
+        let text = crate::fs::read_limited(path, 16 << 20)
+            .map_err(crate::fs::FileError::of(crate::fs::FileOp::Read, path))?;
+        Self::from_urdf_str(&text, &path.display().to_string())
     }
 
     /// Reads the file at `path`, or the bundled robot when `path` is `None`.

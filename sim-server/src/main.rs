@@ -380,7 +380,11 @@ fn run_bench(common: &CommonArgs, sim: &mut Sim, args: BenchArgs) -> Result<()> 
     Ok(())
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    shared_types::cli::exit_code(try_main())
+}
+
+fn try_main() -> Result<()> {
     let cli = Cli::<Command>::parse_as(
         "sim-server",
         "quadsim's simulated quadruped: physics, terrain and emulated sensors",

@@ -45,7 +45,8 @@ fn main() -> std::process::ExitCode {
     match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("Error: {e:?}");
+            // The message and its causes on one line (`a: b: c`).
+            eprintln!("Error: {e:#}");
             match quadsim_ipc::stop::stop_signal() {
                 Some(sig) => std::process::ExitCode::from((128 + sig).clamp(0, 255) as u8),
                 None => std::process::ExitCode::FAILURE,
