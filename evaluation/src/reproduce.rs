@@ -11,6 +11,7 @@ use policy_runtime::PolicyFile;
 use rollouts::backend::BackendFactory;
 use rollouts::pool::{ControllerSetup, PoolError};
 use shared_types::config::{ForwardTerm, RateAxes, SimConfig};
+use shared_types::fs::{FileError, FileOp};
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use sim_server::stand::StandReport;
@@ -101,15 +102,9 @@ type PaperRows = &'static [(&'static str, [u64; 6])];
 /// Why a reproduction stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum ReproduceError {
-    /// A file or folder could not be written or read.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file or folder.
-        path: PathBuf,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// A folder could not be created (the OS's error is the cause).
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// The sim could not be built (robot or config).
     #[error(transparent)]
     Sim(#[from] sim_server::sim::CreateError),
@@ -164,7 +159,13 @@ fn ours_row(t: &SurvivalTable) -> [u64; 6] {
     [a.0, a.1, b1.0, b1.1, c.0, c.1]
 }
 
-fn stand_table(r: &StandReport, title: &str, paper_total: [f64; 3], paper_theta: f64) -> String {
+fn stand_table(check: &StandCheck) -> String {
+    let StandCheck {
+        title,
+        report: r,
+        paper_total_n: paper_total,
+        paper_theta_deg: paper_theta,
+    } = check;
     let mut rows: Vec<Vec<String>> = shared_types::LEGS
         .iter()
         .map(|l| {
@@ -199,69 +200,126 @@ fn stand_table(r: &StandReport, title: &str, paper_total: [f64; 3], paper_theta:
     )
 }
 
+/// The GRF check of one stance: what the sim read, beside the paper's figures.
+#[derive(Clone, Debug)]
+pub struct StandCheck {
+    /// The table's title.
+    pub title: &'static str,
+    /// What the sim read.
+    pub report: StandReport,
+    /// The paper's total force (N, base frame).
+    pub paper_total_n: [f64; 3],
+    /// The paper's θ = atan(Fx/Fz) (°).
+    pub paper_theta_deg: f64,
+}
+
+/// One observation space's training: its curve and best iteration.
+#[derive(Clone, Debug)]
+pub struct Training {
+    /// The observation space.
+    pub space: ObservationSpace,
+    /// Every curve row (row 0: θ = 0, the open loop), of every invocation.
+    pub curve: Vec<train::CurveRow>,
+    /// The best iteration, if any was evaluated.
+    pub best: Option<BestIteration>,
+}
+
+/// The iteration a policy's evaluations use.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BestIteration {
+    /// Its iteration.
+    pub iteration: u64,
+    /// Its evaluation return per step.
+    pub eval_return_per_step: f64,
+    /// Its evaluation distance (m).
+    pub eval_distance_m: f64,
+}
+
+/// How the reproduction ran: its cost and the machine's share of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunFacts {
+    /// Wall time summed over every invocation of this reproduction, resumes included (s).
+    pub wall_s: f64,
+    /// Simulated control steps, training and evaluation.
+    pub total_steps: u64,
+    /// The rollout workers of its backends.
+    pub workers: usize,
+    /// The CPUs this process could use.
+    pub cpus: usize,
+}
+
+/// What a reproduction found: everything `report.md` says, as data
+/// ([`Reproduction::markdown`] renders it).
+#[derive(Clone, Debug)]
+pub struct Reproduction {
+    /// Its scale.
+    pub scale: Scale,
+    /// Base seed.
+    pub seed: u64,
+    /// Where the robot came from.
+    pub robot_source: String,
+    /// The sim config (its reward and terrain cells are described).
+    pub sim: SimConfig,
+    /// The ARS settings every training shared beyond the scale's.
+    pub ars: ArsConfig,
+    /// The GRF checks (Tables I–II): flat ground, then the 5° incline.
+    pub stand: [StandCheck; 2],
+    /// The three trainings, in the order of [`SPACES`].
+    pub trainings: Vec<Training>,
+    /// Every experiment's reports: the three policies and the open loop ([`OPEN_LOOP`]).
+    pub evaluations: Vec<(Experiment, Vec<(String, EvalReport)>)>,
+    /// How it ran.
+    pub run: RunFacts,
+}
+
+/// The observation spaces a reproduction trains, in the report's order.
+pub const SPACES: [ObservationSpace; 3] = [
+    ObservationSpace::Imu,
+    ObservationSpace::ImuForce,
+    ObservationSpace::ImuContacts,
+];
+
 /// Runs the reproduction and writes `report.md`; returns its path.
 pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
+    let out = inp.out.to_path_buf();
+    let r = reproduce(inp)?;
+    let path = out.join("report.md");
+    rollouts::container::write_atomic(&path, r.markdown().as_bytes())?;
+    Ok(path)
+}
+
+/// Runs the reproduction: the GRF checks, the three trainings (each resumed from its
+/// checkpoint), every evaluation (a finished evaluation folder whose plan matches is read back
+/// instead of re-run), their figures, and `wall.json`, the wall time over every invocation.
+pub fn reproduce(inp: ReproduceInputs<'_>) -> Result<Reproduction, ReproduceError> {
     let started = Instant::now();
     let out = inp.out;
-    std::fs::create_dir_all(out).map_err(|source| ReproduceError::Io {
-        path: out.to_path_buf(),
-        source,
-    })?;
-    let mut md = format!(
-        "# quadsim reproduction ({} scale)\n\nPaper: *Ground contact and reaction force sensing for linear policy control of quadruped robot*. \
-         Base seed {}; robot {}; sim config: default unless given. Every number below was produced by this run.\n\n",
-        inp.scale.name, inp.seed, inp.robot.source
-    );
+    std::fs::create_dir_all(out).map_err(FileError::of(FileOp::CreateFolder, out))?;
+    let mut workers = 0;
 
     // Tables I–II.
     (inp.log)("GRF verification (Tables I–II)");
     let mut sim = Sim::new(inp.robot.clone(), inp.sim.clone())?;
-    let flat = sim_server::stand::stand(&mut sim, 0.0, 3.0);
-    let incline = sim_server::stand::stand(&mut sim, 5f64.to_radians(), 3.0);
-    md += "## GRF sensors (paper §III, Tables I–II)\n\n";
-    md += &stand_table(
-        &flat,
-        "Flat ground (Table I)",
-        [0.004, 0.001, 29.611],
-        0.007,
-    );
-    md += &stand_table(
-        &incline,
-        "5° incline (Table II)",
-        [2.593, 0.034, 29.519],
-        5.020,
-    );
+    let stand = [
+        StandCheck {
+            title: "Flat ground (Table I)",
+            report: sim_server::stand::stand(&mut sim, 0.0, 3.0),
+            paper_total_n: [0.004, 0.001, 29.611],
+            paper_theta_deg: 0.007,
+        },
+        StandCheck {
+            title: "5° incline (Table II)",
+            report: sim_server::stand::stand(&mut sim, 5f64.to_radians(), 3.0),
+            paper_total_n: [2.593, 0.034, 29.519],
+            paper_theta_deg: 5.020,
+        },
+    ];
 
     // Training.
-    let spaces = [
-        ObservationSpace::Imu,
-        ObservationSpace::ImuForce,
-        ObservationSpace::ImuContacts,
-    ];
-    let mut policies: Vec<(ObservationSpace, PolicyFile, Vec<train::CurveRow>)> = Vec::new();
-    let ars0 = ArsConfig::default();
-    md += &format!(
-        "## Training (paper §IV, Fig. 4)\n\nARS V2-t, {} iterations × {} directions × 2 rollouts × {} steps, step size {}, noise {}, \
-         terrain `{}` with randomized masses (±20 %) and friction per episode; each iteration evaluates θ on {} fixed evaluation seeds \
-         and the best iteration is the best mean. Reward: {}. A fallen training rollout is scored `{:?}`.\n\n\
-         Deviations from the paper, each measured (see `docs/training.md`): the forward term is the displacement from the start \
-         (ref. [9]'s code, not eq. 4's Δx), the rate term sums |ω_x| + |ω_y| (ref. [9]), a heading hold outside the policy \
-         (yaw-rate command ∝ −yaw, ref. [9]), the heightfield's cells are {} m (our robot could not cross 0.25 m cells at 0.104 m), \
-         and a fall's missing steps score the fall step's reward.\n\n",
-        inp.scale.iterations,
-        inp.scale.directions,
-        inp.scale.episode_steps,
-        ars0.step_size,
-        ars0.noise,
-        ars0.terrain,
-        ars0.eval_episodes,
-        reward_text(&inp.sim),
-        ars0.fall_scoring,
-        inp.sim.terrain.rough_cell_m,
-    );
-    let mut rows = Vec::new();
+    let mut policies: Vec<(ObservationSpace, PolicyFile)> = Vec::new();
+    let mut trainings = Vec::new();
     let mut total_steps = 0u64;
-    for space in spaces {
+    for space in SPACES {
         (inp.log)(&format!("training {space}"));
         let plan = TrainPlan {
             ars: ArsConfig {
@@ -287,89 +345,50 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
             gait: plan.gait.clone(),
         };
         let mut backend = (inp.backend)(&setup)?;
+        workers = workers.max(backend.workers());
         train::run(backend.as_mut(), &folder, &mut state, None, |p| {
             (inp.log)(&format!(
                 "  {space}: iteration {}/{} eval return/step {:+.4}",
                 p.done, p.total, p.row.eval_return_per_step
             ))
         })?;
-        let best = state.best.clone();
-        let file = match &best {
+        let file = match &state.best {
             Some(b) => state.policy_file(&b.theta, &b.normalizer, b.iteration),
             None => state.policy_file(&state.theta, &state.normalizer, state.iterations_done),
         };
-        rows.push(vec![
-            space.to_string(),
-            format!(
-                "{:+.4}",
-                state
-                    .curve
-                    .first()
-                    .map_or(f64::NAN, |r| r.eval_return_per_step)
-            ),
-            format!(
-                "{:+.4}",
-                state
-                    .curve
-                    .last()
-                    .map_or(f64::NAN, |r| r.eval_return_per_step)
-            ),
-            format!(
-                "{} ({:+.4})",
-                best.as_ref().map_or(0, |b| b.iteration),
-                best.as_ref().map_or(f64::NAN, |b| b.eval_return_per_step)
-            ),
-            format!(
-                "{:.2}",
-                state.curve.first().map_or(f64::NAN, |r| r.eval_distance_m)
-            ),
-            format!(
-                "{:.2}",
-                best.as_ref().map_or(f64::NAN, |b| b.eval_distance_m)
-            ),
-            // Summed over the curve's rows, so a resumed or extended training counts every
-            // invocation (the rows keep their own wall time).
-            format!("{:.0} s", state.curve.iter().map(|r| r.wall_s).sum::<f64>()),
-        ]);
         report::training_figures(&[(&space.to_string(), &state.curve)], &folder.dir, "curve")?;
         total_steps += state.curve.iter().map(|r| r.steps).sum::<u64>();
-        policies.push((space, file, state.curve.clone()));
+        policies.push((space, file));
+        trainings.push(Training {
+            space,
+            best: state.best.as_ref().map(|b| BestIteration {
+                iteration: b.iteration,
+                eval_return_per_step: b.eval_return_per_step,
+                eval_distance_m: b.eval_distance_m,
+            }),
+            curve: state.curve,
+        });
     }
-    let curves: Vec<(String, &[train::CurveRow])> = policies
+    let curves: Vec<(String, &[train::CurveRow])> = trainings
         .iter()
-        .map(|(s, _, c)| (s.to_string(), c.as_slice()))
+        .map(|t| (t.space.to_string(), t.curve.as_slice()))
         .collect();
     let refs: Vec<(&str, &[train::CurveRow])> =
         curves.iter().map(|(s, c)| (s.as_str(), *c)).collect();
     report::training_figures(&refs, out, "fig4-training")?;
-    md += &table::markdown_table(
-        &[
-            "policy",
-            "eval return/step at iteration 0 (open loop)",
-            "at the end",
-            "best iteration (return)",
-            "eval distance m: iteration 0 (open loop)",
-            "best iteration",
-            "wall",
-        ],
-        &rows,
-    );
-    md += "\n![Fig. 4](fig4-training.png)\n![distance](fig4-training-distance.png)\n\nRow 0 of every curve is θ = 0, the open-loop gait. \
-           Evaluations below use each policy's best iteration (`train/<obs>/best.json`), on episode seeds the training never saw, \
-           beside the open-loop gait (θ = 0, the same gait) on the same seeds.\n\n";
 
     // Evaluations: the three policies and the open-loop gait (θ = 0, the policies' gait), every
     // experiment on the same episode seeds. A finished evaluation folder whose plan matches is
     // read back instead of re-run, so a killed reproduction resumes where it stopped.
     let mut entries: Vec<(String, ObservationSpace, PolicyFile)> = policies
         .iter()
-        .map(|(s, f, _)| (s.to_string(), *s, f.clone()))
+        .map(|(s, f)| (s.to_string(), *s, f.clone()))
         .collect();
     if let Some((_, space, f)) = entries.last() {
         let ol = (OPEN_LOOP.to_string(), *space, f.open_loop());
         entries.push(ol);
     }
-    let mut reports: Vec<(Experiment, Vec<(String, EvalReport)>)> = Vec::new();
+    let mut evaluations: Vec<(Experiment, Vec<(String, EvalReport)>)> = Vec::new();
     for exp in Experiment::ALL {
         let (episodes, max_steps) = match exp {
             Experiment::Survival | Experiment::Adapt => {
@@ -413,6 +432,7 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
                 gait: file.gait.clone(),
             };
             let mut backend = (inp.backend)(&setup)?;
+            workers = workers.max(backend.workers());
             let inputs = EvalInputs {
                 plan,
                 policy: file,
@@ -438,13 +458,9 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
         let refs: Vec<(&str, &EvalReport)> =
             per_policy.iter().map(|(s, r)| (s.as_str(), r)).collect();
         report::figures(&refs, out)?;
-        reports.push((exp, per_policy));
+        evaluations.push((exp, per_policy));
     }
 
-    for (exp, per_policy) in &reports {
-        md += &experiment_section(*exp, per_policy);
-    }
-    md += &claims_section(&policies, &reports);
     // Wall time summed over every invocation of this reproduction (resumes included), kept in
     // `wall.json` beside the report.
     let wall_file = out.join("wall.json");
@@ -460,16 +476,128 @@ pub fn run(inp: ReproduceInputs<'_>) -> Result<PathBuf, ReproduceError> {
             .to_string()
             .as_bytes(),
     )?;
-    md += &format!(
+    Ok(Reproduction {
+        scale: inp.scale,
+        seed: inp.seed,
+        robot_source: inp.robot.source.clone(),
+        sim: inp.sim,
+        ars: ArsConfig::default(),
+        stand,
+        trainings,
+        evaluations,
+        run: RunFacts {
+            wall_s,
+            total_steps,
+            workers,
+            cpus: rollouts::ipc_pool::cores(),
+        },
+    })
+}
+
+impl Reproduction {
+    /// `report.md`: our numbers beside the paper's, section by section.
+    pub fn markdown(&self) -> String {
+        let mut sections = vec![
+            format!(
+                "# quadsim reproduction ({} scale)\n\nPaper: *Ground contact and reaction force sensing for linear policy control of quadruped robot*. \
+                 Base seed {}; robot {}; sim config: default unless given. Every number below was produced by this run.\n\n",
+                self.scale.name, self.seed, self.robot_source
+            ),
+            "## GRF sensors (paper §III, Tables I–II)\n\n".to_string(),
+        ];
+        sections.extend(self.stand.iter().map(stand_table));
+        sections.push(self.training_section());
+        sections.extend(
+            self.evaluations
+                .iter()
+                .map(|(exp, per_policy)| experiment_section(*exp, per_policy)),
+        );
+        sections.push(claims_section(&self.trainings, &self.evaluations));
+        sections.push(run_section(&self.run));
+        sections.concat()
+    }
+
+    /// Fig. 4: how the three policies trained, with the settings and the deviations.
+    fn training_section(&self) -> String {
+        let (scale, ars) = (&self.scale, &self.ars);
+        let intro = format!(
+            "## Training (paper §IV, Fig. 4)\n\nARS V2-t, {} iterations × {} directions × 2 rollouts × {} steps, step size {}, noise {}, \
+             terrain `{}` with randomized masses (±20 %) and friction per episode; each iteration evaluates θ on {} fixed evaluation seeds \
+             and the best iteration is the best mean. Reward: {}. A fallen training rollout is scored `{:?}`.\n\n\
+             Deviations from the paper, each measured (see `docs/training.md`): the forward term is the displacement from the start \
+             (ref. [9]'s code, not eq. 4's Δx), the rate term sums |ω_x| + |ω_y| (ref. [9]), a heading hold outside the policy \
+             (yaw-rate command ∝ −yaw, ref. [9]), the heightfield's cells are {} m (our robot could not cross 0.25 m cells at 0.104 m), \
+             and a fall's missing steps score the fall step's reward.\n\n",
+            scale.iterations,
+            scale.directions,
+            scale.episode_steps,
+            ars.step_size,
+            ars.noise,
+            ars.terrain,
+            ars.eval_episodes,
+            reward_text(&self.sim),
+            ars.fall_scoring,
+            self.sim.terrain.rough_cell_m,
+        );
+        let rows: Vec<Vec<String>> = self.trainings.iter().map(training_row).collect();
+        let table = table::markdown_table(
+            &[
+                "policy",
+                "eval return/step at iteration 0 (open loop)",
+                "at the end",
+                "best iteration (return)",
+                "eval distance m: iteration 0 (open loop)",
+                "best iteration",
+                "wall",
+            ],
+            &rows,
+        );
+        intro
+            + &table
+            + "\n![Fig. 4](fig4-training.png)\n![distance](fig4-training-distance.png)\n\nRow 0 of every curve is θ = 0, the open-loop gait. \
+               Evaluations below use each policy's best iteration (`train/<obs>/best.json`), on episode seeds the training never saw, \
+               beside the open-loop gait (θ = 0, the same gait) on the same seeds.\n\n"
+    }
+}
+
+/// The run's cost, and the machine it ran on.
+fn run_section(run: &RunFacts) -> String {
+    let RunFacts {
+        wall_s,
+        total_steps,
+        workers,
+        cpus,
+    } = *run;
+    format!(
         "## Run\n\nWall time {:.1} min (summed over resumed invocations) for {} simulated control steps: {:.0} steps/s \
-         overall, training and evaluation, on this machine's 2 cores with `--workers 2`.\n",
+         overall, training and evaluation, on this machine's {cpus} cores with `--workers {workers}`.\n",
         wall_s / 60.0,
         total_steps,
         total_steps as f64 / wall_s.max(1e-9)
-    );
-    let path = out.join("report.md");
-    rollouts::container::write_atomic(&path, md.as_bytes())?;
-    Ok(path)
+    )
+}
+
+/// A training's row of the Fig. 4 table.
+fn training_row(t: &Training) -> Vec<String> {
+    let first = t.curve.first();
+    vec![
+        t.space.to_string(),
+        format!("{:+.4}", first.map_or(f64::NAN, |r| r.eval_return_per_step)),
+        format!(
+            "{:+.4}",
+            t.curve.last().map_or(f64::NAN, |r| r.eval_return_per_step)
+        ),
+        format!(
+            "{} ({:+.4})",
+            t.best.map_or(0, |b| b.iteration),
+            t.best.map_or(f64::NAN, |b| b.eval_return_per_step)
+        ),
+        format!("{:.2}", first.map_or(f64::NAN, |r| r.eval_distance_m)),
+        format!("{:.2}", t.best.map_or(f64::NAN, |b| b.eval_distance_m)),
+        // Summed over the curve's rows, so a resumed or extended training counts every
+        // invocation (the rows keep their own wall time).
+        format!("{:.0} s", t.curve.iter().map(|r| r.wall_s).sum::<f64>()),
+    ]
 }
 
 /// Label of the open-loop gait (θ = 0) in the report's tables and figures.
@@ -672,7 +800,7 @@ fn mark_reach(
 /// Each of the paper's claims beside our figures, marked reproduced or not. The orderings
 /// are by the figure each claim names; ties count as not reproduced.
 fn claims_section(
-    policies: &[(ObservationSpace, PolicyFile, Vec<train::CurveRow>)],
+    trainings: &[Training],
     reports: &[(Experiment, Vec<(String, EvalReport)>)],
 ) -> String {
     let mut rows: Vec<Vec<String>> = Vec::new();
@@ -685,10 +813,10 @@ fn claims_section(
     );
     // Fig. 4: reward per step after the first iteration, IMU+Force > IMU+Contacts > IMU.
     let after_first = |s: &str| {
-        policies
+        trainings
             .iter()
-            .find(|(p, _, _)| p.to_string() == s)
-            .and_then(|(_, _, c)| c.get(1))
+            .find(|t| t.space.to_string() == s)
+            .and_then(|t| t.curve.get(1))
             .map_or(f64::NAN, |r| r.eval_return_per_step)
     };
     let (a, b, c) = (
@@ -726,42 +854,37 @@ fn claims_section(
             s_force.0 > s_imu.0 && s_cont.0 > s_imu.0 && s_force.1 <= s_imu.1 && s_cont.1 <= s_imu.1,
         ),
     ]);
-    rows.push(vec![
-        "Table III: most episodes past 90 m for IMU+Contacts, then IMU+Force, then IMU".into(),
+    // A claim that episodes past 90 m order IMU+Contacts > IMU+Force > IMU: `ours` is the
+    // figures, `(contacts, force, imu)` their metrics.
+    let past_90_row = |claim: &str, exp, ours: String, m: [(f64, u64, u64); 3]| {
+        let [c, f, i] = m;
+        vec![
+            claim.into(),
+            ours + &reach_note(reports, exp),
+            mark_reach(reports, exp, c.2 > f.2 && f.2 > i.2),
+        ]
+    };
+    rows.push(past_90_row(
+        "Table III: most episodes past 90 m for IMU+Contacts, then IMU+Force, then IMU",
+        Experiment::Survival,
         format!(
-            "past 90 m: {contacts} {}, {force} {}, {imu} {}{}",
-            s_cont.2,
-            s_force.2,
-            s_imu.2,
-            reach_note(reports, Experiment::Survival)
+            "past 90 m: {contacts} {}, {force} {}, {imu} {}",
+            s_cont.2, s_force.2, s_imu.2
         ),
-        mark_reach(
-            reports,
-            Experiment::Survival,
-            s_cont.2 > s_force.2 && s_force.2 > s_imu.2,
-        ),
-    ]);
+        [s_cont, s_force, s_imu],
+    ));
     let a_imu = metric(Experiment::Adapt, &imu);
     let a_force = metric(Experiment::Adapt, &force);
     let a_cont = metric(Experiment::Adapt, &contacts);
-    rows.push(vec![
-        "Fig. 6: on 0.128 m, episodes completing 100 m IMU+Contacts > IMU+Force > IMU".into(),
+    rows.push(past_90_row(
+        "Fig. 6: on 0.128 m, episodes completing 100 m IMU+Contacts > IMU+Force > IMU",
+        Experiment::Adapt,
         format!(
-            "past 90 m: {contacts} {}, {force} {}, {imu} {}; mean distance {:.2} / {:.2} / {:.2} m{}",
-            a_cont.2,
-            a_force.2,
-            a_imu.2,
-            a_cont.0,
-            a_force.0,
-            a_imu.0,
-            reach_note(reports, Experiment::Adapt)
+            "past 90 m: {contacts} {}, {force} {}, {imu} {}; mean distance {:.2} / {:.2} / {:.2} m",
+            a_cont.2, a_force.2, a_imu.2, a_cont.0, a_force.0, a_imu.0
         ),
-        mark_reach(
-            reports,
-            Experiment::Adapt,
-            a_cont.2 > a_force.2 && a_force.2 > a_imu.2,
-        ),
-    ]);
+        [a_cont, a_force, a_imu],
+    ));
     let slope_ok = |n: &str| {
         report_of(reports, Experiment::Slope, n).map_or((0, 0), |r| {
             (
@@ -832,6 +955,25 @@ mod tests {
             })
             .collect();
         crate::test_support::report(exp, max_steps, records)
+    }
+
+    #[test]
+    fn the_run_section_says_what_the_run_had() {
+        let s = run_section(&RunFacts {
+            wall_s: 120.0,
+            total_steps: 6000,
+            workers: 3,
+            cpus: 4,
+        });
+        assert!(s.starts_with("## Run\n\nWall time 2.0 min"), "{s}");
+        assert!(
+            s.contains("6000 simulated control steps: 50 steps/s"),
+            "{s}"
+        );
+        assert!(
+            s.contains("this machine's 4 cores with `--workers 3`"),
+            "{s}"
+        );
     }
 
     #[test]
