@@ -708,47 +708,27 @@ mod validation_tests {
 
     #[test]
     fn out_of_range_values_name_field_value_and_range() {
-        for (json, field, value) in [
-            (
-                r#"{"servo": {"kp_nm_per_rad": -1}}"#,
-                "servo.kp_nm_per_rad",
-                "-1",
-            ),
-            (
-                r#"{"servo": {"kd_nm_s_per_rad": -0.5}}"#,
-                "servo.kd_nm_s_per_rad",
-                "-0.5",
-            ),
-            (
-                r#"{"solver": {"contact_damping_ratio": -2}}"#,
-                "solver.contact_damping_ratio",
-                "-2",
-            ),
-            (r#"{"control_dt_s": 1000}"#, "control_dt_s", "1000"),
-            (r#"{"control_dt_s": 1e-300}"#, "control_dt_s", "1e-300"),
-            (
-                r#"{"fall": {"max_tilt_rad": -1}}"#,
-                "fall.max_tilt_rad",
-                "-1",
-            ),
-            (r#"{"fall": {"max_tilt_rad": 0}}"#, "fall.max_tilt_rad", "0"),
-            (
-                r#"{"physics_substeps": 4000000000}"#,
-                "physics_substeps",
-                "4000000000",
-            ),
-            (
-                r#"{"terrain": {"resolution_m": 0}}"#,
-                "terrain.resolution_m",
-                "0",
-            ),
-            (
-                r#"{"terrain": {"half_width_m": 1e9}}"#,
-                "terrain.half_width_m",
-                "1000000000",
-            ),
+        // (field, its JSON value, the value as the message prints it)
+        for (field, json_value, value) in [
+            ("servo.kp_nm_per_rad", "-1", "-1"),
+            ("servo.kd_nm_s_per_rad", "-0.5", "-0.5"),
+            ("solver.contact_damping_ratio", "-2", "-2"),
+            ("control_dt_s", "1000", "1000"),
+            ("control_dt_s", "1e-300", "1e-300"),
+            ("fall.max_tilt_rad", "-1", "-1"),
+            ("fall.max_tilt_rad", "0", "0"),
+            ("physics_substeps", "4000000000", "4000000000"),
+            ("terrain.resolution_m", "0", "0"),
+            ("terrain.half_width_m", "1e9", "1000000000"),
         ] {
-            let m = err(json);
+            // `{"a": {"b": v}}` for the path `a.b`.
+            let json = field
+                .split('.')
+                .rev()
+                .fold(json_value.to_string(), |inner, key| {
+                    format!("{{\"{key}\": {inner}}}")
+                });
+            let m = err(&json);
             assert!(
                 m.contains("c.json")
                     && m.contains(field)
