@@ -62,7 +62,7 @@ impl CommonArgs {
     /// error names the file.
     pub fn robot_urdf_text(&self) -> std::io::Result<String> {
         match &self.urdf {
-            Some(p) => crate::config::read_limited(p, MAX_URDF_BYTES)
+            Some(p) => crate::fs::read_limited(p, MAX_URDF_BYTES)
                 .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", p.display()))),
             None => Ok(crate::robot::BUNDLED_URDF.to_string()),
         }
@@ -136,6 +136,19 @@ pub fn episode_steps(flag: &'static str, steps: u64) -> Result<u64, RangeError> 
             value: steps.to_string(),
             range: format!("from 1 to {MAX_EPISODE_STEPS} steps"),
         })
+    }
+}
+
+/// The end of a binary's `main`: success exits 0; an error is printed with its causes on one
+/// line (`Error: loading the config: c.json: cannot read: No such file or directory`, the
+/// alternate form `{:#}` of an `anyhow::Error`) and exits 1.
+pub fn exit_code<E: std::fmt::Display>(result: Result<(), E>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
     }
 }
 
