@@ -22,7 +22,6 @@ use rollouts::trace::{self, Trace, TraceHeader};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::fs::{FileError, FileOp};
-use shared_types::hash;
 use shared_types::scenario::{BallLaunch, DynamicsRandomization, Scenario, Terrain};
 use shared_types::seed::{self, Stream};
 use std::path::Path;
@@ -381,13 +380,6 @@ fn file_err(file: &Path, e: impl std::fmt::Display) -> EvalError {
         file: file.display().to_string(),
         message: e.to_string(),
     }
-}
-
-/// Hash of a config as printed in records.
-pub fn config_hash(cfg: &SimConfig) -> String {
-    hash::hex(hash::of_bytes(
-        serde_json::to_string(cfg).unwrap_or_default().as_bytes(),
-    ))
 }
 
 /// Everything a run needs besides the backend.

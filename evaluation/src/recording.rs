@@ -27,8 +27,8 @@ use quadsim_viewer::{Pose, RecordingInfo, RobotModel, StepFrame, TerrainMesh, NU
 use rollouts::trace::{self, ReplayError, Trace};
 use shared_types::episode::SimEndpoint;
 use shared_types::robot::RobotDescription;
-use shared_types::scenario::{Scenario, Terrain};
-use sim_server::terrain::{HeightGrid, TerrainModel};
+use shared_types::scenario::Scenario;
+use sim_server::terrain::TerrainModel;
 use sim_server::StepError;
 use std::path::Path;
 
@@ -136,56 +136,10 @@ pub fn terrain_mesh(
     x_m: [f64; 2],
     y_m: [f64; 2],
 ) -> TerrainMesh {
-    terrain_mesh_of(
+    sim_server::mesh::terrain_mesh(
         &TerrainModel::build(scenario.terrain, layout, seed),
         x_m,
         y_m,
-    )
-}
-
-/// A built terrain as a mesh over the rectangle `[x0, x1] × [y0, y1]` (m, world), clipped to
-/// the heightfield's extent when it has one (the Python env's `render_mode="rerun"` meshes its
-/// sim's terrain with it).
-pub fn terrain_mesh_of(model: &TerrainModel, x_m: [f64; 2], y_m: [f64; 2]) -> TerrainMesh {
-    match (&model.terrain, &model.grid) {
-        // For `Ref9` the grid is the top surface of its overlaid fields and the plane.
-        (
-            Terrain::Rough { .. } | Terrain::Slope | Terrain::Blocks { .. } | Terrain::Ref9 { .. },
-            Some(g),
-        ) => grid_mesh(g, x_m, y_m).unwrap_or_else(|| TerrainMesh::incline(x_m, y_m, 0.0)),
-        (Terrain::Incline { slope_rad }, _) => TerrainMesh::incline(x_m, y_m, *slope_rad),
-        // `build` gives every heightfield terrain its grid.
-        (
-            Terrain::Flat
-            | Terrain::Rough { .. }
-            | Terrain::Slope
-            | Terrain::Blocks { .. }
-            | Terrain::Ref9 { .. },
-            _,
-        ) => TerrainMesh::incline(x_m, y_m, 0.0),
-    }
-}
-
-/// The part of a height grid that covers `[x0, x1] × [y0, y1]` (one cell more on each side).
-fn grid_mesh(g: &HeightGrid, x_m: [f64; 2], y_m: [f64; 2]) -> Option<TerrainMesh> {
-    let index = |v: f64, v0: f64, n: usize| ((v - v0) / g.step_m).clamp(0.0, (n - 1) as f64);
-    let ix0 = index(x_m[0], g.x0_m, g.nx).floor() as usize;
-    let ix1 = index(x_m[1], g.x0_m, g.nx).ceil() as usize;
-    let iy0 = index(y_m[0], g.y0_m, g.ny).floor() as usize;
-    let iy1 = index(y_m[1], g.y0_m, g.ny).ceil() as usize;
-    let (nx, ny) = (ix1.checked_sub(ix0)? + 1, iy1.checked_sub(iy0)? + 1);
-    let heights: Vec<f64> = (iy0..=iy1)
-        .flat_map(|iy| (ix0..=ix1).map(move |ix| g.heights_m[iy * g.nx + ix]))
-        .collect();
-    TerrainMesh::from_height_grid(
-        [
-            g.x0_m + ix0 as f64 * g.step_m,
-            g.y0_m + iy0 as f64 * g.step_m,
-        ],
-        [g.step_m, g.step_m],
-        nx,
-        ny,
-        &heights,
     )
 }
 
@@ -200,18 +154,6 @@ pub struct RecordingSetup {
     pub terrain: TerrainMesh,
     /// The push-test ball's radius (m), if the scenario has one.
     pub ball_radius_m: Option<f64>,
-}
-
-/// A scenario's name: its terrain, `+ball` with a ball, `+randomized` with randomized dynamics.
-pub fn scenario_name(s: &Scenario) -> String {
-    let mut name = s.terrain.to_string();
-    if s.ball.is_some() {
-        name += "+ball";
-    }
-    if s.dynamics.is_some() {
-        name += "+randomized";
-    }
-    name
 }
 
 /// The recording-level part of a trace's recording. `file` names the trace in errors,
@@ -252,14 +194,14 @@ pub fn setup(
     Ok(RecordingSetup {
         info: RecordingInfo {
             policy_hash: shared_types::hash::hex(h.policy_hash),
-            scenario: scenario_name(&h.spec.scenario),
+            scenario: h.spec.scenario.name(),
             seed: h.spec.seed,
-            config_hash: crate::eval::config_hash(&h.sim),
+            config_hash: h.sim.hash_hex(),
             description: format!(
                 "{description}\n\n{} steps on `{}`, seed {}; {:.3} m forward, fallen {}; \
                  state hash {}; quadsim {}.",
                 trace.steps.len(),
-                scenario_name(&h.spec.scenario),
+                h.spec.scenario.name(),
                 h.spec.seed,
                 trace.result.distance_m,
                 trace.result.fallen,
@@ -413,6 +355,7 @@ pub fn write(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shared_types::scenario::Terrain;
     use policy_runtime::PolicyFile;
     use rollouts::rollout::run_episode;
     use rollouts::trace::{TraceHeader, TraceStep};

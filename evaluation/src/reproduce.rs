@@ -412,7 +412,7 @@ pub fn reproduce(inp: ReproduceInputs<'_>) -> Result<Reproduction, ReproduceErro
                 policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(
                     policy_json.as_bytes(),
                 )),
-                config_hash: eval::config_hash(&inp.sim),
+                config_hash: inp.sim.hash_hex(),
                 control_dt_s: inp.sim.control_dt_s,
                 terrain: None,
                 dynamics: None,

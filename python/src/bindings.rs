@@ -483,7 +483,7 @@ impl PyEnv {
             ));
         };
         let sim = self.core.sim();
-        let mesh = evaluation::recording::terrain_mesh_of(
+        let mesh = sim_server::mesh::terrain_mesh(
             sim.terrain(),
             [x_range.0, x_range.1],
             [y_range.0, y_range.1],
@@ -545,13 +545,10 @@ impl PyEnv {
         let colors = mesh.height_colors();
         let v = PyArray1::from_slice(py, colors.as_flattened()).reshape([n, 3])?;
         d.set_item("terrain_colors", v)?;
-        d.set_item(
-            "scenario",
-            evaluation::recording::scenario_name(self.core.scenario()),
-        )?;
+        d.set_item("scenario", self.core.scenario().name())?;
         d.set_item("seed", self.core.seed())?;
         d.set_item("policy_hash", &self.policy_hash)?;
-        d.set_item("config_hash", evaluation::eval::config_hash(sim.config()))?;
+        d.set_item("config_hash", sim.config().hash_hex())?;
         Ok(d)
     }
 

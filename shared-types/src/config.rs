@@ -407,6 +407,13 @@ impl ConfigError {
 }
 
 impl SimConfig {
+    /// FNV-1a 64 of its JSON text, as 16 hex digits: what records and traces name a config by.
+    pub fn hash_hex(&self) -> String {
+        crate::hash::hex(crate::hash::of_bytes(
+            serde_json::to_string(self).unwrap_or_default().as_bytes(),
+        ))
+    }
+
     /// The v1 default physics: one multibody, [`SolverConfig::v1`]
     /// (`sim-server/configs/v1-single-multibody.json` is the same as a file).
     pub fn v1() -> Self {

@@ -123,6 +123,19 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// Its name in records and recordings: the terrain, `+ball` with a ball, `+randomized`
+    /// with randomized dynamics.
+    pub fn name(&self) -> String {
+        let mut name = self.terrain.to_string();
+        if self.ball.is_some() {
+            name += "+ball";
+        }
+        if self.dynamics.is_some() {
+            name += "+randomized";
+        }
+        name
+    }
+
     /// Flat ground, nothing else.
     pub const fn flat() -> Self {
         Self {

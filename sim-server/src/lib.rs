@@ -17,6 +17,7 @@
 pub mod bench;
 pub mod callgrind;
 pub mod convert;
+pub mod mesh;
 pub mod reward;
 pub mod robot;
 pub mod sensors;

@@ -215,7 +215,7 @@ pub fn run(
         max_steps: args.max_steps.unwrap_or(exp.default_max_steps()),
         seed: args.seed,
         policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(policy_json.as_bytes())),
-        config_hash: eval::config_hash(&cfg),
+        config_hash: cfg.hash_hex(),
         control_dt_s: cfg.control_dt_s,
         terrain: args.terrain,
         dynamics: args.randomize_dynamics.then_some(DynamicsRandomization {
