@@ -23,6 +23,7 @@ use rollouts::pool::{PoolError, Record, RolloutBackend, RolloutTask};
 use rollouts::rollout::{EpisodeResult, EpisodeSpec};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
+use shared_types::fs::{FileError, FileOp};
 use shared_types::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -115,6 +116,9 @@ pub enum TrainError {
     /// A checkpoint could not be read or written.
     #[error(transparent)]
     Checkpoint(#[from] ContainerError),
+    /// The run folder could not be made.
+    #[error(transparent)]
+    File(#[from] FileError),
     /// The checkpoint belongs to another plan.
     #[error("{path}: the checkpoint was made with other settings ({what}); resume with the same settings or use another --out")]
     Mismatch {
@@ -235,10 +239,7 @@ pub fn open(
     let lock = if resume && !dir.exists() {
         None // nothing to resume: the checkpoint read below names the missing file
     } else {
-        std::fs::create_dir_all(dir).map_err(|e| TrainError::Folder {
-            path: dir.to_path_buf(),
-            message: format!("cannot create: {e}"),
-        })?;
+        std::fs::create_dir_all(dir).map_err(FileError::of(FileOp::CreateFolder, dir))?;
         Some(Arc::new(crate::lock::RunLock::acquire(dir)?))
     };
     let folder = RunFolder {
@@ -286,10 +287,7 @@ pub fn open(
                 .into(),
         });
     }
-    std::fs::create_dir_all(dir).map_err(|e| TrainError::Folder {
-        path: dir.to_path_buf(),
-        message: format!("cannot create: {e}"),
-    })?;
+    std::fs::create_dir_all(dir).map_err(FileError::of(FileOp::CreateFolder, dir))?;
     let config = serde_json::to_vec_pretty(&plan).map_err(|e| TrainError::Folder {
         path: folder.file("config.json"),
         message: e.to_string(),

@@ -355,7 +355,6 @@ pub fn write(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared_types::scenario::Terrain;
     use policy_runtime::PolicyFile;
     use rollouts::rollout::run_episode;
     use rollouts::trace::{TraceHeader, TraceStep};
@@ -364,6 +363,7 @@ mod tests {
     use shared_types::observation::ObservationSpace;
     use shared_types::robot::BUNDLED_URDF;
     use shared_types::scenario::BallLaunch;
+    use shared_types::scenario::Terrain;
 
     /// A short closed-loop episode (θ ≠ 0, so the actions depend on the samples) as a trace.
     fn traced(scenario: Scenario, seed: u64, steps: u64) -> Trace {

@@ -18,6 +18,7 @@ use rollouts::backend::BackendFactory;
 use rollouts::pool::ControllerSetup;
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
+use shared_types::fs::{FileError, FileOp};
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::{DynamicsRandomization, Terrain};
@@ -88,14 +89,8 @@ impl Training {
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
     /// `plan.json` cannot be read.
-    #[error("{}: {source}", path.display())]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Read(#[from] FileError),
     /// `plan.json` is not a study plan.
     #[error("{}: {source}", path.display())]
     Parse {
@@ -131,12 +126,8 @@ impl StudyPlan {
     /// Reads and checks `dir/plan.json`.
     pub fn load(dir: &Path) -> Result<Self, StudyError> {
         let path = dir.join(PLAN_FILE);
-        let text = shared_types::config::read_limited(&path, 1 << 20).map_err(|source| {
-            StudyError::Read {
-                path: path.clone(),
-                source,
-            }
-        })?;
+        let text = shared_types::fs::read_limited(&path, 1 << 20)
+            .map_err(FileError::of(FileOp::Read, &path))?;
         let plan: StudyPlan = serde_json::from_str(&text).map_err(|source| StudyError::Parse {
             path: path.clone(),
             source,
@@ -469,6 +460,12 @@ mod tests {
     #[test]
     fn a_plan_with_a_repeated_seed_or_an_unknown_field_is_refused() {
         let dir = tempfile::tempdir().unwrap();
+        let e = StudyPlan::load(dir.path()).unwrap_err();
+        assert!(e.to_string().ends_with("plan.json: cannot read"), "{e}");
+        assert!(
+            std::error::Error::source(&e).is_some(),
+            "the OS error is kept as the cause"
+        );
         let mut p = plan();
         p.training_seeds = vec![7, 7];
         std::fs::write(
