@@ -19,11 +19,12 @@ use crate::checkpoint::{self, CHECKPOINT};
 use crate::search::{self, ArsConfig, DirectionReturns, UpdateStats};
 use policy_runtime::{GaitConfig, LinearPolicy, Normalizer, Policy, PolicyFile, Provenance};
 use rollouts::container::{self, ContainerError};
-use rollouts::pool::{PoolError, Record, RolloutBackend, RolloutTask};
+use rollouts::pool::{ControllerSetup, PoolError, Record, RolloutBackend, RolloutTask};
 use rollouts::rollout::{EpisodeResult, EpisodeSpec};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::fs::{FileError, FileOp};
+use shared_types::robot::RobotDescription;
 use shared_types::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -43,6 +44,20 @@ pub struct TrainPlan {
     pub sim: SimConfig,
     /// Robot file, or the bundled robot.
     pub robot: String,
+}
+
+impl TrainPlan {
+    /// What every worker builds its controller from: `robot` (the plan's robot, loaded), the
+    /// plan's sim config, observation space, gait and action pipeline.
+    pub fn controller_setup(&self, robot: RobotDescription) -> ControllerSetup {
+        ControllerSetup {
+            robot,
+            sim: self.sim.clone(),
+            obs: self.ars.obs,
+            gait: self.gait.clone(),
+            scaling: self.ars.action_scaling.clone(),
+        }
+    }
 }
 
 /// One row of `curve.csv`.

@@ -338,13 +338,7 @@ pub fn reproduce(inp: ReproduceInputs<'_>) -> Result<Reproduction, ReproduceErro
         let dir = out.join("train").join(space.to_string());
         let resume = dir.join("checkpoint.bin").exists();
         let (folder, mut state) = train::open(&dir, plan.clone(), resume)?;
-        let setup = ControllerSetup {
-            robot: inp.robot.clone(),
-            sim: inp.sim.clone(),
-            obs: space,
-            gait: plan.gait.clone(),
-            scaling: plan.ars.action_scaling.clone(),
-        };
+        let setup = plan.controller_setup(inp.robot.clone());
         let mut backend = (inp.backend)(&setup)?;
         workers = workers.max(backend.workers());
         train::run(backend.as_mut(), &folder, &mut state, None, |p| {

@@ -15,7 +15,6 @@
 use ars::search::ArsConfig;
 use ars::train::{self, CurveRow, TrainPlan};
 use rollouts::backend::BackendFactory;
-use rollouts::pool::ControllerSetup;
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
 use shared_types::fs::{FileError, FileOp};
@@ -273,13 +272,7 @@ pub fn run(inp: StudyInputs<'_>) -> Result<PieceReport, StudyError> {
             "training {name}: {} of {} iterations done",
             state.iterations_done, tp.iterations
         ));
-        let setup = ControllerSetup {
-            robot: inp.robot.clone(),
-            sim: inp.sim.clone(),
-            obs: t.space,
-            gait: tp.gait.clone(),
-            scaling: tp.ars.action_scaling.clone(),
-        };
+        let setup = tp.controller_setup(inp.robot.clone());
         let mut backend = (inp.backend)(&setup)?;
         // One iteration per call, so that the budget is looked at between iterations; each
         // call continues the in-memory state exactly as one long call would.

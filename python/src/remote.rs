@@ -268,13 +268,7 @@ pub fn setup_of(plan: &TrainPlan) -> Result<ControllerSetup, RemoteError> {
         what: "robot",
         message: shared_types::fs::error_chain(&e),
     })?;
-    Ok(ControllerSetup {
-        robot,
-        sim: plan.sim.clone(),
-        obs: plan.ars.obs,
-        gait: plan.gait.clone(),
-        scaling: plan.ars.action_scaling.clone(),
-    })
+    Ok(plan.controller_setup(robot))
 }
 
 /// One sim and controller that run task messages (a Ray actor holds one).

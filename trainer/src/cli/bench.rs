@@ -7,7 +7,6 @@ use ars::train::{self, TrainPlan, TrainState};
 use rollouts::backend::make_backend;
 use rollouts::backend::PoolVia;
 use rollouts::bench;
-use rollouts::pool::ControllerSetup;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
@@ -68,13 +67,7 @@ pub fn run(
     plan.ars.validate()?;
     let state = TrainState::new(plan.clone());
     let (tasks, _) = train::iteration_tasks(&state, true);
-    let setup = ControllerSetup {
-        robot: desc,
-        sim: cfg,
-        obs: plan.ars.obs,
-        gait: plan.gait.clone(),
-        scaling: plan.ars.action_scaling.clone(),
-    };
+    let setup = plan.controller_setup(desc);
     let backends: &[PoolVia] = match o.via {
         BenchVia::Ipc => &[PoolVia::Ipc],
         BenchVia::Inproc => &[PoolVia::Inproc],

@@ -6,7 +6,6 @@ use ars::train::{self, TrainPlan};
 use indicatif::{ProgressBar, ProgressStyle};
 use rollouts::backend::{make_backend, PoolVia};
 use rollouts::ipc_pool::{CrashInjection, CrashVictim};
-use rollouts::pool::ControllerSetup;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
@@ -173,13 +172,7 @@ pub fn run(
         .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", args.obs, args.seed)));
     let (folder, mut state) = train::open(&out, plan.clone(), args.resume)?;
     let resumed_from = state.iterations_done;
-    let setup = ControllerSetup {
-        robot: desc,
-        sim: cfg,
-        obs: plan.ars.obs,
-        gait: plan.gait.clone(),
-        scaling: plan.ars.action_scaling.clone(),
-    };
+    let setup = plan.controller_setup(desc);
     let crash = args.inject_crash.map(|at| CrashInjection {
         at,
         after_steps: args.inject_crash_steps,
