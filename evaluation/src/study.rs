@@ -373,7 +373,12 @@ pub fn render(r: &StudyReport) -> String {
          under `docs/study/runs/` alone; the plan is `PLAN.md` (frozen) and `plan.json`.\n\n\
          **State:** {done} of {} trainings finished ({} iterations each). No evaluation of §1–§3 \
          has run yet, so no claim of `PLAN.md` §5 is marked here: every verdict waits for all \
-         15 trainings and their evaluations.\n\n## Trainings\n\n",
+         15 trainings and their evaluations. Amendments to the frozen plan are listed in its §9 \
+         (1: the trainings run on `ref9:0.08`, the height the calibration's policy was trained on).\n\n\
+         **Bits.** Every training resumes and re-runs bit for bit on the same platform: the physics \
+         (rapier, nalgebra) and ARS's Gaussian noise (Box–Muller) call the platform's `ln`, `sin` \
+         and `cos`, and the libm crate differs from glibc in 7 % of `ln` results, so the committed \
+         state is for x86_64 Linux with glibc 2.36 (Debian 12) and the `Cargo.lock` of the repository.\n\n## Trainings\n\n",
         r.trainings.len(),
         r.iterations
     );
@@ -400,7 +405,11 @@ pub fn render(r: &StudyReport) -> String {
                 t.curve.last().map_or("-".into(), |c| {
                     format!("{:+.3}, {:.2} m", c.eval_return_per_step, c.eval_distance_m)
                 }),
-                format!("{:.0} s", wall),
+                if t.curve.is_empty() {
+                    "-".into()
+                } else {
+                    format!("{wall:.0} s")
+                },
             ]
         })
         .collect();
