@@ -135,6 +135,30 @@ macro_rules! wire_code {
         pub enum $name:ident {
             $( $(#[$vmeta:meta])* $variant:ident = $code:expr, )+
         }
+        unknown => $unknown:path;
+    ) => {
+        wire_code! {
+            $(#[$meta])*
+            pub enum $name {
+                $( $(#[$vmeta])* $variant = $code, )+
+            }
+        }
+
+        impl $name {
+            /// The variant a wire code stands for, or the error that names the unknown code.
+            pub const fn from_code(code: u32) -> Result<Self, SampleError> {
+                match Self::decode(code) {
+                    Some(v) => Ok(v),
+                    None => Err($unknown(code)),
+                }
+            }
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        pub enum $name:ident {
+            $( $(#[$vmeta:meta])* $variant:ident = $code:expr, )+
+        }
     ) => {
         $(#[$meta])*
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -175,17 +199,10 @@ wire_code! {
         /// A control request (reset or shutdown) ended the episode early.
         Aborted = 4,
     }
+    unknown => SampleError::UnknownDone;
 }
 
 impl Done {
-    /// The [`Done`] for a wire code (`ObservationSample::done`, `EpisodeStatsWire::done`).
-    pub const fn from_code(code: u32) -> Result<Self, SampleError> {
-        match Self::decode(code) {
-            Some(done) => Ok(done),
-            None => Err(SampleError::UnknownDone(code)),
-        }
-    }
-
     /// Whether the episode has ended.
     pub const fn is_terminal(self) -> bool {
         !matches!(self, Done::Running)
@@ -195,7 +212,7 @@ impl Done {
 /// One control step's observation, published by the sim after it stepped (or reset).
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[type_name("quadsim::ObservationSample")]
+#[cfg_attr(feature = "iceoryx2", type_name("quadsim::ObservationSample"))]
 #[repr(C)]
 pub struct ObservationSample {
     /// [`LAYOUT_VERSION`] of the writer.
@@ -275,7 +292,7 @@ pub struct Observed {
 /// The joint position targets that answer one observation.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[type_name("quadsim::ActionSample")]
+#[cfg_attr(feature = "iceoryx2", type_name("quadsim::ActionSample"))]
 #[repr(C)]
 pub struct ActionSample {
     /// [`LAYOUT_VERSION`] of the writer.
@@ -469,7 +486,7 @@ pub mod scenario_flag {
 /// must be zero (bit pattern) so that no wire value maps to the same scenario as another.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[type_name("quadsim::ScenarioWire")]
+#[cfg_attr(feature = "iceoryx2", type_name("quadsim::ScenarioWire"))]
 #[repr(C)]
 pub struct ScenarioWire {
     /// Terrain tag, a [`TerrainTag`] code.
@@ -631,22 +648,13 @@ wire_code! {
         /// End the current episode and let the sim process exit after responding.
         Shutdown = 3,
     }
-}
-
-impl ControlKind {
-    /// The [`ControlKind`] for a wire code (0 is never valid, so zeroed memory is refused).
-    pub const fn from_code(code: u32) -> Result<Self, SampleError> {
-        match Self::decode(code) {
-            Some(kind) => Ok(kind),
-            None => Err(SampleError::UnknownControlKind(code)),
-        }
-    }
+    unknown => SampleError::UnknownControlKind;
 }
 
 /// A control request, policy side → sim (iceoryx2 request-response).
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[type_name("quadsim::ControlRequest")]
+#[cfg_attr(feature = "iceoryx2", type_name("quadsim::ControlRequest"))]
 #[repr(C)]
 pub struct ControlRequest {
     /// [`LAYOUT_VERSION`] of the writer.
@@ -787,7 +795,7 @@ impl ControlErrorCode {
 /// The statistics of one episode, as the sim counted them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[type_name("quadsim::EpisodeStatsWire")]
+#[cfg_attr(feature = "iceoryx2", type_name("quadsim::EpisodeStatsWire"))]
 #[repr(C)]
 pub struct EpisodeStatsWire {
     /// Episode number (0: no episode yet).
@@ -823,7 +831,7 @@ pub struct EpisodeStatsWire {
 /// The answer to a [`ControlRequest`], sim → policy side.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[type_name("quadsim::ControlResponse")]
+#[cfg_attr(feature = "iceoryx2", type_name("quadsim::ControlResponse"))]
 #[repr(C)]
 pub struct ControlResponse {
     /// [`LAYOUT_VERSION`] of the writer.
