@@ -176,17 +176,12 @@ impl ArsConfig {
         if self.eval_episodes == 0 {
             return bad("eval_episodes", "0".into(), "must be ≥ 1");
         }
-        let [lo, hi] = self.dynamics.friction_range;
-        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
-            return bad(
-                "dynamics.friction_range",
-                format!("[{lo}, {hi}]"),
-                "must be finite with 0 ≤ low ≤ high",
-            );
-        }
-        let m = self.dynamics.mass_scale;
-        if !(m.is_finite() && (0.0..1.0).contains(&m)) {
-            return bad("dynamics.mass_scale", m.to_string(), "must be in [0, 1)");
+        if let Err((field, value, rule)) = self.dynamics.validate() {
+            let field = match field {
+                "friction_range" => "dynamics.friction_range",
+                _ => "dynamics.mass_scale",
+            };
+            return bad(field, value, rule);
         }
         let s = self.normalizer_min_std;
         if !(s.is_finite() && s > 0.0) {

@@ -424,9 +424,6 @@ mod tests {
         let b = poses[0].translation_m;
         let foot = |dx: f64, dy: f64| [b[0] + dx, b[1] + dy, b[2] - 0.18];
         StepFrame {
-            step: 0,
-            time_s: 0.0,
-            link_poses_f_world: poses,
             foot_pos_f_world: [
                 foot(0.1, 0.09),
                 foot(0.1, -0.09),
@@ -435,14 +432,8 @@ mod tests {
             ],
             grf_f_world_n: [[0.0, 0.0, 7.0]; 4],
             contact,
-            foot_target_f_world: [[0.0; 3]; 4],
-            roll_rad: 0.0,
-            pitch_rad: 0.0,
             base_height_m: 0.19,
-            distance_m: 0.0,
-            reward: 0.0,
-            actions: [0.0; 14],
-            ball_pose_f_world: None,
+            ..StepFrame::at_rest(poses)
         }
     }
 

@@ -362,6 +362,31 @@ pub struct StepFrame<'a> {
     pub ball_pose_f_world: Option<Pose>,
 }
 
+impl<'a> StepFrame<'a> {
+    /// A frame of step 0 at time 0 with the links at `link_poses_f_world` and nothing else
+    /// happening: feet, targets and forces at zero, no contact, level base at height 0, zero
+    /// reward and actions, no ball. Fill in what a caller knows with struct update syntax
+    /// (`StepFrame { contact, ..StepFrame::at_rest(&poses) }`).
+    pub fn at_rest(link_poses_f_world: &'a [Pose]) -> Self {
+        StepFrame {
+            step: 0,
+            time_s: 0.0,
+            link_poses_f_world,
+            foot_pos_f_world: [[0.0; 3]; NUM_FEET],
+            grf_f_world_n: [[0.0; 3]; NUM_FEET],
+            contact: [false; NUM_FEET],
+            foot_target_f_world: [[0.0; 3]; NUM_FEET],
+            roll_rad: 0.0,
+            pitch_rad: 0.0,
+            base_height_m: 0.0,
+            distance_m: 0.0,
+            reward: 0.0,
+            actions: [0.0; NUM_ACTIONS],
+            ball_pose_f_world: None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

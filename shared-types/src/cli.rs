@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use crate::config::{ConfigError, SimConfig};
 use crate::robot::{RobotDescription, UrdfError};
+use crate::scenario::DynamicsRandomization;
 
 /// Largest URDF file read (a robot description, not a mesh).
 const MAX_URDF_BYTES: u64 = 16 << 20;
@@ -136,6 +137,56 @@ pub fn episode_steps(flag: &'static str, steps: u64) -> Result<u64, RangeError> 
             value: steps.to_string(),
             range: format!("from 1 to {MAX_EPISODE_STEPS} steps"),
         })
+    }
+}
+
+/// `--friction-range LOW,HIGH`: the range randomized ground friction is drawn from, checked
+/// as [`DynamicsRandomization::validate`] checks it.
+///
+/// ```
+/// use shared_types::cli::FrictionRange;
+/// let r: FrictionRange = "0.8,1.5".parse().unwrap();
+/// assert_eq!(r.dynamics().friction_range, [0.8, 1.5]);
+/// assert!("1.5,0.8".parse::<FrictionRange>().unwrap_err().contains("low ≤ high"));
+/// assert!("0.8".parse::<FrictionRange>().unwrap_err().contains("LOW,HIGH"));
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrictionRange(pub [f64; 2]);
+
+impl FrictionRange {
+    /// The default randomization (masses ×[0.8, 1.2]) with this friction range.
+    pub fn dynamics(self) -> DynamicsRandomization {
+        DynamicsRandomization {
+            friction_range: self.0,
+            ..DynamicsRandomization::default()
+        }
+    }
+}
+
+impl std::str::FromStr for FrictionRange {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let number = |t: &str| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|e| format!("{s:?}: {t:?} is not a number ({e})"))
+        };
+        let range = match s.split(',').collect::<Vec<_>>()[..] {
+            [lo, hi] => FrictionRange([number(lo)?, number(hi)?]),
+            _ => return Err(format!("{s:?}: two numbers LOW,HIGH are needed")),
+        };
+        range
+            .dynamics()
+            .validate()
+            .map_err(|(_, value, rule)| format!("{value}: {rule}"))?;
+        Ok(range)
+    }
+}
+
+impl std::fmt::Display for FrictionRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{}", self.0[0], self.0[1])
     }
 }
 

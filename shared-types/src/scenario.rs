@@ -108,6 +108,26 @@ impl Default for DynamicsRandomization {
     }
 }
 
+impl DynamicsRandomization {
+    /// The first field out of its range, with its value and the rule: friction finite with
+    /// 0 ≤ low ≤ high, mass scale in [0, 1) (a scale of 1 could make a link massless).
+    pub fn validate(&self) -> Result<(), (&'static str, String, &'static str)> {
+        let [lo, hi] = self.friction_range;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+            return Err((
+                "friction_range",
+                format!("[{lo}, {hi}]"),
+                "must be finite with 0 ≤ low ≤ high",
+            ));
+        }
+        let m = self.mass_scale;
+        if !(m.is_finite() && (0.0..1.0).contains(&m)) {
+            return Err(("mass_scale", m.to_string(), "must be in [0, 1)"));
+        }
+        Ok(())
+    }
+}
+
 /// An episode's world.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -23,20 +23,11 @@ fn one_link_robot() -> RobotModel {
 
 fn frame(poses: &[Pose]) -> StepFrame<'_> {
     StepFrame {
-        step: 0,
         time_s: 0.01,
-        link_poses_f_world: poses,
-        foot_pos_f_world: [[0.0; 3]; 4],
         grf_f_world_n: [[0.0, 0.0, 7.0]; 4],
         contact: [true; 4],
-        foot_target_f_world: [[0.0; 3]; 4],
-        roll_rad: 0.0,
-        pitch_rad: 0.0,
         base_height_m: 0.19,
-        distance_m: 0.0,
-        reward: 0.0,
-        actions: [0.0; NUM_ACTIONS],
-        ball_pose_f_world: None,
+        ..StepFrame::at_rest(poses)
     }
 }
 

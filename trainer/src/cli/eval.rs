@@ -6,11 +6,11 @@ use evaluation::progress::EpisodeProgress;
 use policy_runtime::PolicyFile;
 use rollouts::backend::{make_backend, PoolVia};
 use rollouts::pool::ControllerSetup;
-use shared_types::cli::CommonArgs;
+use shared_types::cli::{CommonArgs, FrictionRange};
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
-use shared_types::scenario::{DynamicsRandomization, Terrain};
+use shared_types::scenario::Terrain;
 use std::path::PathBuf;
 
 /// `trainer eval`.
@@ -50,8 +50,8 @@ pub struct EvalArgs {
     #[arg(long)]
     pub randomize_dynamics: bool,
     /// With --randomize-dynamics: the friction range LOW,HIGH (ref. [9]: 0.8,1.5).
-    #[arg(long, value_delimiter = ',', default_values_t = [0.6, 1.0], requires = "randomize_dynamics")]
-    pub friction_range: Vec<f64>,
+    #[arg(long, default_value = "0.6,1.0", requires = "randomize_dynamics")]
+    pub friction_range: FrictionRange,
     /// Run only the episodes with index ≡ k (mod n).
     #[arg(long)]
     pub shard: Option<evaluation::eval::Shard>,
@@ -203,11 +203,6 @@ pub fn run(
         Some(out) => Some(claim_out(out, args.force)?),
         None => None,
     };
-    anyhow::ensure!(
-        args.friction_range.len() == 2,
-        "--friction-range {:?}: two numbers LOW,HIGH are needed",
-        args.friction_range
-    );
     let exp = args.experiment;
     let plan = EvalPlan {
         experiment: exp,
@@ -218,10 +213,9 @@ pub fn run(
         config_hash: cfg.hash_hex(),
         control_dt_s: cfg.control_dt_s,
         terrain: args.terrain,
-        dynamics: args.randomize_dynamics.then_some(DynamicsRandomization {
-            friction_range: [args.friction_range[0], args.friction_range[1]],
-            ..DynamicsRandomization::default()
-        }),
+        dynamics: args
+            .randomize_dynamics
+            .then_some(args.friction_range.dynamics()),
     };
     let robot_urdf = common.robot_urdf_text()?;
     let trace_dir = if args.trace {

@@ -6,11 +6,11 @@ use ars::train::{self, TrainPlan};
 use indicatif::{ProgressBar, ProgressStyle};
 use rollouts::backend::{make_backend, PoolVia};
 use rollouts::ipc_pool::{CrashInjection, CrashVictim};
-use shared_types::cli::CommonArgs;
+use shared_types::cli::{CommonArgs, FrictionRange};
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
 use shared_types::robot::RobotDescription;
-use shared_types::scenario::{DynamicsRandomization, Terrain};
+use shared_types::scenario::Terrain;
 use std::path::PathBuf;
 
 /// An action pipeline by name.
@@ -79,8 +79,8 @@ pub struct TrainArgs {
     #[arg(long)]
     pub no_randomize: bool,
     /// The range the randomized ground friction is drawn from, LOW,HIGH (ref. [9]: 0.8,1.5).
-    #[arg(long, value_delimiter = ',', default_values_t = [0.6, 1.0])]
-    pub friction_range: Vec<f64>,
+    #[arg(long, default_value = "0.6,1.0")]
+    pub friction_range: FrictionRange,
     /// The action pipeline: ours (clip, no filter, residuals 0.03/0.02/0.02 m) or ref9
     /// (tanh, the 0.7 filter on the gait-shape pair, residuals 0.03 m, 21 muted steps).
     #[arg(long, value_enum, default_value = "ours")]
@@ -127,11 +127,6 @@ pub fn run(
     cfg: SimConfig,
 ) -> Result<()> {
     let urdf = common.urdf.as_deref();
-    anyhow::ensure!(
-        args.friction_range.len() == 2,
-        "--friction-range {:?}: two numbers LOW,HIGH are needed",
-        args.friction_range
-    );
     let plan = TrainPlan {
         ars: ArsConfig {
             obs: args.obs,
@@ -144,10 +139,7 @@ pub fn run(
             eval_episodes: args.eval_episodes,
             fall_scoring: args.fall_scoring,
             randomize_dynamics: !args.no_randomize,
-            dynamics: DynamicsRandomization {
-                friction_range: [args.friction_range[0], args.friction_range[1]],
-                ..DynamicsRandomization::default()
-            },
+            dynamics: args.friction_range.dynamics(),
             action_scaling: args.actions.scaling(),
             raw_contacts: args.raw_contacts,
             normalizer_min_std: args.normalizer_min_std,
