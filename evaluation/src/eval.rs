@@ -16,6 +16,7 @@
 
 use crate::table::{SurvivalBin, SurvivalTable, TableError};
 use policy_runtime::PolicyFile;
+use rand::RngExt;
 use rollouts::pool::{PoolError, Record, RolloutBackend, RolloutTask};
 use rollouts::rollout::{EpisodeResult, EpisodeSpec};
 use rollouts::trace::{self, Trace, TraceHeader};
@@ -219,8 +220,61 @@ impl Experiment {
 /// The adaptability terrain's heights over the survival terrain's (paper: 0.128 / 0.104 m).
 pub const ADAPT_HEIGHT_FACTOR: f64 = 0.128 / 0.104;
 
-/// Release time of the push experiment's ball (s).
+/// Release time of the push experiment's ball (s); with [`PushRelease::Drawn`], the start of
+/// the gait cycle the release is drawn in.
 pub const PUSH_TIME_S: f64 = 3.0;
+
+/// How a push episode's ball is released.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum PushRelease {
+    /// At [`PUSH_TIME_S`], from −y (the paper's Figs. 8–9): every episode hits the gait at the
+    /// same phase, from the same side.
+    #[default]
+    Fixed,
+    /// At [`PUSH_TIME_S`] plus a time drawn uniformly in one gait cycle of `cycle_s` seconds,
+    /// from −y or +y with equal odds, both drawn from the episode seed: the push meets every
+    /// phase of the gait and both sides of the robot.
+    Drawn {
+        /// The gait's cycle period (s), [`policy_runtime::GaitConfig::cycle_period_s`].
+        cycle_s: f64,
+    },
+    /// No ball: the twin of a push episode, on the same episode seed, that a push's added tilt
+    /// is measured against.
+    Withheld,
+}
+
+impl PushRelease {
+    /// Whether this is the paper's fixed release (left out of the records).
+    pub fn is_fixed(&self) -> bool {
+        *self == PushRelease::Fixed
+    }
+
+    /// The ball of an episode with seed `episode_seed` under this release: `fixed` (the
+    /// experiment's own ball) as it is, drawn from the seed, or none.
+    pub fn ball(&self, fixed: BallLaunch, episode_seed: u64) -> Option<BallLaunch> {
+        match *self {
+            PushRelease::Fixed => Some(fixed),
+            PushRelease::Drawn { cycle_s } => {
+                // The episode seed's Scenario stream with an empty path: the sim draws its
+                // terrain and dynamics from the same seed under other streams.
+                let mut rng = seed::rng(episode_seed, Stream::Scenario, &[]);
+                let phase: f64 = rng.random_range(0.0..1.0);
+                let from_plus_y: bool = rng.random();
+                Some(BallLaunch {
+                    time_s: fixed.time_s + phase * cycle_s,
+                    speed_m_s: if from_plus_y {
+                        -fixed.speed_m_s.abs()
+                    } else {
+                        fixed.speed_m_s.abs()
+                    },
+                    ..fixed
+                })
+            }
+            PushRelease::Withheld => None,
+        }
+    }
+}
 
 /// `k/n`: run the episodes whose index ≡ k (mod n).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -276,13 +330,36 @@ pub struct EvalPlan {
     /// ([`Experiment::episode_on`]); absent from the records when `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dynamics: Option<DynamicsRandomization>,
+    /// Push only: how the ball is released; absent from the records when fixed.
+    #[serde(default, skip_serializing_if = "PushRelease::is_fixed")]
+    pub push: PushRelease,
 }
 
 impl EvalPlan {
     /// The plan's episode `i`.
     pub fn episode(&self, i: u64) -> EpisodeSpec {
-        self.experiment
-            .episode_on(self.seed, i, self.max_steps, self.terrain, self.dynamics)
+        let mut spec =
+            self.experiment
+                .episode_on(self.seed, i, self.max_steps, self.terrain, self.dynamics);
+        if let Some(fixed) = spec.scenario.ball {
+            spec.scenario.ball = self.push.ball(fixed, spec.seed);
+        }
+        spec
+    }
+
+    /// Whether the plan fits together: a release other than the fixed one is for push.
+    pub fn check(&self) -> Result<(), String> {
+        match self.push {
+            PushRelease::Fixed => Ok(()),
+            _ if self.experiment != Experiment::Push => Err(format!(
+                "{}: a drawn or withheld ball is for push only",
+                self.experiment.name()
+            )),
+            PushRelease::Drawn { cycle_s } if !(cycle_s.is_finite() && cycle_s >= 0.0) => Err(
+                format!("push release: cycle {cycle_s} s must be finite and ≥ 0"),
+            ),
+            PushRelease::Drawn { .. } | PushRelease::Withheld => Ok(()),
+        }
     }
 }
 
@@ -417,6 +494,7 @@ pub fn run(
     finished: &(dyn Fn(usize) + Sync),
 ) -> Result<EvalReport, EvalError> {
     let plan = &inputs.plan;
+    plan.check().map_err(EvalError::Plan)?;
     if plan.control_dt_s.to_bits() != inputs.sim.control_dt_s.to_bits() {
         return Err(EvalError::Plan(format!(
             "the plan's control period {} s is not the sim config's {} s",
@@ -993,6 +1071,7 @@ mod tests {
             control_dt_s: 0.01,
             terrain: None,
             dynamics: None,
+            push: PushRelease::Fixed,
         };
         let json = serde_json::to_string(&plan).unwrap();
         assert!(!json.contains("terrain"), "{json}");
@@ -1004,6 +1083,70 @@ mod tests {
         let back: EvalPlan = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
         assert_eq!(back, with);
         assert_eq!(serde_json::from_str::<EvalPlan>(&json).unwrap(), plan);
+    }
+
+    #[test]
+    fn a_drawn_push_meets_every_phase_from_both_sides_and_its_twin_has_no_ball() {
+        let plan = |push| EvalPlan {
+            experiment: Experiment::Push,
+            episodes: 200,
+            max_steps: 800,
+            seed: 9000,
+            policy_hash: String::new(),
+            config_hash: String::new(),
+            control_dt_s: 0.01,
+            terrain: None,
+            dynamics: None,
+            push,
+        };
+        let drawn = plan(PushRelease::Drawn { cycle_s: 0.4 });
+        let fixed = plan(PushRelease::Fixed).episode(3);
+        let balls: Vec<BallLaunch> = (0..200)
+            .map(|i| drawn.episode(i).scenario.ball.unwrap())
+            .collect();
+        let offsets: Vec<f64> = balls.iter().map(|b| b.time_s - PUSH_TIME_S).collect();
+        assert!(
+            offsets.iter().all(|t| (0.0..0.4).contains(t)),
+            "{offsets:?}"
+        );
+        // Every tenth of the cycle is met, and both sides, about half each.
+        for k in 0..10 {
+            let bin = |t: &&f64| (**t / 0.04) as usize == k;
+            assert!(
+                offsets.iter().filter(bin).count() >= 5,
+                "bin {k}: {offsets:?}"
+            );
+        }
+        let from_plus = balls.iter().filter(|b| b.from_side_y() > 0.0).count();
+        assert!(
+            (70..=130).contains(&from_plus),
+            "{from_plus} of 200 from +y"
+        );
+        // The draw depends on the episode seed alone, and keeps everything else the fixed ball's.
+        assert_eq!(
+            drawn.episode(3).scenario.ball,
+            drawn.episode(3).scenario.ball
+        );
+        let b = balls[3];
+        let f = fixed.scenario.ball.unwrap();
+        assert_eq!((b.mass_kg, b.speed_m_s.abs()), (f.mass_kg, f.speed_m_s));
+        assert_eq!(drawn.episode(3).seed, fixed.seed);
+        let twin = plan(PushRelease::Withheld).episode(3);
+        assert_eq!(twin.scenario.ball, None);
+        assert_eq!(
+            (twin.seed, twin.scenario.terrain),
+            (fixed.seed, fixed.scenario.terrain)
+        );
+        // Only push takes another release, and the records keep the paper's as before.
+        let flat = EvalPlan {
+            experiment: Experiment::Flat,
+            ..drawn.clone()
+        };
+        assert!(flat.check().unwrap_err().contains("push only"));
+        let json = serde_json::to_string(&plan(PushRelease::Fixed)).unwrap();
+        assert!(!json.contains("\"push\":"), "{json}");
+        let back: EvalPlan = serde_json::from_str(&serde_json::to_string(&drawn).unwrap()).unwrap();
+        assert_eq!(back, drawn);
     }
 
     #[test]

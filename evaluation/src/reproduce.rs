@@ -2,7 +2,7 @@
 //! the three policies trained (Fig. 4), every evaluation on each (Tables III–IV, Figs. 5–9) —
 //! and a `report.md` that puts our numbers beside the paper's.
 
-use crate::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary, Experiment};
+use crate::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary, Experiment, PushRelease};
 use crate::report;
 use crate::table::{self, SurvivalTable};
 use ars::search::ArsConfig;
@@ -410,6 +410,7 @@ pub fn reproduce(inp: ReproduceInputs<'_>) -> Result<Reproduction, ReproduceErro
                 control_dt_s: inp.sim.control_dt_s,
                 terrain: None,
                 dynamics: None,
+                push: PushRelease::Fixed,
             };
             let dir = out.join("eval").join(exp.name()).join(name);
             if let Ok(done) = eval::read(&dir) {

@@ -251,45 +251,85 @@ pub fn holm(p: &[f64]) -> Vec<f64> {
 /// (the same episode indices in every row of every group being compared).
 pub type SeedsByEpisodes = [Vec<f64>];
 
-/// Hierarchical bootstrap 95 % percentile interval of `mean(x) − mean(y)`: each resample draws
-/// training seeds with replacement within each group, then episode indices with replacement,
-/// the same indices for both groups (the pairing by episode seed is kept). `resamples` draws
-/// keyed by `seed_key`. Every row must have the same number of episodes.
-pub fn bootstrap_difference_95(
+/// A hierarchical bootstrap of a mean or of a difference of means.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bootstrap {
+    /// The statistic on the sample itself.
+    pub estimate: f64,
+    /// 2.5 % percentile of the resampled statistic.
+    pub lo: f64,
+    /// 97.5 % percentile.
+    pub hi: f64,
+    /// Two-sided p of "the statistic is 0": `2 (min(k₋, k₊) + 1) / (B + 1)` with k₋ and k₊ the
+    /// resamples at or below and at or above 0 (at least 2 / (B + 1), at most 1).
+    pub p: f64,
+}
+
+/// Hierarchical bootstrap of `mean(x) − mean(y)` (or of `mean(x)` when `y` is `None`): each
+/// resample draws training seeds with replacement within each group, then episode indices with
+/// replacement, the same indices for both groups (the pairing by episode seed is kept).
+/// `resamples` draws keyed by `seed_key`. Every row must have the same number of episodes; a
+/// metric with one number per seed (one column) resamples seeds only.
+pub fn hierarchical_bootstrap(
     x: &SeedsByEpisodes,
-    y: &SeedsByEpisodes,
+    y: Option<&SeedsByEpisodes>,
     resamples: usize,
     seed_key: u64,
-) -> (f64, f64) {
-    assert!(!x.is_empty() && !y.is_empty(), "bootstrap: an empty group");
+) -> Bootstrap {
+    let none: &SeedsByEpisodes = &[];
+    let yy = y.unwrap_or(none);
+    assert!(
+        !x.is_empty() && (y.is_none() || !yy.is_empty()),
+        "bootstrap: an empty group"
+    );
+    assert!(resamples > 0, "bootstrap: no resamples");
     let episodes = x[0].len();
     assert!(
-        episodes > 0 && x.iter().chain(y).all(|r| r.len() == episodes),
+        episodes > 0 && x.iter().chain(yy).all(|r| r.len() == episodes),
         "bootstrap: every seed needs the same {episodes} episodes"
     );
     let mut rng = seed::rng(seed_key, Stream::Statistics, &[1]);
     let mut stats = Vec::with_capacity(resamples);
     let mut idx = vec![0usize; episodes];
+    let mean = |group: &SeedsByEpisodes, seeds: &[usize], idx: &[usize]| {
+        let mut s = 0.0;
+        for &r in seeds {
+            for &e in idx {
+                s += group[r][e];
+            }
+        }
+        s / (seeds.len() * idx.len()) as f64
+    };
+    let all_x: Vec<usize> = (0..x.len()).collect();
+    let all_y: Vec<usize> = (0..yy.len()).collect();
+    let all_e: Vec<usize> = (0..episodes).collect();
+    let diff = |xs: &[usize], ys: &[usize], idx: &[usize]| {
+        mean(x, xs, idx) - if y.is_some() { mean(yy, ys, idx) } else { 0.0 }
+    };
+    let estimate = diff(&all_x, &all_y, &all_e);
     for _ in 0..resamples {
         let xs: Vec<usize> = (0..x.len()).map(|_| rng.random_range(0..x.len())).collect();
-        let ys: Vec<usize> = (0..y.len()).map(|_| rng.random_range(0..y.len())).collect();
-        for e in idx.iter_mut() {
-            *e = rng.random_range(0..episodes);
-        }
-        let mean = |group: &SeedsByEpisodes, seeds: &[usize]| {
-            let mut s = 0.0;
-            for &r in seeds {
-                for &e in &idx {
-                    s += group[r][e];
-                }
+        let ys: Vec<usize> = (0..yy.len())
+            .map(|_| rng.random_range(0..yy.len()))
+            .collect();
+        if episodes > 1 {
+            for e in idx.iter_mut() {
+                *e = rng.random_range(0..episodes);
             }
-            s / (seeds.len() * episodes) as f64
-        };
-        stats.push(mean(x, &xs) - mean(y, &ys));
+        }
+        stats.push(diff(&xs, &ys, &idx));
     }
+    let below = stats.iter().filter(|&&v| v <= 0.0).count();
+    let above = stats.iter().filter(|&&v| v >= 0.0).count();
+    let p = (2.0 * (below.min(above) + 1) as f64 / (resamples + 1) as f64).min(1.0);
     stats.sort_by(f64::total_cmp);
     let at = |q: f64| stats[((q * (resamples - 1) as f64).round() as usize).min(resamples - 1)];
-    (at(0.025), at(0.975))
+    Bootstrap {
+        estimate,
+        lo: at(0.025),
+        hi: at(0.975),
+        p,
+    }
 }
 
 #[cfg(test)]
@@ -375,9 +415,22 @@ mod tests {
                     .collect()
             })
             .collect();
-        let (lo, hi) = bootstrap_difference_95(&x, &y, 2000, 3);
+        let b = hierarchical_bootstrap(&x, Some(&y), 2000, 3);
+        let (lo, hi) = (b.lo, b.hi);
         assert!(lo < 1.0 && 1.0 < hi && hi - lo < 0.5, "{lo} {hi}");
-        assert_eq!((lo, hi), bootstrap_difference_95(&x, &y, 2000, 3));
-        assert_ne!((lo, hi), bootstrap_difference_95(&x, &y, 2000, 4));
+        assert!(lo < b.estimate && b.estimate < hi, "{b:?}");
+        assert_eq!(b, hierarchical_bootstrap(&x, Some(&y), 2000, 3));
+        assert_ne!(b, hierarchical_bootstrap(&x, Some(&y), 2000, 4));
+        // A difference of about 1 with every resample above 0: the smallest p of 2000 draws.
+        assert_eq!(b.p, 2.0 / 2001.0);
+        // x against itself, and x's mean alone (one sample, against 0).
+        let same = hierarchical_bootstrap(&x, Some(&x), 2000, 3);
+        assert!(same.p > 0.5 && same.estimate == 0.0, "{same:?}");
+        let alone = hierarchical_bootstrap(&x, None, 2000, 3);
+        assert!(alone.lo > 1.0 && alone.p == 2.0 / 2001.0, "{alone:?}");
+        // One number per seed: seeds alone are resampled; five equal seeds give no spread.
+        let flat: Vec<Vec<f64>> = vec![vec![0.5]; 5];
+        let f = hierarchical_bootstrap(&flat, None, 100, 1);
+        assert_eq!((f.lo, f.estimate, f.hi), (0.5, 0.5, 0.5));
     }
 }

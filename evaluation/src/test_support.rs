@@ -1,6 +1,6 @@
 //! Fixtures the unit tests share: synthetic records and reports.
 
-use crate::eval::{EpisodeRecord, EvalPlan, EvalReport, Experiment};
+use crate::eval::{EpisodeRecord, EvalPlan, EvalReport, Experiment, PushRelease};
 use rollouts::fixtures::result;
 use shared_types::config::SimConfig;
 
@@ -36,6 +36,7 @@ pub fn report(exp: Experiment, max_steps: u64, records: Vec<EpisodeRecord>) -> E
             control_dt_s: SimConfig::default().control_dt_s,
             terrain: None,
             dynamics: None,
+            push: PushRelease::Fixed,
         },
         records,
     }

@@ -1,7 +1,9 @@
 //! An evaluation at a control period other than the default 0.01 s: the push's impact step,
 //! the windows around it and the recovery time all follow `SimConfig.control_dt_s`.
 
-use evaluation::eval::{self, EvalError, EvalInputs, EvalPlan, EvalReport, Experiment};
+use evaluation::eval::{
+    self, EvalError, EvalInputs, EvalPlan, EvalReport, Experiment, PushRelease,
+};
 use policy_runtime::PolicyFile;
 use rollouts::pool::{ControllerSetup, InProcessPool};
 use shared_types::config::SimConfig;
@@ -36,6 +38,7 @@ fn push(control_dt_s: f64, plan_dt_s: f64, max_steps: u64) -> Result<EvalReport,
             control_dt_s: plan_dt_s,
             terrain: None,
             dynamics: None,
+            push: PushRelease::Fixed,
         },
         policy: &file,
         policy_json: &policy_json,

@@ -2,7 +2,7 @@
 //! normalizer, best iteration and curve (wall times aside) are the same.
 
 use ars::search::ArsConfig;
-use evaluation::study::{self, StudyEvaluation, StudyInputs, StudyPlan, PLAN_FILE};
+use evaluation::study::{self, evaluate, StudyEvaluation, StudyInputs, StudyPlan, PLAN_FILE};
 use rollouts::pool::{ControllerSetup, InProcessPool, PoolError, RolloutBackend};
 use shared_types::config::SimConfig;
 use shared_types::observation::ObservationSpace;
@@ -32,7 +32,7 @@ fn plan() -> StudyPlan {
         },
         evaluation: StudyEvaluation {
             seed: 9000,
-            terrain: Terrain::Flat,
+            terrain: Terrain::Ref9 { height_m: 0.05 },
             survival_episodes: 1,
             max_steps: 10,
             flat_episodes: 1,
@@ -77,6 +77,11 @@ fn a_study_in_pieces_ends_with_the_bits_of_one_run() {
     assert!(report.trainings_done());
     // 2 trainings × (2 updates + the final evaluation row).
     assert_eq!(report.iterations_run, 6);
+    // Then the extension rule (a 2-iteration plan is never extended) and every evaluation:
+    // the open loop and both policies, six runs each.
+    assert_eq!(report.evaluations_run, 18);
+    let ext = study::read_extension(whole.path()).unwrap().unwrap();
+    assert!(!ext.extend && ext.iterations == 2, "{ext:?}");
 
     let parts = folder();
     let mut pieces = 0;
@@ -98,11 +103,48 @@ fn a_study_in_pieces_ends_with_the_bits_of_one_run() {
     let md = study::render(&r);
     assert!(md.contains("2 of 2 trainings finished"), "{md}");
     assert!(md.contains("| imu-contacts-11 | 2/2 "), "{md}");
+    assert!(
+        !md.contains("## Evaluations"),
+        "no evaluation before the last training has finished: {md}"
+    );
     let again = piece(parts.path(), None);
     assert_eq!(
         again.iterations_run, 0,
-        "a finished study runs nothing more"
+        "a finished study trains nothing more"
     );
+    assert_eq!(again.evaluations_run, 18, "its evaluations follow");
+    assert_eq!(piece(parts.path(), None).evaluations_run, 0);
+    // The same evaluation records, bit for bit (they carry every episode's state hash).
+    for s in evaluate::subjects(&plan()) {
+        for run in evaluate::Run::ALL {
+            let file = |d: &Path| {
+                std::fs::read(evaluate::unit_dir(d, s, run).join("episodes.jsonl")).unwrap()
+            };
+            assert!(
+                file(whole.path()) == file(parts.path()),
+                "{} {}",
+                s.name(),
+                run.name()
+            );
+        }
+        let f = evaluate::subject_figures(parts.path(), s).unwrap();
+        assert!(f.survival.is_some() && f.slope.is_some(), "{f:?}");
+        assert!(f.push_added_deg.is_some_and(|(_, n)| n <= 1), "{f:?}");
+    }
+    let md = study::render(
+        &study::report(
+            parts.path(),
+            &SimConfig::default(),
+            &RobotDescription::bundled(),
+        )
+        .unwrap(),
+    );
+    assert!(
+        md.contains("## Evaluations") && md.contains("| open-loop "),
+        "{md}"
+    );
+    // One training seed per space: the claims are listed, and none can be decided.
+    assert!(md.contains("| C19 ") && !md.contains("reproduced"), "{md}");
 
     for t in plan().trainings() {
         let a = ars::train::load_state(&study::training_dir(whole.path(), t)).unwrap();

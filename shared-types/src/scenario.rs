@@ -59,9 +59,10 @@ pub struct BallLaunch {
     pub mass_kg: f64,
     /// Ball radius (m).
     pub radius_m: f64,
-    /// Launch speed along +y (m/s).
+    /// Launch velocity along y (m/s): positive, the ball comes from −y and flies along +y
+    /// (the paper's push); negative, it comes from +y along −y. Not 0.
     pub speed_m_s: f64,
-    /// Distance from the base along −y at release (m).
+    /// Distance from the base at release, on the side the ball comes from (m).
     pub distance_m: f64,
     /// Height of the aim point above the base origin (m, default 0.035: the top edge of the
     /// bundled robot's 0.07 m base, where a side hit tips it most; 0 aims at the centre).
@@ -72,7 +73,48 @@ impl BallLaunch {
     /// Sim time at which the ball reaches the base (s): release plus the flight over
     /// `distance_m` at `speed_m_s`.
     pub fn impact_time_s(&self) -> f64 {
-        self.time_s + self.distance_m / self.speed_m_s
+        self.time_s + self.distance_m / self.speed_m_s.abs()
+    }
+
+    /// The first field out of its range, with its value and the rule: every field finite,
+    /// mass and radius above 0, a speed that is not 0, time and distance not negative.
+    pub fn validate(&self) -> Result<(), (&'static str, String, &'static str)> {
+        let fields = [
+            ("time_s", self.time_s, 0.0, "must be finite and ≥ 0"),
+            (
+                "mass_kg",
+                self.mass_kg,
+                f64::MIN_POSITIVE,
+                "must be finite and > 0",
+            ),
+            (
+                "radius_m",
+                self.radius_m,
+                f64::MIN_POSITIVE,
+                "must be finite and > 0",
+            ),
+            ("distance_m", self.distance_m, 0.0, "must be finite and ≥ 0"),
+        ];
+        for (field, v, min, rule) in fields {
+            if !(v.is_finite() && v >= min) {
+                return Err((field, v.to_string(), rule));
+            }
+        }
+        if !(self.speed_m_s.is_finite() && self.speed_m_s != 0.0) {
+            let v = self.speed_m_s.to_string();
+            return Err(("speed_m_s", v, "must be finite and not 0"));
+        }
+        if !self.aim_height_m.is_finite() {
+            let v = self.aim_height_m.to_string();
+            return Err(("aim_height_m", v, "must be finite"));
+        }
+        Ok(())
+    }
+
+    /// The side the ball comes from along y in the base's surroundings: −1 (from −y, the
+    /// paper's) or +1 (from +y).
+    pub fn from_side_y(&self) -> f64 {
+        -self.speed_m_s.signum()
     }
 }
 
@@ -325,6 +367,38 @@ impl std::fmt::Display for Terrain {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ball_or_dynamics_out_of_range_is_named() {
+        let ball = BallLaunch::default();
+        assert_eq!(ball.validate(), Ok(()));
+        assert_eq!(ball.from_side_y(), -1.0);
+        let from_plus = BallLaunch {
+            speed_m_s: -3.5,
+            ..ball
+        };
+        assert_eq!(
+            (from_plus.validate(), from_plus.from_side_y()),
+            (Ok(()), 1.0)
+        );
+        assert_eq!(from_plus.impact_time_s(), ball.impact_time_s());
+        let still = BallLaunch {
+            speed_m_s: 0.0,
+            ..ball
+        };
+        assert_eq!(still.validate().unwrap_err().0, "speed_m_s");
+        let massless = BallLaunch {
+            mass_kg: 0.0,
+            ..ball
+        };
+        assert_eq!(massless.validate().unwrap_err().0, "mass_kg");
+        let d = DynamicsRandomization {
+            friction_range: [1.5, 0.8],
+            ..DynamicsRandomization::default()
+        };
+        let (field, value, _) = d.validate().unwrap_err();
+        assert_eq!((field, value.as_str()), ("friction_range", "[1.5, 0.8]"));
+    }
 
     #[test]
     fn terrain_specs_round_trip() {

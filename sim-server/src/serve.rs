@@ -613,7 +613,17 @@ fn done_name(code: u32) -> &'static str {
 fn check_scenario(s: &shared_types::scenario::Scenario) -> Result<(), String> {
     s.terrain
         .validate()
-        .map_err(|reason| format!("{} terrain: {reason}", s.terrain))
+        .map_err(|reason| format!("{} terrain: {reason}", s.terrain))?;
+    let named = |what: &str, (field, value, rule): (&str, String, &str)| {
+        format!("{what}.{field} {value}: {rule}")
+    };
+    if let Some(b) = s.ball {
+        b.validate().map_err(|e| named("ball", e))?;
+    }
+    if let Some(d) = s.dynamics {
+        d.validate().map_err(|e| named("dynamics", e))?;
+    }
+    Ok(())
 }
 
 impl Service<'_> {

@@ -263,8 +263,10 @@ impl Sim {
         let v = crate::convert::vec_from_rapier(base.linvel());
         let l = ball.launch;
         // Aim so that the ball, falling under gravity, meets the base where it will be.
-        let t = l.distance_m / l.speed_m_s;
-        let start = p + v * t - Vector3::new(0.0, l.distance_m, 0.0)
+        let t = l.distance_m / l.speed_m_s.abs();
+        let start = p
+            + v * t
+            + Vector3::new(0.0, l.from_side_y() * l.distance_m, 0.0)
             + Vector3::new(0.0, 0.0, l.aim_height_m + 0.5 * GRAVITY_M_S2 * t * t);
         let r = l.radius_m;
         let density = l.mass_kg / (4.0 / 3.0 * std::f64::consts::PI * r * r * r);

@@ -271,13 +271,15 @@ fn out_of_limit_targets_are_clipped_and_counted() {
     assert_eq!(sample.clipped_targets, 2);
 }
 
-#[test]
-fn ball_hits_the_robot() {
+/// Stands under a ball of launch velocity `speed_m_s` along y released at 1 s; returns the
+/// base's y velocity just after the impact and the signed roll of largest size after it.
+fn pushed_by(speed_m_s: f64) -> (f64, f64) {
     let mut s = sim();
     let scenario = Scenario {
         terrain: Terrain::Flat,
         ball: Some(shared_types::scenario::BallLaunch {
             time_s: 1.0,
+            speed_m_s,
             ..Default::default()
         }),
         dynamics: None,
@@ -288,16 +290,30 @@ fn ball_hits_the_robot() {
     let mut vy_after = 0.0;
     for k in 0..200 {
         let smp = s.step(&stand).unwrap();
-        if k > 100 {
-            peak_roll = peak_roll.max(smp.imu.roll_rad.abs());
+        if k > 100 && smp.imu.roll_rad.abs() > peak_roll.abs() {
+            peak_roll = smp.imu.roll_rad;
         }
         if k == 115 {
             vy_after = smp.truth.base_linvel_f_world[1];
         }
     }
-    // The ball travels along +y: it must push the base that way and roll it.
-    assert!(vy_after > 0.02, "base vy after impact {vy_after}");
-    assert!(peak_roll > 0.02, "peak roll {peak_roll}");
+    (vy_after, peak_roll)
+}
+
+#[test]
+fn ball_hits_the_robot_from_either_side() {
+    // Along +y (the paper's), the ball pushes the base that way and rolls it.
+    let (vy, roll) = pushed_by(3.5);
+    assert!(vy > 0.02, "base vy after impact {vy}");
+    assert!(roll.abs() > 0.02, "peak roll {roll}");
+    // A negative speed launches it from +y along −y: the mirror push, of about the same size.
+    let (vy_m, roll_m) = pushed_by(-3.5);
+    assert!(vy_m < -0.02, "base vy after impact {vy_m}");
+    assert!(roll_m * roll < 0.0, "roll {roll_m} against {roll}");
+    assert!(
+        (roll_m.abs() / roll.abs() - 1.0).abs() < 0.5,
+        "{roll_m} {roll}"
+    );
 }
 
 #[test]

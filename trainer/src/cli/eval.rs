@@ -1,7 +1,7 @@
 //! `trainer eval`: one of the paper's evaluations, with the open-loop gait beside the policy.
 
 use anyhow::{Context, Result};
-use evaluation::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary};
+use evaluation::eval::{self, EvalInputs, EvalPlan, EvalReport, EvalSummary, PushRelease};
 use evaluation::progress::EpisodeProgress;
 use policy_runtime::PolicyFile;
 use rollouts::backend::{make_backend, PoolVia};
@@ -52,6 +52,11 @@ pub struct EvalArgs {
     /// With --randomize-dynamics: the friction range LOW,HIGH (ref. [9]: 0.8,1.5).
     #[arg(long, default_value = "0.6,1.0", requires = "randomize_dynamics")]
     pub friction_range: FrictionRange,
+    /// Push only: release the ball at 3 s from −y (fixed, the paper's), at a time drawn in
+    /// the policy's gait cycle after 3 s from a side drawn from the episode seed (drawn), or
+    /// not at all (withheld: the no-ball twin of a drawn run, on the same seeds).
+    #[arg(long, value_enum, default_value = "fixed")]
+    pub push_release: PushReleaseArg,
     /// Run only the episodes with index ≡ k (mod n).
     #[arg(long)]
     pub shard: Option<evaluation::eval::Shard>,
@@ -77,6 +82,17 @@ pub struct EvalArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--push-release`: [`PushRelease`] without its numbers (the cycle is the policy's gait's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PushReleaseArg {
+    /// At 3 s, from −y.
+    Fixed,
+    /// Drawn in one gait cycle after 3 s, from a drawn side.
+    Drawn,
+    /// No ball.
+    Withheld,
 }
 
 /// What an evaluation writes into its `--out` folder, beside the figures (`*.png`, `*.svg`).
@@ -216,6 +232,13 @@ pub fn run(
         dynamics: args
             .randomize_dynamics
             .then_some(args.friction_range.dynamics()),
+        push: match args.push_release {
+            PushReleaseArg::Fixed => PushRelease::Fixed,
+            PushReleaseArg::Drawn => PushRelease::Drawn {
+                cycle_s: file.gait.cycle_period_s(),
+            },
+            PushReleaseArg::Withheld => PushRelease::Withheld,
+        },
     };
     let robot_urdf = common.robot_urdf_text()?;
     let trace_dir = if args.trace {

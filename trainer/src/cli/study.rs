@@ -21,7 +21,9 @@ pub struct StudyArgs {
 /// `trainer study run` or `status`.
 #[derive(clap::Subcommand)]
 pub enum StudyAction {
-    /// Run or continue the study: every training not finished, from its last checkpoint.
+    /// Run or continue the study: every training not finished, from its last checkpoint; once
+    /// all have finished, the extension rule of PLAN.md §6, then the evaluations not yet run
+    /// (DIR/evaluations/<subject>/<run>/).
     Run(RunArgs),
     /// Print where every training stands.
     Status(DirArg),
@@ -32,7 +34,8 @@ pub enum StudyAction {
 /// The study folder.
 #[derive(clap::Args)]
 pub struct DirArg {
-    /// The study folder (holds plan.json; the trainings go to DIR/runs).
+    /// The study folder (holds plan.json; the trainings go to DIR/runs, the evaluations to
+    /// DIR/evaluations).
     #[arg(long, default_value = "docs/study")]
     pub dir: PathBuf,
 }
@@ -42,8 +45,8 @@ pub struct DirArg {
 pub struct RunArgs {
     #[command(flatten)]
     pub dir: DirArg,
-    /// Stop this piece at the first iteration boundary after this many hours (wall clock; it
-    /// decides where the piece stops, never what it computes).
+    /// Stop this piece at the first iteration or evaluation-unit boundary after this many hours
+    /// (wall clock; it decides where the piece stops, never what it computes).
     #[arg(long)]
     pub hours: Option<f64>,
     /// Stop this piece after this many iterations (of all trainings together).
@@ -108,8 +111,9 @@ pub fn run(
             })?;
             print_status(&report.trainings);
             println!(
-                "{} iterations run in this piece; trainings {}",
+                "{} iterations and {} evaluation units run in this piece; trainings {}",
                 report.iterations_run,
+                report.evaluations_run,
                 if report.trainings_done() {
                     "all finished"
                 } else {

@@ -24,6 +24,9 @@ use shared_types::scenario::{DynamicsRandomization, Terrain};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+pub mod claims;
+pub mod evaluate;
+
 /// The plan's file in the study folder.
 pub const PLAN_FILE: &str = "plan.json";
 /// The trainings' folder in the study folder.
@@ -116,6 +119,15 @@ pub enum StudyError {
         #[source]
         source: ars::train::TrainError,
     },
+    /// An evaluation failed.
+    #[error("evaluating {name}: {source}")]
+    Eval {
+        /// The subject and run.
+        name: String,
+        /// The cause.
+        #[source]
+        source: crate::eval::EvalError,
+    },
     /// A rollout backend could not be made.
     #[error(transparent)]
     Pool(#[from] rollouts::pool::PoolError),
@@ -175,11 +187,17 @@ impl StudyPlan {
         }
     }
 
-    /// A training's whole plan.
-    pub fn train_plan(&self, t: Training, sim: &SimConfig, robot: &RobotDescription) -> TrainPlan {
+    /// A training's whole plan, to `iterations` ([`target_iterations`]).
+    pub fn train_plan(
+        &self,
+        t: Training,
+        iterations: u64,
+        sim: &SimConfig,
+        robot: &RobotDescription,
+    ) -> TrainPlan {
         TrainPlan {
             ars: self.ars_of(t),
-            iterations: self.iterations,
+            iterations,
             gait: Default::default(),
             sim: sim.clone(),
             robot: robot.source.clone(),
@@ -225,8 +243,10 @@ pub struct TrainingStatus {
 /// What a piece did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PieceReport {
-    /// Iterations run in this piece.
+    /// Training iterations run in this piece.
     pub iterations_run: u64,
+    /// Evaluation units ([`evaluate::run_units`]) run in this piece.
+    pub evaluations_run: u64,
     /// Every training's state after it.
     pub trainings: Vec<TrainingStatus>,
 }
@@ -243,21 +263,211 @@ pub fn training_dir(dir: &Path, t: Training) -> PathBuf {
     dir.join(RUNS_DIR).join(t.name())
 }
 
-/// Runs or continues the study's trainings until they are done or the budget is spent.
-pub fn run(inp: StudyInputs<'_>) -> Result<PieceReport, StudyError> {
+/// The pre-registered extension (`PLAN.md` §6): every training goes on to this many
+/// iterations, once, when a space's learning curve was still rising at the plan's end.
+pub const EXTENDED_ITERATIONS: u64 = 150;
+
+/// The rise that extends: a space's mean evaluation distance over the last
+/// [`EXTENSION_WINDOW`] iterations more than this share above that of the window before.
+pub const EXTENSION_RISE: f64 = 0.02;
+
+/// Iterations in each of the two windows the extension rule compares (71–85 and 86–100 of 100).
+pub const EXTENSION_WINDOW: u64 = 15;
+
+/// The extension rule's decision in the study folder, written once when it is taken.
+pub const EXTENSION_FILE: &str = "extension.json";
+
+/// The extension rule applied to one space.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExtensionRow {
+    /// The space.
+    pub space: ObservationSpace,
+    /// Mean over its seeds of each curve's mean evaluation distance over the earlier window (m).
+    pub early_m: f64,
+    /// The same over the last window (m).
+    pub late_m: f64,
+    /// `late_m / early_m − 1`.
+    pub rise: f64,
+}
+
+/// The extension rule's decision (`extension.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Extension {
+    /// The windows compared: `[first, last]` iteration of each, earlier first.
+    pub windows: [[u64; 2]; 2],
+    /// Per space, in the plan's order.
+    pub spaces: Vec<ExtensionRow>,
+    /// Whether any space rose by more than [`EXTENSION_RISE`].
+    pub extend: bool,
+    /// Every training's iterations from here on.
+    pub iterations: u64,
+}
+
+/// The extension rule on trainings that have all run the plan's iterations; `None` while one
+/// has not. A plan shorter than two windows is never extended.
+pub fn decide_extension(plan: &StudyPlan, trainings: &[TrainingStatus]) -> Option<Extension> {
+    let n = plan.iterations;
+    if trainings.iter().any(|t| t.iterations_done < n) {
+        return None;
+    }
+    let w = EXTENSION_WINDOW;
+    let windows = [
+        [n.saturating_sub(2 * w - 1), n.saturating_sub(w)],
+        [n.saturating_sub(w - 1), n],
+    ];
+    if n < 2 * w {
+        return Some(Extension {
+            windows,
+            spaces: Vec::new(),
+            extend: false,
+            iterations: n,
+        });
+    }
+    let window_mean = |t: &TrainingStatus, [a, b]: [u64; 2]| {
+        let rows: Vec<f64> = t
+            .curve
+            .iter()
+            .filter(|r| (a..=b).contains(&r.iteration))
+            .map(|r| r.eval_distance_m)
+            .collect();
+        rows.iter().sum::<f64>() / rows.len().max(1) as f64
+    };
+    let spaces: Vec<ExtensionRow> = plan
+        .spaces
+        .iter()
+        .map(|&space| {
+            let of: Vec<&TrainingStatus> = trainings
+                .iter()
+                .filter(|t| t.training.space == space)
+                .collect();
+            let mean = |k: usize| {
+                of.iter().map(|t| window_mean(t, windows[k])).sum::<f64>() / of.len() as f64
+            };
+            let (early_m, late_m) = (mean(0), mean(1));
+            ExtensionRow {
+                space,
+                early_m,
+                late_m,
+                rise: late_m / early_m - 1.0,
+            }
+        })
+        .collect();
+    let extend = spaces.iter().any(|r| r.rise > EXTENSION_RISE);
+    Some(Extension {
+        windows,
+        spaces,
+        extend,
+        iterations: if extend {
+            EXTENDED_ITERATIONS.max(n)
+        } else {
+            n
+        },
+    })
+}
+
+/// The extension decision, if it has been taken.
+pub fn read_extension(dir: &Path) -> Result<Option<Extension>, StudyError> {
+    let path = dir.join(EXTENSION_FILE);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = shared_types::fs::read_limited(&path, 1 << 20)
+        .map_err(FileError::of(FileOp::Read, &path))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|source| StudyError::Parse { path, source })
+}
+
+/// Every training's iterations: the plan's, or the extension's once it is decided.
+pub fn target_iterations(dir: &Path, plan: &StudyPlan) -> Result<u64, StudyError> {
+    Ok(read_extension(dir)?.map_or(plan.iterations, |e| e.iterations))
+}
+
+/// Runs or continues the study until it is done or the budget is spent: the trainings, the
+/// extension rule once they have all run the plan's iterations (and the extension if it says
+/// so), then the evaluations ([`evaluate`]), which start only after the rule is decided.
+pub fn run(mut inp: StudyInputs<'_>) -> Result<PieceReport, StudyError> {
     let plan = StudyPlan::load(inp.dir)?;
     let started = Instant::now();
     let mut iterations_run = 0;
+    let mut evaluations_run = 0;
+    let budget = inp.budget;
+    let max_iterations = inp.max_iterations;
     let spent = |run: u64| {
-        inp.budget.is_some_and(|b| started.elapsed() >= b)
-            || inp.max_iterations.is_some_and(|n| run >= n)
+        budget.is_some_and(|b| started.elapsed() >= b) || max_iterations.is_some_and(|n| run >= n)
     };
+    loop {
+        let target = target_iterations(inp.dir, &plan)?;
+        iterations_run += train_pieces(&mut inp, &plan, target, iterations_run, &spent)?;
+        let trainings = status(inp.dir, &plan, &inp.sim, &inp.robot)?;
+        if !trainings.iter().all(|t| t.finished) || spent(iterations_run) {
+            break;
+        }
+        if read_extension(inp.dir)?.is_none() {
+            let e = decide_extension(&plan, &trainings).expect("every training has finished");
+            let text = serde_json::to_string_pretty(&e).expect("numbers serialize");
+            let path = inp.dir.join(EXTENSION_FILE);
+            rollouts::container::write_atomic(&path, text.as_bytes()).map_err(|e| {
+                StudyError::Invalid {
+                    path: path.clone(),
+                    what: e.to_string(),
+                }
+            })?;
+            (inp.log)(&format!(
+                "extension rule: {} (rise per space: {})",
+                if e.extend {
+                    format!("every training goes on to {} iterations", e.iterations)
+                } else {
+                    "no extension".to_string()
+                },
+                e.spaces
+                    .iter()
+                    .map(|r| format!("{} {:+.1} %", r.space, 100.0 * r.rise))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+            if e.extend {
+                continue;
+            }
+        }
+        evaluations_run = evaluate::run_units(
+            evaluate::UnitInputs {
+                dir: inp.dir,
+                plan: &plan,
+                robot: &inp.robot,
+                sim: &inp.sim,
+                backend: &mut *inp.backend,
+                log: &mut *inp.log,
+            },
+            &|_| spent(iterations_run),
+        )?;
+        break;
+    }
+    Ok(PieceReport {
+        iterations_run,
+        evaluations_run,
+        trainings: status(inp.dir, &plan, &inp.sim, &inp.robot)?,
+    })
+}
+
+/// Trains every unfinished training to `target` iterations, seed-major, one iteration per call
+/// so that the budget is looked at between iterations. Returns the iterations run.
+fn train_pieces(
+    inp: &mut StudyInputs<'_>,
+    plan: &StudyPlan,
+    target: u64,
+    already: u64,
+    spent: &dyn Fn(u64) -> bool,
+) -> Result<u64, StudyError> {
+    let mut run = 0;
     for t in plan.trainings() {
-        if spent(iterations_run) {
+        if spent(already + run) {
             break;
         }
         let name = t.name();
-        let tp = plan.train_plan(t, &inp.sim, &inp.robot);
+        let tp = plan.train_plan(t, target, &inp.sim, &inp.robot);
         let dir = training_dir(inp.dir, t);
         let resume = dir.join("checkpoint.bin").exists();
         let err = |source| StudyError::Train {
@@ -274,9 +484,8 @@ pub fn run(inp: StudyInputs<'_>) -> Result<PieceReport, StudyError> {
         ));
         let setup = tp.controller_setup(inp.robot.clone());
         let mut backend = (inp.backend)(&setup)?;
-        // One iteration per call, so that the budget is looked at between iterations; each
-        // call continues the in-memory state exactly as one long call would.
-        while !state.finished() && !spent(iterations_run) {
+        // Each call continues the in-memory state exactly as one long call would.
+        while !state.finished() && !spent(already + run) {
             let next = state.iterations_done + 1;
             train::run(backend.as_mut(), &folder, &mut state, Some(next), |p| {
                 (inp.log)(&format!(
@@ -285,13 +494,10 @@ pub fn run(inp: StudyInputs<'_>) -> Result<PieceReport, StudyError> {
                 ))
             })
             .map_err(err)?;
-            iterations_run += 1;
+            run += 1;
         }
     }
-    Ok(PieceReport {
-        iterations_run,
-        trainings: status(inp.dir, &plan, &inp.sim, &inp.robot)?,
-    })
+    Ok(run)
 }
 
 /// Every training's state, read from its checkpoint (a training not begun: 0 done).
@@ -301,11 +507,12 @@ pub fn status(
     sim: &SimConfig,
     robot: &RobotDescription,
 ) -> Result<Vec<TrainingStatus>, StudyError> {
+    let target = target_iterations(dir, plan)?;
     plan.trainings()
         .into_iter()
         .map(|t| {
             let d = training_dir(dir, t);
-            let tp = plan.train_plan(t, sim, robot);
+            let tp = plan.train_plan(t, target, sim, robot);
             let (done, finished, curve, best) = if d.join("checkpoint.bin").exists() {
                 let state = train::load_state(&d).map_err(|source| StudyError::Train {
                     name: t.name(),
@@ -333,8 +540,14 @@ pub fn status(
 pub struct StudyReport {
     /// Every training's state.
     pub trainings: Vec<TrainingStatus>,
-    /// The plan's iterations per training.
+    /// Every training's iterations (the plan's, or the extension's).
     pub iterations: u64,
+    /// The extension rule's decision, once taken.
+    pub extension: Option<Extension>,
+    /// Every subject's evaluation figures so far, open loop first.
+    pub evaluations: Vec<(evaluate::Subject, evaluate::SubjectFigures)>,
+    /// The claims of §5, once every training's every evaluation has run.
+    pub claims: Option<Vec<claims::ClaimResult>>,
 }
 
 /// Reads the study's state from its folder.
@@ -344,9 +557,31 @@ pub fn report(
     robot: &RobotDescription,
 ) -> Result<StudyReport, StudyError> {
     let plan = StudyPlan::load(dir)?;
+    let evaluations = evaluate::subjects(&plan)
+        .into_iter()
+        .map(|s| Ok((s, evaluate::subject_figures(dir, s)?)))
+        .collect::<Result<_, StudyError>>()?;
+    let trainings = status(dir, &plan, sim, robot)?;
+    let evaluated = trainings.iter().all(|t| {
+        evaluate::Run::ALL
+            .iter()
+            .all(|&r| evaluate::unit_done(dir, evaluate::Subject::Policy(t.training), r))
+    });
+    let claims = if evaluated {
+        let data = trainings
+            .iter()
+            .map(|t| Ok((t.training.space, claims::SeedData::read(dir, t)?)))
+            .collect::<Result<Vec<_>, StudyError>>()?;
+        Some(claims::test_claims(&plan, &data))
+    } else {
+        None
+    };
     Ok(StudyReport {
-        trainings: status(dir, &plan, sim, robot)?,
-        iterations: plan.iterations,
+        trainings,
+        iterations: target_iterations(dir, &plan)?,
+        extension: read_extension(dir)?,
+        evaluations,
+        claims,
     })
 }
 
@@ -371,16 +606,42 @@ pub fn render(r: &StudyReport) -> String {
     let mut md = format!(
         "# The multi-seed study: report\n\nBuilt by `trainer study report` from the committed state \
          under `docs/study/runs/` alone; the plan is `PLAN.md` (frozen) and `plan.json`.\n\n\
-         **State:** {done} of {} trainings finished ({} iterations each). No evaluation of §1–§3 \
-         has run yet, so no claim of `PLAN.md` §5 is marked here: every verdict waits for all \
-         15 trainings and their evaluations. Amendments to the frozen plan are listed in its §9 \
-         (1: the trainings run on `ref9:0.08`, the height the calibration's policy was trained on).\n\n\
+         **State:** {done} of {} trainings finished ({} iterations each); {}. {}{} \
+         Amendments to the frozen plan are listed in its §9 (1: the trainings run on \
+         `ref9:0.08`, the height the calibration's policy was trained on; 2: a claim's p is the \
+         hierarchical bootstrap's, since with 5 seeds a rank test cannot pass Holm over 19 \
+         claims).\n\n\
          **Bits.** Every training resumes and re-runs bit for bit on the same platform: the physics \
          (rapier, nalgebra) and ARS's Gaussian noise (Box–Muller) call the platform's `ln`, `sin` \
          and `cos`, and the libm crate differs from glibc in 7 % of `ln` results, so the committed \
          state is for x86_64 Linux with glibc 2.36 (Debian 12) and the `Cargo.lock` of the repository.\n\n## Trainings\n\n",
         r.trainings.len(),
-        r.iterations
+        r.iterations,
+        match &r.extension {
+            None => "the extension rule (§6) is not yet decided".to_string(),
+            Some(e) => format!(
+                "the extension rule (§6) decided: {}",
+                if e.extend { "extend" } else { "no extension" }
+            ),
+        },
+        {
+            let units = r
+                .evaluations
+                .iter()
+                .filter(|(_, f)| *f != evaluate::SubjectFigures::default())
+                .count();
+            if units == 0 {
+                "No evaluation of §1–§3 has run yet. ".to_string()
+            } else {
+                format!("{units} of {} subjects have evaluations. ", r.evaluations.len())
+            }
+        },
+        if r.claims.is_some() {
+            "The claims of `PLAN.md` §5 are marked below."
+        } else {
+            "No claim of `PLAN.md` §5 is marked here yet: every verdict waits for all 15 \
+             trainings and their evaluations."
+        }
     );
     let rows: Vec<Vec<String>> = r
         .trainings
@@ -427,7 +688,110 @@ pub fn render(r: &StudyReport) -> String {
     md += "\nThe evaluation figures of a row are the training's own 4 fixed evaluation episodes \
            (training-terrain seeds), not the study's evaluation seeds.\n\n\
            ![return](training.png)\n![distance](training-distance.png)\n";
+    if let Some(e) = r.extension.as_ref().filter(|e| e.spaces.is_empty()) {
+        md += &format!(
+            "\n## The extension rule (§6)\n\nThe plan's {} iterations are fewer than two \
+             windows of {EXTENSION_WINDOW}: no extension.\n",
+            e.iterations
+        );
+    }
+    if let Some(e) = r.extension.as_ref().filter(|e| !e.spaces.is_empty()) {
+        md += &format!(
+            "\n## The extension rule (§6)\n\nMean over seeds of the evaluation distance over \
+             iterations {}–{} and {}–{}: ",
+            e.windows[0][0], e.windows[0][1], e.windows[1][0], e.windows[1][1]
+        );
+        let rows: Vec<String> = e
+            .spaces
+            .iter()
+            .map(|x| {
+                format!(
+                    "{} {:.2} → {:.2} m ({:+.1} %)",
+                    x.space,
+                    x.early_m,
+                    x.late_m,
+                    100.0 * x.rise
+                )
+            })
+            .collect();
+        md += &format!(
+            "{}. Decision: {}.\n",
+            rows.join("; "),
+            if e.extend {
+                format!("every training goes on to {} iterations", e.iterations)
+            } else {
+                "no extension".to_string()
+            }
+        );
+    }
+    if r.evaluations
+        .iter()
+        .any(|(_, f)| *f != evaluate::SubjectFigures::default())
+    {
+        md += &evaluations_table(&r.evaluations);
+    }
+    if let Some(c) = &r.claims {
+        md += "\n## The paper's claims (§5), tested as §4 and amendment 2 say\n\nPer comparison: \
+               the difference of the first space's mean minus the second's (or the one space's \
+               mean) with its hierarchical-bootstrap 95 % interval (10⁴ resamples of seeds, then \
+               shared episodes) and two-sided p; the seed-level Mann–Whitney p (5 against 5: at \
+               least 0.008) or sign test; the paired sign-flip p over the shared episodes. A \
+               claim's p is the largest of its comparisons'; Holm over the 19 claims.\n\n";
+        md += &claims::claims_table(c);
+    }
     md
+}
+
+/// The per-subject figures as a Markdown table; `-` where a unit has not run.
+fn evaluations_table(rows: &[(evaluate::Subject, evaluate::SubjectFigures)]) -> String {
+    let share = |c: Option<(u64, u64)>| {
+        c.map_or("-".into(), |(k, n)| {
+            let (lo, hi) = crate::stats::wilson_95(k, n);
+            format!("{k}/{n} [{:.0}, {:.0}] %", 100.0 * lo, 100.0 * hi)
+        })
+    };
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|(s, f)| {
+            vec![
+                s.name(),
+                share(f.survival),
+                f.survival_distance_m
+                    .map_or("-".into(), |d| format!("{d:.2} m")),
+                f.survival_stuck.map_or("-".into(), |k| k.to_string()),
+                share(f.adapt),
+                f.flat_rms_deg
+                    .map_or("-".into(), |[r, p]| format!("{r:.2}° / {p:.2}°")),
+                f.flat_speed_m_s
+                    .map_or("-".into(), |v| format!("{v:.3} m/s")),
+                f.push_added_deg.map_or("-".into(), |([r, p], n)| {
+                    format!("{r:+.2}° / {p:+.2}° (n = {n})")
+                }),
+                share(f.push_falls),
+                share(f.slope),
+            ]
+        })
+        .collect();
+    "\n## Evaluations (§1–§3), per subject\n\nThe evaluated policy of a training is its best \
+     iteration (`best.json`); every subject meets the same episode seeds (base 9000) with \
+     randomized dynamics. Shares with Wilson 95 % intervals; these are per-policy figures, \
+     not the per-seed tests of §4.\n\n"
+        .to_string()
+        + &crate::table::markdown_table(
+            &[
+                "subject",
+                "survival (crossed)",
+                "survival mean distance",
+                "stuck",
+                "adaptability (crossed)",
+                "flat roll / pitch RMS",
+                "flat speed",
+                "push added roll / pitch",
+                "push falls",
+                "slope ≥ 2 m",
+            ],
+            &body,
+        )
 }
 
 #[cfg(test)]
