@@ -11,11 +11,11 @@ use shared_types::scenario::{DynamicsRandomization, Terrain};
 use std::path::Path;
 
 fn plan() -> StudyPlan {
-    StudyPlan {
-        spaces: vec![ObservationSpace::Imu, ObservationSpace::ImuContacts],
-        training_seeds: vec![11],
-        iterations: 2,
-        ars: ArsConfig {
+    StudyPlan::new(
+        vec![ObservationSpace::Imu, ObservationSpace::ImuContacts],
+        vec![11],
+        2,
+        ArsConfig {
             directions: 2,
             top_b: 2,
             episode_steps: 60,
@@ -30,17 +30,8 @@ fn plan() -> StudyPlan {
             },
             ..ArsConfig::default()
         },
-        evaluation: StudyEvaluation {
-            seed: 9000,
-            terrain: Terrain::Ref9 { height_m: 0.05 },
-            survival_episodes: 1,
-            max_steps: 10,
-            flat_episodes: 1,
-            push_episodes: 1,
-            slope_episodes: 1,
-            dynamics: DynamicsRandomization::default(),
-        },
-    }
+        StudyEvaluation::smoke(Terrain::Ref9 { height_m: 0.05 }, 1, 10),
+    )
 }
 
 fn piece(dir: &Path, max_iterations: Option<u64>) -> study::PieceReport {
@@ -188,4 +179,78 @@ fn a_study_in_pieces_ends_with_the_bits_of_one_run() {
         assert_eq!(best.normalizer.raw_slots, raw, "{}", t.name());
         assert_eq!(best.normalizer.min_std, 0.1);
     }
+}
+
+#[test]
+fn an_ablation_is_its_own_study_and_the_main_report_compares_it() {
+    let main = folder();
+    piece(main.path(), None);
+    let dir = main
+        .path()
+        .join(study::ablations::ABLATIONS_DIR)
+        .join("forward-step");
+    std::fs::create_dir_all(&dir).unwrap();
+    let ablation = StudyPlan {
+        training_seeds: vec![12],
+        forward_term: Some(shared_types::config::ForwardTerm::Step),
+        extension: false,
+        runs: Some(study::ablations::RUNS.to_vec()),
+        ..plan()
+    };
+    std::fs::write(
+        dir.join(PLAN_FILE),
+        serde_json::to_string_pretty(&ablation).unwrap(),
+    )
+    .unwrap();
+    let r = piece(&dir, None);
+    assert!(r.trainings_done());
+    // The open loop and both policies, survival and adaptability each.
+    assert_eq!(r.evaluations_run, 6);
+    let report = study::report(
+        main.path(),
+        &SimConfig::default(),
+        &RobotDescription::bundled(),
+    )
+    .unwrap();
+    let a = &report.ablations;
+    assert_eq!(a.main_seeds, [11]);
+    assert_eq!(a.ablations.len(), 1);
+    assert_eq!(a.ablations[0].name, "forward-step");
+    assert_eq!(a.ablations[0].rows.len(), 4);
+    for row in &a.ablations[0].rows {
+        let (x, y, d) = (
+            row.ablation.unwrap(),
+            row.main.unwrap(),
+            row.difference.unwrap(),
+        );
+        assert!(
+            (d.estimate - (x.estimate - y.estimate)).abs() < 1e-12,
+            "{row:?}"
+        );
+        assert!(d.lo <= d.estimate && d.estimate <= d.hi, "{row:?}");
+    }
+    let md = study::render(&report);
+    fn row(l: &str) -> Vec<&str> {
+        l.split('|').map(str::trim).collect()
+    }
+    assert!(md.contains("## Ablations (§8)"), "{md}");
+    assert!(
+        md.lines().any(|l| row(l).starts_with(&[
+            "",
+            "forward-step",
+            "12 × 2 it.",
+            "2/2",
+            "imu",
+            "survival"
+        ])),
+        "{md}"
+    );
+    // The ablation's own report has its trainings and no claims.
+    let own = study::render(
+        &study::report(&dir, &SimConfig::default(), &RobotDescription::bundled()).unwrap(),
+    );
+    assert!(
+        own.contains("2 of 2 trainings finished") && !own.contains("| C19 "),
+        "{own}"
+    );
 }

@@ -30,7 +30,8 @@ pub const PUSH_WINDOW_S: f64 = 1.0;
 pub const PUSH_WINDOW_FILE: &str = "push-window.json";
 
 /// What a subject is evaluated on (`PLAN.md` §1, §3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Run {
     /// The survival terrain, stopped at its patch edge.
     Survival,
@@ -278,7 +279,9 @@ pub struct UnitInputs<'a> {
 pub fn run_units(inp: UnitInputs<'_>, spent: &dyn Fn(u64) -> bool) -> Result<u64, StudyError> {
     let mut ran = 0;
     for subject in subjects(inp.plan) {
-        let pending: Vec<Run> = Run::ALL
+        let pending: Vec<Run> = inp
+            .plan
+            .runs()
             .into_iter()
             .filter(|&r| !unit_done(inp.dir, subject, r))
             .collect();

@@ -24,6 +24,7 @@ use shared_types::scenario::{DynamicsRandomization, Terrain};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+pub mod ablations;
 pub mod claims;
 pub mod evaluate;
 
@@ -47,6 +48,25 @@ pub struct StudyPlan {
     pub ars: ArsConfig,
     /// The evaluations.
     pub evaluation: StudyEvaluation,
+    /// The reward's forward term, replacing the sim config's (an ablation of `PLAN.md` §8:
+    /// eq. 4 as printed); absent: the sim config's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forward_term: Option<shared_types::config::ForwardTerm>,
+    /// Whether the extension rule of §6 applies (absent: it does; §8's ablations say no).
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub extension: bool,
+    /// The evaluation runs, in order (absent: all of [`evaluate::Run::ALL`]; §8's ablations
+    /// run survival and adaptability).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runs: Option<Vec<evaluate::Run>>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_yes(b: &bool) -> bool {
+    *b
 }
 
 /// The study's evaluations (PLAN.md §1–§3).
@@ -69,6 +89,23 @@ pub struct StudyEvaluation {
     pub slope_episodes: u64,
     /// The dynamics every evaluation randomizes (drawn from the episode seed, so paired).
     pub dynamics: DynamicsRandomization,
+}
+
+impl StudyEvaluation {
+    /// A smoke-sized evaluation on `terrain`: `survival_episodes` of at most `max_steps`,
+    /// one episode of each other run, nominal dynamics, base seed 9000.
+    pub fn smoke(terrain: Terrain, survival_episodes: u64, max_steps: u64) -> Self {
+        Self {
+            seed: 9000,
+            terrain,
+            survival_episodes,
+            max_steps,
+            flat_episodes: 1,
+            push_episodes: 1,
+            slope_episodes: 1,
+            dynamics: DynamicsRandomization::default(),
+        }
+    }
 }
 
 /// One training of the study.
@@ -134,6 +171,27 @@ pub enum StudyError {
 }
 
 impl StudyPlan {
+    /// The main study's kind of plan: the sim config's forward term, the extension rule, every
+    /// evaluation run.
+    pub fn new(
+        spaces: Vec<ObservationSpace>,
+        training_seeds: Vec<u64>,
+        iterations: u64,
+        ars: ArsConfig,
+        evaluation: StudyEvaluation,
+    ) -> Self {
+        Self {
+            spaces,
+            training_seeds,
+            iterations,
+            ars,
+            evaluation,
+            forward_term: None,
+            extension: true,
+            runs: None,
+        }
+    }
+
     /// Reads and checks `dir/plan.json`.
     pub fn load(dir: &Path) -> Result<Self, StudyError> {
         let path = dir.join(PLAN_FILE);
@@ -187,6 +245,22 @@ impl StudyPlan {
         }
     }
 
+    /// The sim config its trainings and evaluations run: `sim` with the plan's forward term.
+    pub fn sim(&self, sim: &SimConfig) -> SimConfig {
+        let mut s = sim.clone();
+        if let Some(f) = self.forward_term {
+            s.reward.forward_term = f;
+        }
+        s
+    }
+
+    /// The evaluation runs of every subject.
+    pub fn runs(&self) -> Vec<evaluate::Run> {
+        self.runs
+            .clone()
+            .unwrap_or_else(|| evaluate::Run::ALL.to_vec())
+    }
+
     /// A training's whole plan, to `iterations` ([`target_iterations`]).
     pub fn train_plan(
         &self,
@@ -199,7 +273,7 @@ impl StudyPlan {
             ars: self.ars_of(t),
             iterations,
             gait: Default::default(),
-            sim: sim.clone(),
+            sim: self.sim(sim),
             robot: robot.source.clone(),
         }
     }
@@ -317,7 +391,7 @@ pub fn decide_extension(plan: &StudyPlan, trainings: &[TrainingStatus]) -> Optio
         [n.saturating_sub(2 * w - 1), n.saturating_sub(w)],
         [n.saturating_sub(w - 1), n],
     ];
-    if n < 2 * w {
+    if n < 2 * w || !plan.extension {
         return Some(Extension {
             windows,
             spaces: Vec::new(),
@@ -432,12 +506,13 @@ pub fn run(mut inp: StudyInputs<'_>) -> Result<PieceReport, StudyError> {
                 continue;
             }
         }
+        let sim = plan.sim(&inp.sim);
         evaluations_run = evaluate::run_units(
             evaluate::UnitInputs {
                 dir: inp.dir,
                 plan: &plan,
                 robot: &inp.robot,
-                sim: &inp.sim,
+                sim: &sim,
                 backend: &mut *inp.backend,
                 log: &mut *inp.log,
             },
@@ -548,6 +623,8 @@ pub struct StudyReport {
     pub evaluations: Vec<(evaluate::Subject, evaluate::SubjectFigures)>,
     /// The claims of §5, once every training's every evaluation has run.
     pub claims: Option<Vec<claims::ClaimResult>>,
+    /// The ablations of §8 under the folder's `ablations/`, by name.
+    pub ablations: ablations::Ablations,
 }
 
 /// Reads the study's state from its folder.
@@ -563,11 +640,12 @@ pub fn report(
         .collect::<Result<_, StudyError>>()?;
     let trainings = status(dir, &plan, sim, robot)?;
     let evaluated = trainings.iter().all(|t| {
-        evaluate::Run::ALL
-            .iter()
-            .all(|&r| evaluate::unit_done(dir, evaluate::Subject::Policy(t.training), r))
+        plan.runs()
+            .into_iter()
+            .all(|r| evaluate::unit_done(dir, evaluate::Subject::Policy(t.training), r))
     });
-    let claims = if evaluated {
+    // The claims need every run; a plan of fewer (an ablation of §8) has no claims.
+    let claims = if evaluated && plan.runs.is_none() {
         let data = trainings
             .iter()
             .map(|t| Ok((t.training.space, claims::SeedData::read(dir, t)?)))
@@ -582,6 +660,7 @@ pub fn report(
         extension: read_extension(dir)?,
         evaluations,
         claims,
+        ablations: ablations::ablations(dir, sim, robot)?,
     })
 }
 
@@ -739,6 +818,7 @@ pub fn render(r: &StudyReport) -> String {
                claim's p is the largest of its comparisons'; Holm over the 19 claims.\n\n";
         md += &claims::claims_table(c);
     }
+    md += &ablations::render(&r.ablations);
     md
 }
 
@@ -799,22 +879,54 @@ mod tests {
     use super::*;
 
     fn plan() -> StudyPlan {
-        StudyPlan {
-            spaces: vec![ObservationSpace::Imu, ObservationSpace::ImuForce],
-            training_seeds: vec![7, 8],
-            iterations: 2,
-            ars: ArsConfig::default(),
-            evaluation: StudyEvaluation {
-                seed: 9000,
-                terrain: Terrain::Flat,
-                survival_episodes: 2,
-                max_steps: 100,
-                flat_episodes: 1,
-                push_episodes: 1,
-                slope_episodes: 1,
-                dynamics: DynamicsRandomization::default(),
-            },
-        }
+        StudyPlan::new(
+            vec![ObservationSpace::Imu, ObservationSpace::ImuForce],
+            vec![7, 8],
+            2,
+            ArsConfig::default(),
+            StudyEvaluation::smoke(Terrain::Flat, 2, 100),
+        )
+    }
+
+    #[test]
+    fn the_ablation_plans_are_the_frozen_plan_with_one_change_each() {
+        let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/study");
+        let main = StudyPlan::load(&study).unwrap();
+        assert!(main.extension && main.runs.is_none() && main.forward_term.is_none());
+        let of = |name: &str| StudyPlan::load(&study.join("ablations").join(name)).unwrap();
+        let common = |p: &StudyPlan| {
+            assert_eq!(p.training_seeds, [2001, 2002, 2003]);
+            assert_eq!((p.iterations, p.extension), (60, false));
+            assert_eq!(p.runs(), [evaluate::Run::Survival, evaluate::Run::Adapt]);
+            assert_eq!((&p.spaces, &p.evaluation), (&main.spaces, &main.evaluation));
+        };
+        let step = of("forward-step");
+        common(&step);
+        assert_eq!(
+            step.forward_term,
+            Some(shared_types::config::ForwardTerm::Step)
+        );
+        assert_eq!(step.ars, main.ars);
+        let fall = of("per-step-run");
+        common(&fall);
+        assert_eq!(
+            fall.ars,
+            ArsConfig {
+                fall_scoring: ars::search::FallScoring::PerStepRun,
+                ..main.ars.clone()
+            }
+        );
+        let former = of("former-pipeline");
+        common(&former);
+        assert_eq!(
+            former.ars,
+            ArsConfig {
+                action_scaling: policy_runtime::ActionScaling::default(),
+                raw_contacts: false,
+                normalizer_min_std: 0.01,
+                ..main.ars.clone()
+            }
+        );
     }
 
     #[test]
