@@ -147,6 +147,7 @@ impl ControlClient {
                 listener_service: services.service_ref(ServiceKind::ObservationEvent),
             },
             &self.listener,
+            None,
             timeout.saturating_sub(start.elapsed()),
             WaitMode::Event,
             || {

@@ -28,6 +28,9 @@ pub enum CreateError {
     /// half-made by a live process).
     #[error(transparent)]
     Shm(#[from] crate::shm::ShmError),
+    /// The futex wake segment could not be made.
+    #[error(transparent)]
+    Wake(#[from] crate::wake::WakeError),
     /// A live sim-server already serves the instance.
     #[error("quadsim instance `{instance}` is already served by sim-server pid {pid}; stop it first or choose another --instance")]
     AlreadyServed {

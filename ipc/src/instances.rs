@@ -88,7 +88,10 @@ fn iceoryx_shaped(rest: &str) -> bool {
     if hex {
         return matches!(rest.as_bytes().get(40), Some(b'.' | b'_'));
     }
-    if rest == "node.details" || rest == crate::lock::LOCK_SUFFIX {
+    if rest == "node.details"
+        || rest == crate::lock::LOCK_SUFFIX
+        || rest == crate::wake::WAKE_SUFFIX
+    {
         return true;
     }
     let digits = rest.bytes().take_while(u8::is_ascii_digit).count();

@@ -57,21 +57,26 @@
 //! - [`wait`]: the one wait loop both sides use, and how it blocks ([`WaitMode`]);
 //! - [`error`]: one error enum per operation;
 //! - [`instances`]: listing and cleaning the instances on the machine;
-//! - [`stop`]: SIGINT / SIGTERM as a stop request every wait sees.
+//! - [`stop`]: SIGINT / SIGTERM as a stop request every wait sees;
+//! - [`wake`]: the futex wake-up of [`WaitMode::Futex`], a word per direction in shared memory;
+//! - [`rt`]: absolute-deadline pacing, timer slack and the `--rt` scheduling requests.
 
 pub mod control;
 pub mod error;
 pub mod instances;
+pub mod latency;
 pub mod lock;
 pub mod names;
 pub mod node;
 pub mod policy;
 pub mod root;
+pub mod rt;
 pub mod services;
 pub mod shm;
 pub mod sim;
 pub mod stop;
 pub mod wait;
+pub mod wake;
 
 pub use control::ControlClient;
 pub use error::{CreateError, PublishError, RequestError, RespondError, WaitError};

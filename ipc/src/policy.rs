@@ -33,6 +33,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::PortFactory;
 
+use crate::wake::{Direction, WakeSegment};
 use crate::{
     event_id, publish, receive_admitted, require_peer, wait_for, ControlClient, Counters,
     CreateError, InstanceName, Ipc, PublishError, RequestError, ServiceKind, WaitError, WaitFor,
@@ -55,6 +56,8 @@ pub struct PolicySide {
     counters: Counters,
     /// The controller's robot fingerprint; 0 accepts any sim.
     robot_fingerprint: u64,
+    /// The sim side's futex words, once it has made them.
+    wake: Option<WakeSegment>,
 }
 
 impl PolicySide {
@@ -83,6 +86,7 @@ impl PolicySide {
             order: ObservationOrder::new(),
             counters: Counters::default(),
             robot_fingerprint: 0,
+            wake: None,
         })
     }
 
@@ -146,6 +150,9 @@ impl PolicySide {
         timeout: Duration,
         mode: WaitMode,
     ) -> Result<Observed, WaitError> {
+        if self.wake.is_none() {
+            self.wake = WakeSegment::open(&self.control.services.instance);
+        }
         let services = &self.control.services;
         let order = &mut self.order;
         let (subscriber, counters) = (&self.subscriber, &mut self.counters);
@@ -156,6 +163,7 @@ impl PolicySide {
                 listener_service: services.service_ref(ServiceKind::ObservationEvent),
             },
             &self.control.listener,
+            self.wake.as_ref().map(|w| w.slot(Direction::ToPolicy)),
             timeout,
             mode,
             || {
@@ -201,6 +209,7 @@ impl PolicySide {
         publish(
             &self.publisher,
             &self.control.notifier,
+            self.wake.as_ref().map(|w| w.slot(Direction::ToSim)),
             &self.control.services,
             (
                 ServiceKind::Action,

@@ -249,11 +249,13 @@ pub(crate) fn require_peer<F: PortFactory>(
 
 /// The one publish path of both sides: loans a sample of `kind`'s service in shared memory,
 /// pre-fills it with `T::default()` (current layout version), lets `fill` write it in place,
-/// sends it, and wakes the peer on `event_kind` with `event`. Returns the number of
-/// subscribers reached. No validation: the receiver validates.
+/// sends it, and wakes the peer: through the futex `slot` when the instance's wake segment is
+/// open, and on `event_kind` with `event` unless the peer waits on the futex only. Returns the
+/// number of subscribers reached. No validation: the receiver validates.
 pub(crate) fn publish<T: Copy + Default + fmt::Debug + ZeroCopySend + 'static>(
     publisher: &Publisher<Ipc, T, ()>,
     notifier: &Notifier<Ipc>,
+    slot: Option<&crate::wake::Slot>,
     services: &Services,
     (kind, event_kind, event): (ServiceKind, ServiceKind, usize),
     fill: impl FnOnce(&mut T),
@@ -270,6 +272,9 @@ pub(crate) fn publish<T: Copy + Default + fmt::Debug + ZeroCopySend + 'static>(
         service: services.service_ref(kind),
         source,
     })?;
+    if !slot.is_none_or(crate::wake::Slot::notify) {
+        return Ok(reached);
+    }
     notifier
         .notify_with_custom_event_id(EventId::new(event))
         .map_err(|source| PublishError::Notify {

@@ -68,6 +68,7 @@ use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{EventId, Node, PortFactory};
 
+use crate::wake::{Direction, WakeSegment};
 use crate::{
     create_node, event_id, poll_until, publish, receive_admitted, require_peer, serving_pid,
     tighten_permissions, wait_for, Counters, CreateError, DomainGuard, InstanceName, Ipc,
@@ -115,6 +116,8 @@ pub struct SimSide {
     _node: Node<Ipc>,
     counters: Counters,
     _domain: DomainGuard,
+    /// The futex words of [`WaitMode::Futex`] (removed when the side goes).
+    wake: WakeSegment,
     // Last: released once everything of the instance is gone.
     _lock: crate::lock::ServeLock,
 }
@@ -184,6 +187,7 @@ impl SimSide {
             .server_builder()
             .create()
             .map_err(services.port_error(ServiceKind::Control, "server"))?;
+        let wake = WakeSegment::create(&instance)?;
         tighten_permissions(&instance);
         Ok(Self {
             publisher,
@@ -195,6 +199,7 @@ impl SimSide {
             _domain: domain,
             _node: node,
             counters: Counters::default(),
+            wake,
             _lock: lock,
         })
     }
@@ -238,6 +243,7 @@ impl SimSide {
         publish(
             &self.publisher,
             &self.notifier,
+            Some(self.wake.slot(Direction::ToPolicy)),
             &self.services,
             (
                 ServiceKind::Observation,
@@ -275,6 +281,7 @@ impl SimSide {
                 listener_service: services.service_ref(ServiceKind::ActionEvent),
             },
             &self.listener,
+            Some(self.wake.slot(Direction::ToSim)),
             timeout,
             mode,
             || {
@@ -323,6 +330,13 @@ impl SimSide {
         mode: WaitMode,
     ) -> Result<ControlCall, WaitError> {
         let (server, services) = (&self.server, &self.services);
+        // Control clients wake the sim side through iceoryx2's event only: between episodes a
+        // futex-mode side blocks on the listener (and says so, so actions notify it too).
+        let mode = if mode.is_futex() {
+            WaitMode::Event
+        } else {
+            mode
+        };
         wait_for(
             WaitFor {
                 instance: &services.instance,
@@ -330,6 +344,7 @@ impl SimSide {
                 listener_service: services.service_ref(ServiceKind::ActionEvent),
             },
             &self.listener,
+            Some(self.wake.slot(Direction::ToSim)),
             timeout,
             mode,
             || take_control(server, services),

@@ -9,6 +9,7 @@ use shared_types::wire::SampleError;
 
 use crate::error::WaitError;
 use crate::names::{InstanceName, ServiceRef};
+use crate::wake::Slot;
 use crate::{stop, Ipc};
 
 /// How often a wait that receives nothing checks that its peer still exists.
@@ -26,22 +27,47 @@ pub enum WaitMode {
     Spin,
     /// Busy-poll for the given time, then block on the event listener.
     Hybrid(Duration),
+    /// Busy-poll for the given time (zero: not at all), then block on the instance's futex
+    /// word in shared memory ([`crate::wake`]): no socket on either side.
+    Futex(Duration),
+}
+
+impl WaitMode {
+    /// Whether a wait in this mode blocks on the futex word.
+    pub fn is_futex(self) -> bool {
+        matches!(self, WaitMode::Futex(_))
+    }
 }
 
 impl std::str::FromStr for WaitMode {
     type Err = String;
 
-    /// `event`, `spin`, or `hybrid:MICROSECONDS` (spin that long, then block).
+    /// `event`, `spin`, `hybrid:MICROSECONDS` (spin that long, then block on the event),
+    /// `futex` or `futex:MICROSECONDS` (spin that long, then block on the futex).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || {
+            format!(
+                "wait mode '{s}': expected event, spin, hybrid:MICROSECONDS, futex or futex:MICROSECONDS"
+            )
+        };
+        let us = |v: &str| {
+            v.parse::<u64>()
+                .map(Duration::from_micros)
+                .map_err(|_| bad())
+        };
         match s {
             "event" => Ok(WaitMode::Event),
             "spin" => Ok(WaitMode::Spin),
-            _ => match s.strip_prefix("hybrid:").map(str::parse::<u64>) {
-                Some(Ok(us)) => Ok(WaitMode::Hybrid(Duration::from_micros(us))),
-                _ => Err(format!(
-                    "wait mode '{s}': expected event, spin or hybrid:MICROSECONDS"
-                )),
-            },
+            "futex" => Ok(WaitMode::Futex(Duration::ZERO)),
+            _ => {
+                if let Some(v) = s.strip_prefix("hybrid:") {
+                    Ok(WaitMode::Hybrid(us(v)?))
+                } else if let Some(v) = s.strip_prefix("futex:") {
+                    Ok(WaitMode::Futex(us(v)?))
+                } else {
+                    Err(bad())
+                }
+            }
         }
     }
 }
@@ -52,6 +78,8 @@ impl fmt::Display for WaitMode {
             WaitMode::Event => f.write_str("event"),
             WaitMode::Spin => f.write_str("spin"),
             WaitMode::Hybrid(d) => write!(f, "hybrid:{}", d.as_micros()),
+            WaitMode::Futex(d) if d.is_zero() => f.write_str("futex"),
+            WaitMode::Futex(d) => write!(f, "futex:{}", d.as_micros()),
         }
     }
 }
@@ -127,7 +155,7 @@ impl Deadline {
         let spin_until = match mode {
             WaitMode::Event => None,
             WaitMode::Spin => start.checked_add(timeout).or(Some(far_future(start))),
-            WaitMode::Hybrid(spin) => start.checked_add(spin.min(timeout)),
+            WaitMode::Hybrid(spin) | WaitMode::Futex(spin) => start.checked_add(spin.min(timeout)),
         };
         Self {
             end: start.checked_add(timeout),
@@ -136,8 +164,13 @@ impl Deadline {
         }
     }
 
-    /// Spins or blocks on `listener` until the next event, liveness check or the deadline.
-    fn pause(&mut self, listener: &Listener<Ipc>) -> Result<Pause, ListenerWaitError> {
+    /// Spins or blocks — on `futex` when given (with the sequence word `seen` before the last
+    /// poll), else on `listener` — until the next event, liveness check or the deadline.
+    fn pause(
+        &mut self,
+        listener: &Listener<Ipc>,
+        futex: Option<(&Slot, u32)>,
+    ) -> Result<Pause, ListenerWaitError> {
         if let Some(signal) = stop::stop_signal() {
             return Ok(Pause::Stopped(signal));
         }
@@ -156,6 +189,10 @@ impl Deadline {
         let mut wake = self.next_liveness;
         if let Some(end) = self.end {
             wake = wake.min(end);
+        }
+        if let Some((slot, seen)) = futex {
+            slot.sleep(seen, wake.saturating_duration_since(now));
+            return Ok(Pause::Again);
         }
         match listener.timed_wait(|_| {}, wake.saturating_duration_since(now)) {
             // A signal interrupted the wait (a stop request, or SIGSTOP/SIGCONT): never fatal;
@@ -228,21 +265,30 @@ pub(crate) struct WaitFor<'a> {
 /// [`WaitError::Stopped`].
 ///
 /// `poll` runs before every block, so a wake-up that raced the poll is never lost: a
-/// notification only means "look at your inputs". Allocates nothing unless `alive` does.
+/// notification only means "look at your inputs". In [`WaitMode::Futex`] with the instance's
+/// wake `slot` open, the block is on its futex word (read before each poll), and the slot is
+/// told so; in any other mode the slot is told the wait is iceoryx2's. Allocates nothing
+/// unless `alive` does.
 pub(crate) fn wait_for<T>(
     about: WaitFor<'_>,
     listener: &Listener<Ipc>,
+    slot: Option<&Slot>,
     timeout: Duration,
     mode: WaitMode,
     mut poll: impl FnMut() -> Result<Option<T>, WaitError>,
     mut alive: impl FnMut() -> Result<(), WaitError>,
 ) -> Result<T, WaitError> {
     let mut deadline = Deadline::new(timeout, mode);
+    let futex = slot.filter(|_| mode.is_futex());
+    if let Some(s) = slot {
+        s.declare(futex.is_some());
+    }
     loop {
+        let seen = futex.map(|s| (s, s.seq()));
         if let Some(value) = poll()? {
             return Ok(value);
         }
-        match deadline.pause(listener) {
+        match deadline.pause(listener, seen) {
             Ok(Pause::Again) => {}
             Ok(Pause::Liveness) => alive()?,
             Ok(Pause::Stopped(signal)) => {

@@ -21,7 +21,7 @@ pub mod controller;
 pub mod endpoint;
 pub mod gait;
 pub mod ik;
-pub mod latency;
+pub use quadsim_ipc::latency;
 pub mod observation;
 pub mod policy;
 pub mod policy_file;

@@ -46,6 +46,13 @@ enum Command {
         /// Pin this process to one CPU.
         #[arg(long)]
         cpu: Option<usize>,
+        /// SCHED_FIFO at --rt-priority and mlockall (with --cpu's pin): each thing the OS
+        /// refuses is said in one line and the runtime carries on.
+        #[arg(long)]
+        rt: bool,
+        /// The SCHED_FIFO priority of --rt (1–99).
+        #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
+        rt_priority: i32,
         /// Deadline per step (µs): a step whose compute-and-publish takes longer is a miss.
         #[arg(long, default_value_t = 10_000)]
         deadline_us: u64,
@@ -65,6 +72,63 @@ enum Command {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Instead: the real-time loop against its floor. Interleaves --repeats runs each of a
+        /// bare pacing loop (the sim-server's pacing code, no sim, no IPC) and the real loop
+        /// (the sim-server's realtime serve and a `run`, --periods periods at --rate-hz) and
+        /// prints both period jitters (p99 − p50, p99.9 − p50) and the median of what the real
+        /// loop adds.
+        #[arg(long)]
+        realtime: bool,
+        /// --realtime: SCHED_FIFO, mlockall and a CPU each (pacing and server on 0, runtime on 1).
+        #[arg(long, requires = "realtime")]
+        rt: bool,
+        /// --realtime: repeats of each loop.
+        #[arg(long, default_value_t = 3, requires = "realtime")]
+        repeats: usize,
+        /// --realtime: periods per run.
+        #[arg(long, default_value_t = 1000, requires = "realtime")]
+        periods: u64,
+        /// --realtime: the rate (Hz).
+        #[arg(long, default_value_t = 100.0, requires = "realtime")]
+        rate_hz: f64,
+        /// --realtime: the final spin before each deadline (µs).
+        #[arg(long, default_value_t = 0, requires = "realtime")]
+        spin_us: u64,
+        /// --realtime: how the server and the runtime wait.
+        #[arg(long, default_value = "futex", requires = "realtime")]
+        wait: WaitMode,
+    },
+    /// The bare pacing loop of `bench --realtime` (started by it).
+    #[command(hide = true)]
+    Pace {
+        #[arg(long)]
+        periods: u64,
+        #[arg(long)]
+        rate_hz: f64,
+        #[arg(long)]
+        spin_us: u64,
+        #[arg(long)]
+        rt: bool,
+        #[arg(long)]
+        cpu: Option<usize>,
+    },
+    /// The sim-server's realtime serve, for `bench --realtime` (started by it).
+    #[command(hide = true)]
+    ServeSim {
+        #[arg(long)]
+        instance: String,
+        #[arg(long)]
+        periods: u64,
+        #[arg(long)]
+        rate_hz: f64,
+        #[arg(long)]
+        spin_us: u64,
+        #[arg(long)]
+        wait: WaitMode,
+        #[arg(long)]
+        rt: bool,
+        #[arg(long)]
+        cpu: Option<usize>,
     },
     /// The echo side of `bench` (started by it).
     #[command(hide = true)]
@@ -90,6 +154,8 @@ fn pin(cpu: usize) -> Result<()> {
     Ok(())
 }
 
+mod realtime;
+
 fn main() -> std::process::ExitCode {
     shared_types::cli::exit_code(try_main())
 }
@@ -106,6 +172,8 @@ fn try_main() -> Result<()> {
             obs,
             wait,
             cpu,
+            rt,
+            rt_priority,
             deadline_us,
             connect_timeout_s,
             json,
@@ -116,6 +184,13 @@ fn try_main() -> Result<()> {
             if let Some(c) = cpu {
                 pin(c)?;
             }
+            let request = if rt {
+                quadsim_ipc::rt::RtRequest::full(rt_priority, None)
+            } else {
+                quadsim_ipc::rt::RtRequest::default()
+            };
+            let scheduling =
+                quadsim_ipc::rt::apply(&request, |line| eprintln!("policy-runtime: {line}"));
             shared_types::cli::timeout("--connect-timeout-s", connect_timeout_s)?;
             let desc = cli.common.robot().context("loading the robot")?;
             let cfg = cli.common.sim_config().context("loading the config")?;
@@ -133,9 +208,67 @@ fn try_main() -> Result<()> {
                 deadline_us,
                 connect_timeout_s,
             )?;
-            report.print(json);
+            report.print(json, &scheduling);
         }
-        Command::Bench { iterations, json } => bench(iterations, json)?,
+        Command::Bench {
+            realtime: true,
+            rt,
+            repeats,
+            periods,
+            rate_hz,
+            spin_us,
+            wait,
+            json,
+            ..
+        } => realtime::bench(
+            &realtime::Shape {
+                rt,
+                repeats,
+                periods,
+                rate_hz,
+                spin_us,
+                wait,
+            },
+            json,
+        )?,
+        Command::Bench {
+            iterations, json, ..
+        } => bench(iterations, json)?,
+        Command::Pace {
+            periods,
+            rate_hz,
+            spin_us,
+            rt,
+            cpu,
+        } => realtime::pace(periods, rate_hz, spin_us, rt, cpu)?,
+        Command::ServeSim {
+            instance,
+            periods,
+            rate_hz,
+            spin_us,
+            wait,
+            rt,
+            cpu,
+        } => {
+            quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
+            quadsim_ipc::quiet_logging();
+            let desc = cli.common.robot().context("loading the robot")?;
+            let cfg = cli.common.sim_config().context("loading the config")?;
+            realtime::serve_sim(
+                desc,
+                cfg,
+                &instance,
+                &realtime::Shape {
+                    rt,
+                    repeats: 1,
+                    periods,
+                    rate_hz,
+                    spin_us,
+                    wait,
+                },
+                cpu,
+            )?
+        }
         Command::Echo {
             transport,
             instance,
@@ -155,6 +288,10 @@ fn try_main() -> Result<()> {
     Ok(())
 }
 
+/// Latencies and periods kept exactly (1 M each, 8 MB: 2.8 h at 100 Hz); beyond that the
+/// percentiles are hdrhistogram's, within 0.1 %.
+const EXACT_SAMPLES: usize = 1 << 20;
+
 /// What the real-time loop saw.
 struct RunReport {
     steps: u64,
@@ -166,27 +303,39 @@ struct RunReport {
     deadline_misses: u64,
     rejected: u64,
     exit: String,
+    wait: WaitMode,
 }
 
 impl RunReport {
-    fn print(&self, json: bool) {
+    fn print(&self, json: bool, scheduling: &quadsim_ipc::rt::Scheduling) {
         let l = &self.latency;
         let p = &self.period;
-        let jitter = p.quantile_us(0.99) - p.quantile_us(0.5);
+        let (lp, pp) = (l.percentiles_us(), p.percentiles_us());
+        let jitter = pp.jitter_us();
         if json {
             println!(
                 "{}",
                 serde_json::json!({
                     "steps": self.steps,
                     "episodes": self.episodes,
-                    "latency_us": {"p50": l.quantile_us(0.5), "p99": l.quantile_us(0.99),
-                                   "p999": l.quantile_us(0.999), "max": l.quantile_us(1.0),
+                    "latency_us": {"p50": lp.p50, "p99": lp.p99, "p999": lp.p999, "max": lp.max,
                                    "mean": l.mean_us()},
-                    "period_us": {"p50": p.quantile_us(0.5), "p99": p.quantile_us(0.99), "max": p.quantile_us(1.0)},
+                    "period_us": {"p50": pp.p50, "p99": pp.p99, "p999": pp.p999, "max": pp.max},
                     "jitter_us": jitter,
+                    "jitter_p999_us": pp.jitter_p999_us(),
+                    "exact_percentiles": p.is_exact() && l.is_exact(),
                     "deadline_us": self.deadline_us,
                     "deadline_misses": self.deadline_misses,
                     "rejected_samples": self.rejected,
+                    "wait": self.wait.to_string(),
+                    "scheduling": {
+                        "policy": scheduling.policy,
+                        "priority": scheduling.priority,
+                        "cpus": scheduling.cpus,
+                        "memory_locked": scheduling.memory_locked,
+                        "timer_slack_ns": scheduling.timer_slack_ns,
+                    },
+                    "histograms": {"period": p.buckets_us(), "latency": l.buckets_us()},
                     "exit": self.exit,
                 })
             );
@@ -203,19 +352,24 @@ impl RunReport {
             );
         } else {
             eprintln!(
-                "policy-runtime: {} steps in {} episodes ({})\n  observation → action latency: p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs\n  observation period: p50 {:.1} µs, jitter (p99 − p50) {:.1} µs\n  deadline misses (> {} µs): {}; rejected samples: {}",
+                "policy-runtime: {} steps in {} episodes ({})\n  observation → action latency: p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs\n  observation period: p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs; jitter (p99 − p50) {:.1} µs\n  deadline misses (> {} µs): {}; rejected samples: {}\n  wait {}; {}",
                 self.steps,
                 self.episodes,
                 self.exit,
-                l.quantile_us(0.5),
-                l.quantile_us(0.99),
-                l.quantile_us(0.999),
-                l.quantile_us(1.0),
-                p.quantile_us(0.5),
+                lp.p50,
+                lp.p99,
+                lp.p999,
+                lp.max,
+                pp.p50,
+                pp.p99,
+                pp.p999,
+                pp.max,
                 jitter,
                 self.deadline_us,
                 self.deadline_misses,
-                self.rejected
+                self.rejected,
+                self.wait,
+                scheduling.describe()
             );
         }
     }
@@ -236,12 +390,13 @@ fn run(
     let mut r = RunReport {
         steps: 0,
         episodes: 0,
-        latency: LatencyHistogram::new(),
-        period: LatencyHistogram::new(),
+        latency: LatencyHistogram::with_exact(EXACT_SAMPLES),
+        period: LatencyHistogram::with_exact(EXACT_SAMPLES),
         deadline_us,
         deadline_misses: 0,
         rejected: 0,
         exit: String::new(),
+        wait: mode,
     };
     match side.wait_for_server(Duration::from_secs_f64(connect_timeout_s)) {
         // Said once the ports exist and a server serves them, so a supervisor (or a test) knows
@@ -324,8 +479,9 @@ fn parse_transport(s: &str) -> Result<Transport> {
     Ok(match s {
         "event" => Transport::IceoryxEvent,
         "spin" => Transport::IceoryxSpin,
+        "futex" => Transport::IceoryxFutex(Duration::ZERO),
         "uds" => Transport::Uds,
-        other => bail!("unknown transport '{other}' (event, spin, uds)"),
+        other => bail!("unknown transport '{other}' (event, spin, futex, uds)"),
     })
 }
 
@@ -360,6 +516,7 @@ fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySu
 fn bench(iterations: usize, json: bool) -> Result<()> {
     quadsim_ipc::quiet_logging();
     let event = measure("event", iterations, false)?;
+    let futex = measure("futex", iterations, false)?;
     let uds = measure("uds", iterations, false)?;
     // Spinning last, pinned: the two processes on different cores (this one stays pinned).
     let spin = measure("spin", iterations, true)?;
@@ -371,6 +528,7 @@ fn bench(iterations: usize, json: bool) -> Result<()> {
             serde_json::json!({
                 "iterations": iterations,
                 "iceoryx2_event": obj(&event),
+                "iceoryx2_futex": obj(&futex),
                 "iceoryx2_spin": obj(&spin),
                 "uds": obj(&uds),
                 "controller_ns_per_step": controller_ns,
@@ -384,6 +542,7 @@ fn bench(iterations: usize, json: bool) -> Result<()> {
         );
         for (name, s) in [
             ("iceoryx2, event-driven", &event),
+            ("iceoryx2, futex", &futex),
             ("iceoryx2, spinning, pinned", &spin),
             ("unix socket (baseline)", &uds),
         ] {
@@ -393,8 +552,10 @@ fn bench(iterations: usize, json: bool) -> Result<()> {
             );
         }
         println!(
-            "  p99 ratio event / socket: {:.2}; spin / socket: {:.2}",
+            "  p99 ratio event / socket: {:.2}; futex / socket: {:.2} (p50 {:.2}); spin / socket: {:.2}",
             event.p99_us / uds.p99_us,
+            futex.p99_us / uds.p99_us,
+            futex.p50_us / uds.p50_us,
             spin.p99_us / uds.p99_us
         );
         println!(

@@ -40,6 +40,11 @@ fn latency_helper_measures_all_transports() {
             "lat-hybrid",
             Transport::IceoryxHybrid(Duration::from_micros(20)),
         ),
+        ("lat-futex", Transport::IceoryxFutex(Duration::ZERO)),
+        (
+            "lat-futex-spin",
+            Transport::IceoryxFutex(Duration::from_micros(20)),
+        ),
         ("lat-uds", Transport::Uds),
     ] {
         let name = instance(tag);
@@ -70,6 +75,7 @@ fn latency_report() {
             "rep-t-hybrid",
             Transport::IceoryxHybrid(Duration::from_micros(50)),
         ),
+        ("rep-t-futex", Transport::IceoryxFutex(Duration::ZERO)),
         ("rep-t-uds", Transport::Uds),
     ] {
         let name = instance(tag);

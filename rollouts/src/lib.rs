@@ -25,6 +25,7 @@ pub mod ipc_pool;
 pub mod janitor;
 pub mod pool;
 pub mod rollout;
+pub mod rt_replay;
 pub mod runtime;
 pub mod supervise;
 pub mod trace;

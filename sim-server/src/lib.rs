@@ -21,6 +21,7 @@ pub mod mesh;
 pub mod reward;
 pub mod robot;
 pub mod sensors;
+pub mod rt_trace;
 pub mod serve;
 pub mod sim;
 pub mod stand;

@@ -125,6 +125,28 @@ enum Command {
         /// Self-driving: seconds to wait for a policy side before each episode.
         #[arg(long, default_value_t = 60.0, requires = "episodes")]
         attach_timeout_s: f64,
+        /// Realtime: sleep to this many µs before each deadline, then spin to it (0: sleep to
+        /// the deadline). The sleep is absolute (`clock_nanosleep`, `TIMER_ABSTIME`) with a
+        /// 1 µs timer slack either way.
+        #[arg(long, default_value_t = 0)]
+        spin_us: u64,
+        /// SCHED_FIFO at --rt-priority and mlockall (and --cpu's pin): each thing the OS
+        /// refuses is said in one line and the server carries on.
+        #[arg(long)]
+        rt: bool,
+        /// The SCHED_FIFO priority of --rt (1–99).
+        #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
+        rt_priority: i32,
+        /// Pin the server to this CPU.
+        #[arg(long)]
+        cpu: Option<usize>,
+        /// Realtime: write each episode's trace to DIR/episode-<i>.trace (what the servos got
+        /// at every step; `trainer replay FILE --verify` re-runs it without a clock).
+        #[arg(long, value_name = "DIR")]
+        trace: Option<PathBuf>,
+        /// Print the exit report as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
     },
     /// List the quadsim instances on this machine (name, server pid, alive or dead, files,
     /// bytes); with --clean, remove the files of the dead ones.
@@ -490,6 +512,12 @@ fn try_main() -> Result<()> {
             seed,
             steps,
             attach_timeout_s,
+            spin_us,
+            rt,
+            rt_priority,
+            cpu,
+            trace,
+            json,
         } => {
             if let Some(rate_hz) = rate_hz {
                 anyhow::ensure!(
@@ -507,14 +535,55 @@ fn try_main() -> Result<()> {
             // Before anything slow, so a stop during start-up is a clean stop too.
             quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
             quadsim_ipc::quiet_logging();
+            let realtime = mode == sim_server::serve::Pacing::Realtime;
+            anyhow::ensure!(
+                trace.is_none() || realtime,
+                "--trace: only realtime episodes are traced by the server (lockstep ones by the \
+                 trainer: `trainer eval --trace`); add --mode realtime"
+            );
             let mut sim = load(&cli.common)?;
             let rate_hz = rate_hz.unwrap_or(1.0 / sim.config().control_dt_s);
+            let period_us = 1e6 / rate_hz;
+            anyhow::ensure!(
+                (spin_us as f64) < period_us,
+                "--spin-us {spin_us}: must be shorter than the period ({period_us:.0} µs)"
+            );
+            let request = if rt {
+                quadsim_ipc::rt::RtRequest::full(rt_priority, cpu)
+            } else {
+                quadsim_ipc::rt::RtRequest {
+                    cpu,
+                    ..Default::default()
+                }
+            };
+            let scheduling = quadsim_ipc::rt::apply(&request, |line| {
+                eprintln!("sim-server[{instance}]: {line}")
+            });
+            let trace = match trace {
+                Some(dir) => {
+                    std::fs::create_dir_all(&dir)
+                        .with_context(|| format!("--trace {}: cannot create it", dir.display()))?;
+                    let desc = cli.common.robot().context("loading the robot")?;
+                    Some(sim_server::serve::TraceOptions {
+                        dir,
+                        robot_urdf: cli
+                            .common
+                            .robot_urdf_text()
+                            .context("reading the robot's URDF")?,
+                        robot_source: desc.source.clone(),
+                    })
+                }
+                None => None,
+            };
             let opts = sim_server::serve::ServeOptions {
                 instance: instance.clone(),
                 pacing: mode,
                 rate_hz,
                 peer_timeout,
                 wait,
+                spin: std::time::Duration::from_micros(spin_us),
+                trace,
+                scheduling: scheduling.describe(),
                 drive: episodes.map(|n| sim_server::serve::DriveOptions {
                     episodes: n,
                     scenario: Scenario::on(terrain),
@@ -534,6 +603,34 @@ fn try_main() -> Result<()> {
                 "sim-server[{instance}]: {} episodes, {} steps, {} peer lost, {} deadline misses{how}",
                 summary.episodes, summary.steps, summary.peer_lost, summary.deadline_misses
             );
+            let rt_stats = &summary.realtime;
+            let (p, l) = (
+                rt_stats.period.percentiles_us(),
+                rt_stats.latency.percentiles_us(),
+            );
+            if realtime && rt_stats.period.count() > 0 {
+                eprintln!(
+                    "sim-server[{instance}]: period p50 {:.1} µs, p99 {:.1}, p99.9 {:.1}, max {:.1}; jitter (p99 − p50) {:.1} µs, (p99.9 − p50) {:.1} µs\n\
+                     sim-server[{instance}]: observation out → action in: p50 {:.1} µs, p99 {:.1}, p99.9 {:.1}, max {:.1}\n\
+                     sim-server[{instance}]: wait {wait}, spin {spin_us} µs, {}",
+                    p.p50, p.p99, p.p999, p.max, p.jitter_us(), p.jitter_p999_us(),
+                    l.p50, l.p99, l.p999, l.max,
+                    scheduling.describe()
+                );
+            }
+            if json {
+                let report = sim_server::serve::report_json(
+                    &summary,
+                    &sim_server::serve::RunShape {
+                        mode,
+                        rate_hz,
+                        wait,
+                        spin_us,
+                    },
+                    &scheduling,
+                );
+                println!("{report}");
+            }
         }
         Command::Instances { clean, json } => instances(clean, json)?,
         Command::Run {

@@ -8,9 +8,13 @@
 //!   of exactly that `(episode, step)`, steps, and publishes the next observation. A policy
 //!   side that dies or stays silent for `peer_timeout` ends the episode as `peer lost`; the
 //!   service keeps serving and the next reset works with a new peer;
-//! - **realtime**: paced by the wall clock at `rate_hz`; an action that has not arrived by the
+//! - **realtime**: paced by the wall clock at `rate_hz` (absolute deadlines on
+//!   `CLOCK_MONOTONIC`, [`quadsim_ipc::rt::Pacer`]); an action that has not arrived by the
 //!   end of its period is a counted deadline miss and the last action is held; after
-//!   [`SAFE_STANCE_AFTER_MISSES`] consecutive misses the servos hold the standing pose.
+//!   [`SAFE_STANCE_AFTER_MISSES`] consecutive misses the servos hold the standing pose. Every
+//!   period (observation to observation) and every latency (observation out to its action in)
+//!   is recorded ([`RealtimeStats`]); with [`ServeOptions::trace`] each episode's choices are
+//!   written as a realtime trace ([`crate::rt_trace`]) that replays without a clock.
 //!
 //! A `stats` request during an episode is answered without disturbing it; a `reset` or
 //! `shutdown` aborts the running episode.
@@ -29,7 +33,10 @@
 //! [`serve`] returns normally with [`ServeSummary::stopped_by`] set, so the caller drops the
 //! ports, which removes the instance's shared memory.
 
+use crate::rt_trace::{Applied, RealtimeHeader, RealtimeStep, RealtimeTrace};
 use crate::sim::Sim;
+use quadsim_ipc::latency::LatencyHistogram;
+use quadsim_ipc::rt::{monotonic_ns, Pacer, PacingOptions};
 use quadsim_ipc::{stop, ControlCall, CreateError, RespondError, SimSide, WaitError, WaitMode};
 use shared_types::episode::{
     run_episode, EpisodeError, EpisodeResult, EpisodeSpec, EpisodeTracker, EpisodeView,
@@ -40,7 +47,12 @@ use shared_types::wire::{
     Control, ControlErrorCode, ControlKind, ControlResponse, Done, EpisodeStatsWire,
 };
 use shared_types::NUM_JOINTS;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
+
+/// Periods and latencies kept exactly per run (1 M values each, 8 MB: 2.8 h at 100 Hz);
+/// beyond that the percentiles are hdrhistogram's (within 0.1 %).
+pub const EXACT_SAMPLES: usize = 1 << 20;
 
 /// Consecutive realtime deadline misses after which the servos hold the standing pose (0.25 s
 /// at 100 Hz): a policy that has gone quiet must not leave the robot on its last target.
@@ -53,6 +65,8 @@ pub const SAFE_STANCE_AFTER_MISSES: u64 = 25;
 pub struct HeldTarget {
     stand: [f64; NUM_JOINTS],
     held: [f64; NUM_JOINTS],
+    /// The step whose action is held (none: the standing pose).
+    held_from: Option<u64>,
     misses_in_a_row: u64,
 }
 
@@ -62,14 +76,25 @@ impl HeldTarget {
         Self {
             stand,
             held: stand,
+            held_from: None,
             misses_in_a_row: 0,
         }
     }
 
-    /// An action arrived in time: its targets (rad) are held from now on.
-    pub fn action(&mut self, q_target: [f64; NUM_JOINTS]) {
+    /// The action of `step` arrived in time: its targets (rad) are held from now on.
+    pub fn action(&mut self, step: u64, q_target: [f64; NUM_JOINTS]) {
         self.held = q_target;
+        self.held_from = Some(step);
         self.misses_in_a_row = 0;
+    }
+
+    /// Where the current targets come from, at `step`.
+    pub fn applied(&self, step: u64) -> Applied {
+        match self.held_from {
+            Some(from) if from == step => Applied::Own,
+            Some(from) => Applied::Held { from },
+            None => Applied::Stand,
+        }
     }
 
     /// A deadline passed without an action; returns whether this miss switched the servos to
@@ -79,6 +104,7 @@ impl HeldTarget {
         let switch = self.misses_in_a_row == SAFE_STANCE_AFTER_MISSES;
         if switch {
             self.held = self.stand;
+            self.held_from = None;
         }
         switch
     }
@@ -116,8 +142,44 @@ pub struct ServeOptions {
     pub peer_timeout: Duration,
     /// How to wait.
     pub wait: WaitMode,
+    /// Realtime: spin this long before each deadline instead of sleeping (zero: sleep to it).
+    pub spin: Duration,
     /// Start episodes without control requests (see the module docs).
     pub drive: Option<DriveOptions>,
+    /// Realtime: write a trace of each episode.
+    pub trace: Option<TraceOptions>,
+    /// The scheduling in force, as one line (for traces).
+    pub scheduling: String,
+}
+
+/// Where realtime traces go and the inputs they record beside the sim's own.
+#[derive(Clone, Debug)]
+pub struct TraceOptions {
+    /// The folder: episode `i` goes to `episode-<i>.trace`.
+    pub dir: PathBuf,
+    /// The robot's URDF text.
+    pub robot_urdf: String,
+    /// Where the robot came from.
+    pub robot_source: String,
+}
+
+/// Realtime timing of the whole run: observation to observation, and observation out to the
+/// answering action in, every one recorded (see [`EXACT_SAMPLES`]).
+#[derive(Clone)]
+pub struct RealtimeStats {
+    /// Periods between observations of one episode.
+    pub period: LatencyHistogram,
+    /// Observation published → its action received.
+    pub latency: LatencyHistogram,
+}
+
+impl Default for RealtimeStats {
+    fn default() -> Self {
+        Self {
+            period: LatencyHistogram::with_exact(EXACT_SAMPLES),
+            latency: LatencyHistogram::with_exact(EXACT_SAMPLES),
+        }
+    }
 }
 
 /// The episodes a self-driving service runs.
@@ -150,10 +212,13 @@ pub enum ServeError {
     /// An observation could not be published.
     #[error(transparent)]
     Publish(#[from] quadsim_ipc::PublishError),
+    /// A realtime trace could not be written.
+    #[error(transparent)]
+    Trace(#[from] crate::rt_trace::TraceWriteError),
 }
 
 /// What the service did, for its exit report.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Default)]
 pub struct ServeSummary {
     /// Episodes started.
     pub episodes: u64,
@@ -165,6 +230,8 @@ pub struct ServeSummary {
     pub deadline_misses: u64,
     /// The signal that stopped the service, if one did.
     pub stopped_by: Option<i32>,
+    /// Realtime timing (empty in lockstep).
+    pub realtime: RealtimeStats,
 }
 
 /// How a served episode ended, for the main loop.
@@ -230,9 +297,14 @@ struct RemotePolicy<'a> {
     counters_at_start: quadsim_ipc::Counters,
     /// Base x at the episode's start (for the self-driving log line).
     start_x: f64,
-    /// Realtime: the targets the servos get, and the end of the current period.
+    /// Realtime: the targets the servos get, and the period clock.
     held: HeldTarget,
-    next_tick: Instant,
+    pacer: Option<Pacer>,
+    /// Realtime: when the current step's observation went out (ns, `CLOCK_MONOTONIC`; 0
+    /// before the episode's first).
+    published_ns: u64,
+    /// Realtime with traces: the episode's steps so far (capacity kept across episodes).
+    trace_steps: Vec<RealtimeStep>,
     /// The robot and config this server simulates, published with every observation so that
     /// a controller built for another refuses to act.
     robot_fingerprint: u64,
@@ -338,16 +410,22 @@ impl RemotePolicy<'_> {
     }
 
     /// Realtime: whatever action arrived by the end of this period (or the held one), then
-    /// sleeps to the period's end.
-    fn realtime(&mut self, step: u64, sim: &Sim) -> Result<[f64; NUM_JOINTS], Cut> {
+    /// waits for the period's end (sleep, then the final spin).
+    fn realtime(&mut self, sample: &SensorSample, sim: &Sim) -> Result<[f64; NUM_JOINTS], Cut> {
+        let step = sample.step;
+        let Some(mut pacer) = self.pacer else {
+            unreachable!("realtime act before begin");
+        };
         loop {
-            let budget = self.next_tick.saturating_duration_since(Instant::now());
+            let budget = pacer.deadline().saturating_duration_since(Instant::now());
             match self
                 .side
                 .wait_action(self.episode, step, budget, self.opts.wait)
             {
                 Ok(action) => {
-                    self.held.action(action.q_target);
+                    let took = monotonic_ns().saturating_sub(self.published_ns);
+                    self.summary.realtime.latency.record_ns(took);
+                    self.held.action(step, action.q_target);
                     break;
                 }
                 Err(WaitError::Refused { .. }) => continue,
@@ -374,12 +452,56 @@ impl RemotePolicy<'_> {
                 Err(e) => return Err(ServeError::from(e).into()),
             }
         }
-        let now = Instant::now();
-        if now < self.next_tick {
-            std::thread::sleep(self.next_tick - now);
+        pacer.wait();
+        self.pacer = Some(pacer);
+        if self.opts.trace.is_some() {
+            self.trace_steps.push(RealtimeStep {
+                sample: *sample,
+                applied: self.held.applied(step),
+                q_target: *self.held.target(),
+            });
         }
-        self.next_tick += Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
         Ok(*self.held.target())
+    }
+
+    /// Writes the episode's realtime trace, if traces are on.
+    fn write_trace(
+        &mut self,
+        sim: &Sim,
+        spec: &EpisodeSpec,
+        result: &EpisodeResult,
+    ) -> Result<(), ServeError> {
+        let Some(t) = &self.opts.trace else {
+            return Ok(());
+        };
+        let file = t.dir.join(format!("episode-{}.trace", self.episode));
+        let trace = RealtimeTrace {
+            header: RealtimeHeader {
+                quadsim_version: env!("CARGO_PKG_VERSION").to_string(),
+                spec: *spec,
+                sim: sim.config().clone(),
+                robot_urdf: t.robot_urdf.clone(),
+                robot_source: t.robot_source.clone(),
+                rate_hz: self.opts.rate_hz,
+                wait_mode: self.opts.wait.to_string(),
+                scheduling: self.opts.scheduling.clone(),
+                state_hash: result.state_hash,
+            },
+            steps: std::mem::take(&mut self.trace_steps),
+            result: *result,
+        };
+        crate::rt_trace::save(&trace, &file)?;
+        let line = format!(
+            "episode {}: wrote {} ({} steps, {} deadline misses)",
+            self.episode,
+            file.display(),
+            trace.steps.len(),
+            trace.misses()
+        );
+        self.trace_steps = trace.steps;
+        self.trace_steps.clear();
+        self.log(&line);
+        Ok(())
     }
 }
 
@@ -419,9 +541,15 @@ impl PolicyEndpoint<Sim> for RemotePolicy<'_> {
                 return Err(Cut::PeerLost { attached: false });
             }
         }
-        let period = Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3));
         self.held = HeldTarget::new(episode.sim.stand_targets());
-        self.next_tick = Instant::now() + period;
+        self.trace_steps.clear();
+        if self.opts.pacing == Pacing::Realtime {
+            self.published_ns = 0;
+            self.pacer = Some(Pacer::start(PacingOptions {
+                period: Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3)),
+                spin: self.opts.spin,
+            }));
+        }
         Ok(())
     }
 
@@ -434,7 +562,15 @@ impl PolicyEndpoint<Sim> for RemotePolicy<'_> {
         self.publish(sample, Done::Running)?;
         match self.opts.pacing {
             Pacing::Lockstep => self.lockstep(sample.step, episode.sim),
-            Pacing::Realtime => self.realtime(sample.step, episode.sim),
+            Pacing::Realtime => {
+                let now = monotonic_ns();
+                if self.published_ns != 0 {
+                    let period = now.saturating_sub(self.published_ns);
+                    self.summary.realtime.period.record_ns(period);
+                }
+                self.published_ns = now;
+                self.realtime(sample, episode.sim)
+            }
         }
     }
 
@@ -446,6 +582,9 @@ impl PolicyEndpoint<Sim> for RemotePolicy<'_> {
     ) -> Result<(), Cut> {
         self.snapshot(episode.tracker);
         self.publish(episode.tracker.last(), result.end.done())?;
+        if self.opts.pacing == Pacing::Realtime {
+            self.write_trace(episode.sim, episode.tracker.spec(), result)?;
+        }
         Ok(())
     }
 }
@@ -480,7 +619,15 @@ pub fn serve(
             counters_at_start: Default::default(),
             start_x: 0.0,
             held: HeldTarget::new(stand),
-            next_tick: Instant::now(),
+            pacer: None,
+            published_ns: 0,
+            trace_steps: Vec::with_capacity(if opts.trace.is_some() {
+                opts.drive.as_ref().map_or(100_000, |d| {
+                    d.horizon_steps.clamp(1, 1_000_000) as usize + 1
+                })
+            } else {
+                0
+            }),
             robot_fingerprint,
         },
     };
@@ -496,7 +643,7 @@ pub fn serve(
     loop {
         if let Some(signal) = stop::stop_signal() {
             s.remote.summary.stopped_by = Some(signal);
-            return Ok(s.remote.summary);
+            return Ok(s.remote.summary.clone());
         }
         let call = match pending.take() {
             Some(c) => c,
@@ -504,7 +651,7 @@ pub fn serve(
                 if let Some(d) = &opts.drive {
                     if driven >= d.episodes {
                         s.remote.log(&format!("{driven} episodes driven; done"));
-                        return Ok(s.remote.summary);
+                        return Ok(s.remote.summary.clone());
                     }
                     // Serve what came in meanwhile (stats, shutdown) before the next episode.
                     if let Some(c) = s.remote.side.poll_control()? {
@@ -515,7 +662,7 @@ pub fn serve(
                         Ok(()) => {}
                         Err(WaitError::Stopped { signal, .. }) => {
                             s.remote.summary.stopped_by = Some(signal);
-                            return Ok(s.remote.summary);
+                            return Ok(s.remote.summary.clone());
                         }
                         Err(e) => {
                             s.remote.log(&format!("no policy side attached: {e}"));
@@ -543,7 +690,7 @@ pub fn serve(
                         EpisodeExit::Call(c) => pending = Some(c),
                         EpisodeExit::Stopped(signal) => {
                             s.remote.summary.stopped_by = Some(signal);
-                            return Ok(s.remote.summary);
+                            return Ok(s.remote.summary.clone());
                         }
                     }
                     continue;
@@ -557,7 +704,7 @@ pub fn serve(
                     Err(WaitError::Timeout { .. }) => continue,
                     Err(WaitError::Stopped { signal, .. }) => {
                         s.remote.summary.stopped_by = Some(signal);
-                        return Ok(s.remote.summary);
+                        return Ok(s.remote.summary.clone());
                     }
                     Err(e) => return Err(e.into()),
                 }
@@ -579,7 +726,7 @@ pub fn serve(
                 let r = ControlResponse::ok(ControlKind::Shutdown, s.remote.episode, s.stats());
                 s.remote.side.respond(call, &r)?;
                 s.remote.log("shutdown requested");
-                return Ok(s.remote.summary);
+                return Ok(s.remote.summary.clone());
             }
             Ok(Control::Reset {
                 seed,
@@ -590,11 +737,72 @@ pub fn serve(
                 EpisodeExit::Call(c) => pending = Some(c),
                 EpisodeExit::Stopped(signal) => {
                     s.remote.summary.stopped_by = Some(signal);
-                    return Ok(s.remote.summary);
+                    return Ok(s.remote.summary.clone());
                 }
             },
         }
     }
+}
+
+/// What a run was asked to be, for its report.
+#[derive(Clone, Copy, Debug)]
+pub struct RunShape {
+    /// Lockstep or realtime.
+    pub mode: Pacing,
+    /// The realtime rate (Hz).
+    pub rate_hz: f64,
+    /// How the server waited.
+    pub wait: WaitMode,
+    /// The final spin before each deadline (µs).
+    pub spin_us: u64,
+}
+
+/// The scheduling in force as JSON: policy, priority, CPUs, memory lock, timer slack.
+pub fn scheduling_json(s: &quadsim_ipc::rt::Scheduling) -> serde_json::Value {
+    serde_json::json!({
+        "policy": s.policy,
+        "priority": s.priority,
+        "cpus": s.cpus,
+        "memory_locked": s.memory_locked,
+        "timer_slack_ns": s.timer_slack_ns,
+    })
+}
+
+/// Percentiles as the reports spell them: `p50`, `p99`, `p999`, `max` (µs).
+pub fn percentiles_json(q: &quadsim_ipc::latency::Percentiles) -> serde_json::Value {
+    serde_json::json!({"p50": q.p50, "p99": q.p99, "p999": q.p999, "max": q.max})
+}
+
+/// The exit report of `serve` as one JSON object: counts, the realtime period and latency
+/// percentiles (`period_us`, `latency_us`, `jitter_us` = period p99 − p50), misses, the wait
+/// mode and the scheduling in force.
+pub fn report_json(
+    summary: &ServeSummary,
+    shape: &RunShape,
+    scheduling: &quadsim_ipc::rt::Scheduling,
+) -> serde_json::Value {
+    let p = summary.realtime.period.percentiles_us();
+    let l = summary.realtime.latency.percentiles_us();
+    serde_json::json!({
+        "episodes": summary.episodes,
+        "steps": summary.steps,
+        "peer_lost": summary.peer_lost,
+        "deadline_misses": summary.deadline_misses,
+        "mode": match shape.mode { Pacing::Lockstep => "lockstep", Pacing::Realtime => "realtime" },
+        "rate_hz": shape.rate_hz,
+        "period_us": percentiles_json(&p),
+        "latency_us": percentiles_json(&l),
+        "jitter_us": p.jitter_us(),
+        "jitter_p999_us": p.jitter_p999_us(),
+        "exact_percentiles": summary.realtime.period.is_exact(),
+        "wait": shape.wait.to_string(),
+        "spin_us": shape.spin_us,
+        "scheduling": scheduling_json(scheduling),
+        "histograms": {
+            "period": summary.realtime.period.buckets_us(),
+            "latency": summary.realtime.latency.buckets_us(),
+        },
+    })
 }
 
 /// How an episode ended, for log lines.
@@ -722,24 +930,27 @@ mod tests {
         let action = [0.3; NUM_JOINTS];
         let mut h = HeldTarget::new(stand);
         assert_eq!(h.target(), &stand);
-        h.action(action);
+        h.action(4, action);
+        assert_eq!(h.applied(4), Applied::Own);
+        assert_eq!(h.applied(5), Applied::Held { from: 4 });
         for _ in 1..SAFE_STANCE_AFTER_MISSES {
             assert!(!h.miss());
             assert_eq!(h.target(), &action, "a late policy's action is held");
         }
         assert!(h.miss(), "the 25th miss in a row switches");
         assert_eq!(h.target(), &stand);
+        assert_eq!(h.applied(30), Applied::Stand);
         assert!(!h.miss(), "it switches once");
         assert_eq!(h.target(), &stand);
         let back = [0.2; NUM_JOINTS];
-        h.action(back);
+        h.action(40, back);
         assert_eq!(h.target(), &back);
         assert_eq!(h.misses_in_a_row(), 0);
         // Misses that are not in a row never switch.
         for _ in 0..3 * SAFE_STANCE_AFTER_MISSES {
             assert!(!h.miss() || h.misses_in_a_row() == SAFE_STANCE_AFTER_MISSES);
             if h.misses_in_a_row() == SAFE_STANCE_AFTER_MISSES - 1 {
-                h.action(back);
+                h.action(40, back);
             }
         }
         assert_eq!(h.target(), &back);

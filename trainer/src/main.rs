@@ -35,6 +35,10 @@ enum Command {
     /// Join the folders of a sharded evaluation (`eval --shard k/n --out DIR`) into the table an
     /// unsharded run prints.
     Merge(cli::merge::MergeArgs),
+    /// Draw a real-time run's period and latency histograms (log-scale counts) to PNG and SVG,
+    /// from the JSON report of `sim-server serve --mode realtime --json` or `policy-runtime run
+    /// --json`.
+    PlotTiming(cli::plot_timing::PlotTimingArgs),
 }
 
 /// Exit codes: 0 done; 1 an error; 130 / 143 stopped by SIGINT / SIGTERM (work in hand
@@ -75,6 +79,7 @@ fn run() -> Result<()> {
         Command::Reproduce(args) => cli::reproduce::run(args, common, desc, cfg),
         Command::Export(args) => cli::export::run(args, common, desc, cfg),
         Command::Merge(args) => cli::merge::run(args),
+        Command::PlotTiming(args) => cli::plot_timing::run(args),
         Command::Study(args) => cli::study::run(args, common, desc, cfg),
     }
 }

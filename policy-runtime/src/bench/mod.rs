@@ -38,6 +38,9 @@ pub enum Transport {
     IceoryxSpin,
     /// iceoryx2 shared memory, both sides busy-poll for the given time, then block.
     IceoryxHybrid(Duration),
+    /// iceoryx2 shared memory, both sides busy-poll for the given time (zero: not at all), then
+    /// block on the instance's futex word ([`WaitMode::Futex`]).
+    IceoryxFutex(Duration),
     /// Unix stream socket carrying the same bytes, blocking reads.
     Uds,
 }
@@ -49,6 +52,7 @@ impl Transport {
             Transport::IceoryxEvent => "iceoryx2 event",
             Transport::IceoryxSpin => "iceoryx2 spin",
             Transport::IceoryxHybrid(_) => "iceoryx2 hybrid",
+            Transport::IceoryxFutex(_) => "iceoryx2 futex",
             Transport::Uds => "unix socket",
         }
     }
@@ -62,6 +66,7 @@ impl Transport {
         match self {
             Transport::IceoryxSpin => WaitMode::Spin,
             Transport::IceoryxHybrid(spin) => WaitMode::Hybrid(spin),
+            Transport::IceoryxFutex(spin) => WaitMode::Futex(spin),
             Transport::IceoryxEvent | Transport::Uds => WaitMode::Event,
         }
     }
@@ -243,7 +248,10 @@ pub fn measure_with_peer(
     let mut samples = Vec::with_capacity(config.round_trips);
     match (transport, endpoint) {
         (
-            Transport::IceoryxEvent | Transport::IceoryxSpin | Transport::IceoryxHybrid(_),
+            Transport::IceoryxEvent
+            | Transport::IceoryxSpin
+            | Transport::IceoryxHybrid(_)
+            | Transport::IceoryxFutex(_),
             Endpoint::Iceoryx(instance),
         ) => {
             let link = IceoryxLink {
@@ -466,7 +474,10 @@ pub fn run_echo_peer(
     let mut answered = 0;
     match (transport, endpoint) {
         (
-            Transport::IceoryxEvent | Transport::IceoryxSpin | Transport::IceoryxHybrid(_),
+            Transport::IceoryxEvent
+            | Transport::IceoryxSpin
+            | Transport::IceoryxHybrid(_)
+            | Transport::IceoryxFutex(_),
             Endpoint::Iceoryx(instance),
         ) => {
             let mode = transport.wait_mode();

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod eval;
 pub mod export;
 pub mod merge;
+pub mod plot_timing;
 pub mod replay;
 pub mod reproduce;
 pub mod rollout;

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 /// `trainer replay`.
 #[derive(clap::Args)]
 pub struct ReplayArgs {
-    /// The trace file (written by `eval --trace`).
+    /// The trace file (written by `eval --trace`, or a realtime one by `sim-server serve --mode
+    /// realtime --trace DIR`: re-run from the targets the servos got, with no clock).
     pub file: PathBuf,
     /// Exit non-zero unless the replay is bit-identical.
     #[arg(long)]
@@ -43,6 +44,21 @@ pub fn run(args: ReplayArgs, common: &CommonArgs) -> Result<()> {
         );
     }
     let name = file.display().to_string();
+    if rollouts::rt_replay::is_realtime(&file) {
+        if let Some(flag) = [("--csv", csv.is_some()), ("--rerun", rerun.is_some())]
+            .iter()
+            .find_map(|(f, on)| on.then_some(*f))
+        {
+            bail!("replay: {flag} is not available for realtime traces ({name}); drop {flag}");
+        }
+        let t = rollouts::rt_replay::load(&file)?;
+        let r = rollouts::rt_replay::replay(&t, &name)?;
+        println!("{name}: {}", rollouts::rt_replay::describe(&r, &t));
+        if verify && !r.identical() {
+            bail!("{name}: replay is not bit-identical");
+        }
+        return Ok(());
+    }
     let t = rollouts::trace::load(&file)?;
     if let Some(out) = csv {
         rollouts::container::write_atomic(&out, rollouts::trace::to_csv(&t).as_bytes())?;
