@@ -12,8 +12,10 @@
 //!   `CLOCK_MONOTONIC`, [`quadsim_ipc::rt::Pacer`]); an action that has not arrived by the
 //!   end of its period is a counted deadline miss and the last action is held; after
 //!   [`SAFE_STANCE_AFTER_MISSES`] consecutive misses the servos hold the standing pose. Every
-//!   period (observation to observation) and every latency (observation out to its action in)
-//!   is recorded ([`RealtimeStats`]); with [`ServeOptions::trace`] each episode's choices are
+//!   period (deadline wake-up to wake-up, when the servos take their targets: what the pacing
+//!   controls), every observation period (publish to publish: one sim step later, so it adds
+//!   the step's own variation) and every latency (observation out to its action in) is
+//!   recorded ([`RealtimeStats`]); with [`ServeOptions::trace`] each episode's choices are
 //!   written as a realtime trace ([`crate::rt_trace`]) that replays without a clock.
 //!
 //! A `stats` request during an episode is answered without disturbing it; a `reset` or
@@ -163,12 +165,16 @@ pub struct TraceOptions {
     pub robot_source: String,
 }
 
-/// Realtime timing of the whole run: observation to observation, and observation out to the
-/// answering action in, every one recorded (see [`EXACT_SAMPLES`]).
+/// Realtime timing of the whole run, every value recorded (see [`EXACT_SAMPLES`]).
 #[derive(Clone)]
 pub struct RealtimeStats {
-    /// Periods between observations of one episode.
+    /// Periods between the pacer's wake-ups of one episode (ns): the instants the servos take
+    /// their targets, the pacing's own output and what `policy-runtime bench --realtime`
+    /// compares with the bare pacing loop.
     pub period: LatencyHistogram,
+    /// Periods between observations of one episode (ns): a wake-up plus one sim step, so the
+    /// step's variation (contacts) adds to the pacing's.
+    pub observation_period: LatencyHistogram,
     /// Observation published → its action received.
     pub latency: LatencyHistogram,
 }
@@ -177,6 +183,7 @@ impl Default for RealtimeStats {
     fn default() -> Self {
         Self {
             period: LatencyHistogram::with_exact(EXACT_SAMPLES),
+            observation_period: LatencyHistogram::with_exact(EXACT_SAMPLES),
             latency: LatencyHistogram::with_exact(EXACT_SAMPLES),
         }
     }
@@ -303,6 +310,8 @@ struct RemotePolicy<'a> {
     /// Realtime: when the current step's observation went out (ns, `CLOCK_MONOTONIC`; 0
     /// before the episode's first).
     published_ns: u64,
+    /// Realtime: the pacer's last wake-up (ns, `CLOCK_MONOTONIC`; 0 before the episode's first).
+    woke_ns: u64,
     /// Realtime with traces: the episode's steps so far (capacity kept across episodes).
     trace_steps: Vec<RealtimeStep>,
     /// The robot and config this server simulates, published with every observation so that
@@ -452,7 +461,12 @@ impl RemotePolicy<'_> {
                 Err(e) => return Err(ServeError::from(e).into()),
             }
         }
-        pacer.wait();
+        let woke = pacer.wait();
+        if self.woke_ns != 0 {
+            let period = woke.saturating_sub(self.woke_ns);
+            self.summary.realtime.period.record_ns(period);
+        }
+        self.woke_ns = woke;
         self.pacer = Some(pacer);
         if self.opts.trace.is_some() {
             self.trace_steps.push(RealtimeStep {
@@ -545,6 +559,7 @@ impl PolicyEndpoint<Sim> for RemotePolicy<'_> {
         self.trace_steps.clear();
         if self.opts.pacing == Pacing::Realtime {
             self.published_ns = 0;
+            self.woke_ns = 0;
             self.pacer = Some(Pacer::start(PacingOptions {
                 period: Duration::from_secs_f64(1.0 / self.opts.rate_hz.max(1e-3)),
                 spin: self.opts.spin,
@@ -566,7 +581,7 @@ impl PolicyEndpoint<Sim> for RemotePolicy<'_> {
                 let now = monotonic_ns();
                 if self.published_ns != 0 {
                     let period = now.saturating_sub(self.published_ns);
-                    self.summary.realtime.period.record_ns(period);
+                    self.summary.realtime.observation_period.record_ns(period);
                 }
                 self.published_ns = now;
                 self.realtime(sample, episode.sim)
@@ -621,6 +636,7 @@ pub fn serve(
             held: HeldTarget::new(stand),
             pacer: None,
             published_ns: 0,
+            woke_ns: 0,
             trace_steps: Vec::with_capacity(if opts.trace.is_some() {
                 opts.drive.as_ref().map_or(100_000, |d| {
                     d.horizon_steps.clamp(1, 1_000_000) as usize + 1
@@ -783,6 +799,7 @@ pub fn report_json(
 ) -> serde_json::Value {
     let p = summary.realtime.period.percentiles_us();
     let l = summary.realtime.latency.percentiles_us();
+    let o = summary.realtime.observation_period.percentiles_us();
     serde_json::json!({
         "episodes": summary.episodes,
         "steps": summary.steps,
@@ -791,6 +808,7 @@ pub fn report_json(
         "mode": match shape.mode { Pacing::Lockstep => "lockstep", Pacing::Realtime => "realtime" },
         "rate_hz": shape.rate_hz,
         "period_us": percentiles_json(&p),
+        "observation_period_us": percentiles_json(&o),
         "latency_us": percentiles_json(&l),
         "jitter_us": p.jitter_us(),
         "jitter_p999_us": p.jitter_p999_us(),
@@ -800,6 +818,7 @@ pub fn report_json(
         "scheduling": scheduling_json(scheduling),
         "histograms": {
             "period": summary.realtime.period.buckets_us(),
+            "observation_period": summary.realtime.observation_period.buckets_us(),
             "latency": summary.realtime.latency.buckets_us(),
         },
     })
