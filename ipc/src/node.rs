@@ -139,6 +139,8 @@ impl Drop for DomainGuard {
             // is harmless (see the type's docs). The result is ignored: the segment may already
             // be gone.
             let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&self.config) };
+            // The wake segment first: its check reads the lock file the next line removes.
+            crate::wake::remove_if_stale(&self.instance);
             crate::lock::remove_if_stale(&self.instance);
         }
     }

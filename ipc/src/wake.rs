@@ -232,6 +232,20 @@ impl WakeSegment {
     }
 }
 
+/// Removes `instance`'s wake segment when no server holds the instance's serving lock: what a
+/// server killed with `kill -9` leaves. A server takes the lock before it makes the segment, so
+/// a live one's segment is never removed.
+pub fn remove_if_stale(instance: &InstanceName) {
+    let path = WakeSegment::path(instance);
+    // SAFETY: getuid cannot fail.
+    let me = unsafe { libc::getuid() };
+    let ours =
+        std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_file() && m.uid() == me);
+    if ours && crate::lock::holder(&crate::lock::lock_path(instance)).is_none() {
+        let _ = std::fs::remove_file(&path);
+    }
+}
+
 impl Drop for WakeSegment {
     fn drop(&mut self) {
         // SAFETY: `base` is the start of a SEGMENT_LEN mapping made by `map` and not used after.
