@@ -26,6 +26,11 @@ pub const RT_TRACE: Kind = Kind {
 /// Whether `path` starts with the realtime trace magic (an unreadable file is not one: the
 /// lockstep reader then names what is wrong with it).
 pub fn is_realtime(path: &Path) -> bool {
+    // Only a regular file is opened here: a FIFO would block the open, and the lockstep
+    // loader that gets everything else refuses it with its reason.
+    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
+        return false;
+    }
     let mut magic = [0u8; 8];
     std::fs::File::open(path)
         .and_then(|mut f| f.read_exact(&mut magic))
