@@ -101,34 +101,16 @@ enum Command {
     /// The bare pacing loop of `bench --realtime` (started by it).
     #[command(hide = true)]
     Pace {
-        #[arg(long)]
-        periods: u64,
-        #[arg(long)]
-        rate_hz: f64,
-        #[arg(long)]
-        spin_us: u64,
-        #[arg(long)]
-        rt: bool,
-        #[arg(long)]
-        cpu: Option<usize>,
+        #[command(flatten)]
+        run: realtime::ChildRun,
     },
     /// The sim-server's realtime serve, for `bench --realtime` (started by it).
     #[command(hide = true)]
     ServeSim {
         #[arg(long)]
         instance: String,
-        #[arg(long)]
-        periods: u64,
-        #[arg(long)]
-        rate_hz: f64,
-        #[arg(long)]
-        spin_us: u64,
-        #[arg(long)]
-        wait: WaitMode,
-        #[arg(long)]
-        rt: bool,
-        #[arg(long)]
-        cpu: Option<usize>,
+        #[command(flatten)]
+        run: realtime::ChildRun,
     },
     /// The echo side of `bench` (started by it).
     #[command(hide = true)]
@@ -234,40 +216,13 @@ fn try_main() -> Result<()> {
         Command::Bench {
             iterations, json, ..
         } => bench(iterations, json)?,
-        Command::Pace {
-            periods,
-            rate_hz,
-            spin_us,
-            rt,
-            cpu,
-        } => realtime::pace(periods, rate_hz, spin_us, rt, cpu)?,
-        Command::ServeSim {
-            instance,
-            periods,
-            rate_hz,
-            spin_us,
-            wait,
-            rt,
-            cpu,
-        } => {
+        Command::Pace { run } => realtime::pace(&run)?,
+        Command::ServeSim { instance, run } => {
             quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
             quadsim_ipc::quiet_logging();
             let desc = cli.common.robot().context("loading the robot")?;
             let cfg = cli.common.sim_config().context("loading the config")?;
-            realtime::serve_sim(
-                desc,
-                cfg,
-                &instance,
-                &realtime::Shape {
-                    rt,
-                    repeats: 1,
-                    periods,
-                    rate_hz,
-                    spin_us,
-                    wait,
-                },
-                cpu,
-            )?
+            realtime::serve_sim(desc, cfg, &instance, &run)?
         }
         Command::Echo {
             transport,

@@ -76,22 +76,80 @@ impl Shape {
     }
 }
 
+/// One run of either loop as `bench --realtime` hands it to the child that runs it (the
+/// hidden `pace` and `serve-sim` commands): [`ChildRun::args`] writes the flags this parses.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ChildRun {
+    /// Periods of the run.
+    #[arg(long)]
+    pub periods: u64,
+    /// Rate (Hz).
+    #[arg(long)]
+    pub rate_hz: f64,
+    /// Final spin before each deadline (µs).
+    #[arg(long)]
+    pub spin_us: u64,
+    /// SCHED_FIFO and mlockall.
+    #[arg(long)]
+    pub rt: bool,
+    /// The CPU to pin to.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// How the sides wait (the bare loop has none).
+    #[arg(long, default_value = "event")]
+    pub wait: WaitMode,
+}
+
+impl ChildRun {
+    /// One repeat of `shape`, pinned under `--rt` to core 0 (the pacing side's core).
+    fn of(shape: &Shape) -> Self {
+        Self {
+            periods: shape.periods,
+            rate_hz: shape.rate_hz,
+            spin_us: shape.spin_us,
+            rt: shape.rt,
+            cpu: shape.rt.then_some(0),
+            wait: shape.wait,
+        }
+    }
+
+    /// The run as one repeat of a shape.
+    fn shape(&self) -> Shape {
+        Shape {
+            rt: self.rt,
+            repeats: 1,
+            periods: self.periods,
+            rate_hz: self.rate_hz,
+            spin_us: self.spin_us,
+            wait: self.wait,
+        }
+    }
+
+    /// The flags that parse back to this run.
+    fn args(&self) -> Vec<String> {
+        let mut a = vec![
+            "--periods".into(),
+            self.periods.to_string(),
+            "--rate-hz".into(),
+            self.rate_hz.to_string(),
+            "--spin-us".into(),
+            self.spin_us.to_string(),
+            "--wait".into(),
+            self.wait.to_string(),
+        ];
+        if self.rt {
+            a.push("--rt".into());
+        }
+        if let Some(c) = self.cpu {
+            a.extend(["--cpu".into(), c.to_string()]);
+        }
+        a
+    }
+}
+
 /// `policy-runtime pace`: the bare loop; prints its periods' percentiles as JSON.
-pub fn pace(
-    periods: u64,
-    rate_hz: f64,
-    spin_us: u64,
-    rt_on: bool,
-    cpu: Option<usize>,
-) -> Result<()> {
-    let shape = Shape {
-        rt: rt_on,
-        repeats: 1,
-        periods,
-        rate_hz,
-        spin_us,
-        wait: WaitMode::Event,
-    };
+pub fn pace(run: &ChildRun) -> Result<()> {
+    let (shape, cpu, periods) = (run.shape(), run.cpu, run.periods);
     shape.check()?;
     let mut req = shape.request(cpu);
     req.cpu = cpu;
@@ -99,7 +157,7 @@ pub fn pace(
     let mut h = LatencyHistogram::with_exact(periods as usize);
     let mut pacer = Pacer::start(PacingOptions {
         period: shape.period(),
-        spin: Duration::from_micros(spin_us),
+        spin: Duration::from_micros(shape.spin_us),
     });
     let mut last = pacer.wait();
     for _ in 0..periods {
@@ -126,9 +184,9 @@ pub fn serve_sim(
     desc: shared_types::robot::RobotDescription,
     cfg: shared_types::config::SimConfig,
     instance: &str,
-    shape: &Shape,
-    cpu: Option<usize>,
+    run: &ChildRun,
 ) -> Result<()> {
+    let (shape, cpu) = (&run.shape(), run.cpu);
     shape.check()?;
     let mut req = shape.request(cpu);
     req.cpu = cpu;
@@ -183,28 +241,10 @@ fn child_json(args: &[String]) -> Result<Value> {
         .with_context(|| format!("reading the report of policy-runtime {}", args.join(" ")))
 }
 
-fn common_args(shape: &Shape) -> Vec<String> {
-    let mut a = vec![
-        "--periods".into(),
-        shape.periods.to_string(),
-        "--rate-hz".into(),
-        shape.rate_hz.to_string(),
-        "--spin-us".into(),
-        shape.spin_us.to_string(),
-    ];
-    if shape.rt {
-        a.push("--rt".into());
-    }
-    a
-}
-
 /// One bare loop: its JSON report.
 fn bare(shape: &Shape) -> Result<Value> {
     let mut args = vec!["pace".to_string()];
-    args.extend(common_args(shape));
-    if shape.rt {
-        args.extend(["--cpu".into(), "0".into()]);
-    }
+    args.extend(ChildRun::of(shape).args());
     child_json(&args)
 }
 
@@ -219,16 +259,9 @@ fn real(shape: &Shape, repeat: usize) -> Result<(Value, Value)> {
         shape.wait.to_string(),
         "--json".into(),
     ];
-    let mut server = vec![
-        "serve-sim".to_string(),
-        "--instance".into(),
-        instance,
-        "--wait".into(),
-        shape.wait.to_string(),
-    ];
-    server.extend(common_args(shape));
+    let mut server = vec!["serve-sim".to_string(), "--instance".into(), instance];
+    server.extend(ChildRun::of(shape).args());
     if shape.rt {
-        server.extend(["--cpu".into(), "0".into()]);
         runtime.extend(["--rt".into(), "--cpu".into(), "1".into()]);
     }
     let exe = std::env::current_exe().context("finding this binary")?;

@@ -4,9 +4,8 @@
 //! hash are compared bit for bit. The deadline misses are what the trace says they were.
 
 use crate::container::{self, ContainerError, Kind};
-use crate::trace::{bits_equal, ReplayError};
+use crate::trace::{bits_equal, ReplayError, ReplayReport};
 use shared_types::episode::{run_episode, EpisodeView, PolicyEndpoint};
-use shared_types::hash;
 use shared_types::robot::RobotDescription;
 use shared_types::sample::SensorSample;
 use shared_types::NUM_JOINTS;
@@ -56,24 +55,17 @@ pub struct MissRun {
 /// The outcome of a realtime replay.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RealtimeReplay {
-    /// Final state hash in the file.
-    pub recorded_hash: u64,
-    /// Final state hash of the re-run.
-    pub replayed_hash: u64,
-    /// Steps in the file.
-    pub recorded_steps: usize,
-    /// First step whose sample differs, if any.
-    pub first_divergence: Option<usize>,
+    /// The comparison, as for a lockstep trace (a step's sample is compared; its targets are
+    /// the trace's own).
+    pub report: ReplayReport,
     /// The deadline misses replayed, as runs.
     pub misses: Vec<MissRun>,
-    /// The quadsim version that wrote the trace, when it is not this build's.
-    pub other_version: Option<String>,
 }
 
 impl RealtimeReplay {
     /// Whether the re-run is bit-identical.
     pub fn identical(&self) -> bool {
-        self.recorded_hash == self.replayed_hash && self.first_divergence.is_none()
+        self.report.identical()
     }
 
     /// Deadline misses replayed.
@@ -170,42 +162,28 @@ pub fn replay(trace: &RealtimeTrace, file: &str) -> Result<RealtimeReplay, Repla
     };
     let result = run_episode(&mut sim, &mut recorded, &h.spec, |_, _| {})
         .map_err(|e| inputs("steps", e.to_string()))?;
-    let mut first_divergence = recorded.first_divergence;
-    if recorded.k != trace.steps.len() && first_divergence.is_none() {
-        first_divergence = Some(recorded.k.min(trace.steps.len()));
-    }
     Ok(RealtimeReplay {
-        recorded_hash: h.state_hash,
-        replayed_hash: result.state_hash,
-        recorded_steps: trace.steps.len(),
-        first_divergence,
+        report: ReplayReport::new(
+            h.state_hash,
+            result.state_hash,
+            trace.steps.len(),
+            recorded.k,
+            recorded.first_divergence,
+            &h.quadsim_version,
+        ),
         misses: miss_runs(&trace.steps),
-        other_version: (h.quadsim_version != env!("CARGO_PKG_VERSION"))
-            .then(|| h.quadsim_version.clone()),
     })
 }
 
-/// The replay in lines: the outcome with both hashes, then the misses replayed.
+/// The replay in lines: the pacing, the outcome with both hashes (as for a lockstep trace),
+/// then the misses replayed.
 pub fn describe(r: &RealtimeReplay, trace: &RealtimeTrace) -> String {
-    let note = r.other_version.as_ref().map_or(String::new(), |v| {
-        format!(
-            " (note: recorded by quadsim {v:?}, replayed by {})",
-            env!("CARGO_PKG_VERSION")
-        )
-    });
     let mut s = format!(
-        "realtime trace at {} Hz (wait {}, {}): recorded {} steps, state hash {}; replayed without a clock, state hash {}: {}{note}\n{} deadline misses replayed",
+        "realtime trace at {} Hz (wait {}, {}), replayed without a clock: {}\n{} deadline misses replayed",
         trace.header.rate_hz,
         trace.header.wait_mode,
         trace.header.scheduling,
-        r.recorded_steps,
-        hash::hex(r.recorded_hash),
-        hash::hex(r.replayed_hash),
-        match (r.identical(), r.first_divergence) {
-            (true, _) => "bit-identical".to_string(),
-            (false, Some(k)) => format!("DIVERGES at step {k}"),
-            (false, None) => "final state differs".to_string(),
-        },
+        crate::trace::describe(&r.report),
         r.miss_count(),
     );
     if !r.misses.is_empty() {

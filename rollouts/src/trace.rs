@@ -134,6 +134,29 @@ pub struct ReplayReport {
 }
 
 impl ReplayReport {
+    /// The report of a re-run that compared `compared` of the file's `recorded_steps` steps
+    /// (a re-run that ended early or late diverges where the shorter one ends), written by
+    /// `quadsim_version`.
+    pub fn new(
+        recorded_hash: u64,
+        replayed_hash: u64,
+        recorded_steps: usize,
+        compared: usize,
+        first_divergence: Option<usize>,
+        quadsim_version: &str,
+    ) -> Self {
+        let first_divergence = first_divergence
+            .or_else(|| (compared != recorded_steps).then(|| compared.min(recorded_steps)));
+        Self {
+            recorded_hash,
+            replayed_hash,
+            recorded_steps,
+            first_divergence,
+            other_version: (quadsim_version != env!("CARGO_PKG_VERSION"))
+                .then(|| quadsim_version.to_string()),
+        }
+    }
+
     /// Whether the re-run is bit-identical.
     pub fn identical(&self) -> bool {
         self.recorded_hash == self.replayed_hash && self.first_divergence.is_none()
@@ -184,17 +207,14 @@ pub fn replay(trace: &Trace, file: &str) -> Result<ReplayReport, ReplayError> {
         file: file.to_string(),
         source,
     })?;
-    if k != trace.steps.len() && first_divergence.is_none() {
-        first_divergence = Some(k.min(trace.steps.len()));
-    }
-    Ok(ReplayReport {
-        recorded_hash: trace.header.state_hash,
-        replayed_hash: result.state_hash,
-        recorded_steps: trace.steps.len(),
+    Ok(ReplayReport::new(
+        trace.header.state_hash,
+        result.state_hash,
+        trace.steps.len(),
+        k,
         first_divergence,
-        other_version: (trace.header.quadsim_version != env!("CARGO_PKG_VERSION"))
-            .then(|| trace.header.quadsim_version.clone()),
-    })
+        &trace.header.quadsim_version,
+    ))
 }
 
 /// Whether two samples are the same bits (what a bit-identical replay compares).

@@ -610,7 +610,7 @@ fn try_main() -> Result<()> {
             );
             if realtime && rt_stats.period.count() > 0 {
                 eprintln!(
-                    "sim-server[{instance}]: period p50 {:.1} µs, p99 {:.1}, p99.9 {:.1}, max {:.1}; jitter (p99 − p50) {:.1} µs, (p99.9 − p50) {:.1} µs\n\
+                    "sim-server[{instance}]: period (wake-up to wake-up) p50 {:.1} µs, p99 {:.1}, p99.9 {:.1}, max {:.1}; jitter (p99 − p50) {:.1} µs, (p99.9 − p50) {:.1} µs\n\
                      sim-server[{instance}]: observation out → action in: p50 {:.1} µs, p99 {:.1}, p99.9 {:.1}, max {:.1}\n\
                      sim-server[{instance}]: wait {wait}, spin {spin_us} µs, {}",
                     p.p50, p.p99, p.p999, p.max, p.jitter_us(), p.jitter_p999_us(),

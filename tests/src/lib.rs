@@ -247,6 +247,26 @@ pub fn wait_served(instance: &str) -> u32 {
     )
 }
 
+/// Waits (up to 60 s) until the episode `instance` serves has run 50 steps (read through a
+/// control client of our own), then stops `runtime` with SIGSTOP for `stopped` and continues
+/// it: the deadline misses a realtime episode must ride out.
+pub fn stop_runtime_mid_episode(instance: &str, runtime: &Proc, stopped: Duration) {
+    let mut client = quadsim_ipc::ControlClient::create(instance).expect("control client");
+    wait_until("50 steps", Duration::from_secs(60), || {
+        let st = client
+            .request(
+                &shared_types::wire::ControlRequest::stats(),
+                Duration::from_secs(10),
+            )
+            .expect("stats");
+        st.stats.steps >= 50
+    });
+    drop(client);
+    runtime.signal(libc::SIGSTOP);
+    std::thread::sleep(stopped);
+    runtime.signal(libc::SIGCONT);
+}
+
 /// The entry for `instance` in the output of `sim-server instances --json` (panics, with the
 /// output, when it is not listed).
 pub fn listed_instance(list: &Output, instance: &str) -> serde_json::Value {

@@ -5,7 +5,9 @@
 //!
 //! Nothing here is timed: the assertions are on exit codes, hashes, counts and keys.
 
-use quadsim_tests::{run, run_failing, wait_served, wait_until, InstanceGuard, Proc, TempDir};
+use quadsim_tests::{
+    run, run_failing, run_json, stop_runtime_mid_episode, wait_served, InstanceGuard, Proc, TempDir,
+};
 use std::time::Duration;
 
 fn name(tag: &str) -> String {
@@ -43,20 +45,7 @@ fn a_realtime_episode_with_misses_replays_to_its_state_hash() {
         "policy-runtime",
         &["run", "--instance", &inst, "--wait", "futex", "--json"],
     );
-    let mut client = quadsim_ipc::ControlClient::create(&inst).unwrap();
-    wait_until("50 steps", Duration::from_secs(60), || {
-        let st = client
-            .request(
-                &shared_types::wire::ControlRequest::stats(),
-                Duration::from_secs(10),
-            )
-            .unwrap();
-        st.stats.steps >= 50
-    });
-    drop(client);
-    r.signal(libc::SIGSTOP);
-    std::thread::sleep(Duration::from_millis(300));
-    r.signal(libc::SIGCONT);
+    stop_runtime_mid_episode(&inst, &r, Duration::from_millis(300));
     let (code, _) = s
         .exit_within(Duration::from_secs(60))
         .expect("episode ends");
@@ -106,7 +95,7 @@ fn a_realtime_episode_with_misses_replays_to_its_state_hash() {
     assert!(stdout.contains("bit-identical"), "{stdout}");
     assert!(
         stdout.contains(&format!(
-            "state hash {hash}; replayed without a clock, state hash {hash}"
+            "state hash {hash}; replayed state hash {hash}: bit-identical"
         )),
         "the server's hash {hash}: {stdout}"
     );
@@ -140,4 +129,53 @@ fn a_realtime_episode_with_misses_replays_to_its_state_hash() {
         err.contains("cut.trace") && err.contains("truncated"),
         "{err}"
     );
+}
+
+/// `policy-runtime bench --realtime --json`: per repeat, the bare pacing loop's and the real
+/// loop's reports, and the medians over the repeats of their jitters and of what the real loop
+/// adds, each `p99` and `p999` (µs), with the scheduling in force. The figures themselves are
+/// the machine's; what is held is that the summary is the medians of the runs it reports.
+#[test]
+fn the_realtime_bench_reports_the_median_of_what_the_real_loop_adds() {
+    let v = run_json(
+        "policy-runtime",
+        &[
+            "bench",
+            "--realtime",
+            "--repeats",
+            "3",
+            "--periods",
+            "40",
+            "--rate-hz",
+            "200",
+            "--json",
+        ],
+    );
+    let runs = v["runs"].as_array().expect("runs");
+    assert_eq!(runs.len(), 3, "{v}");
+    let median = |mut x: Vec<f64>| {
+        x.sort_by(f64::total_cmp);
+        x[1]
+    };
+    let jitter = |r: &serde_json::Value, q: &str| {
+        let p = &r["period_us"];
+        p[q].as_f64().unwrap() - p["p50"].as_f64().unwrap()
+    };
+    for q in ["p99", "p999"] {
+        let floor: Vec<f64> = runs.iter().map(|r| jitter(&r["bare"], q)).collect();
+        let real: Vec<f64> = runs.iter().map(|r| jitter(&r["server"], q)).collect();
+        let added: Vec<f64> = floor.iter().zip(&real).map(|(f, l)| l - f).collect();
+        assert_eq!(v["floor_jitter_us"][q].as_f64(), Some(median(floor)), "{v}");
+        assert_eq!(v["loop_jitter_us"][q].as_f64(), Some(median(real)), "{v}");
+        assert_eq!(v["added_jitter_us"][q].as_f64(), Some(median(added)), "{v}");
+    }
+    for r in runs {
+        // 200 Hz: both loops' median period is 5 ms.
+        for side in ["bare", "server"] {
+            let p50 = r[side]["period_us"]["p50"].as_f64().unwrap();
+            assert!((4500.0..5500.0).contains(&p50), "{side} p50 {p50} µs: {r}");
+        }
+        assert!(r["server"]["scheduling"]["policy"].is_string(), "{r}");
+    }
+    assert_eq!(v["wait"], "futex", "{v}");
 }

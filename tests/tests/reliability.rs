@@ -6,7 +6,8 @@
 //! and counters.
 
 use quadsim_tests::{
-    bin, listed_instance, run, run_failing, wait_served, wait_until, InstanceGuard, Proc, TempDir,
+    bin, listed_instance, run, run_failing, stop_runtime_mid_episode, wait_served, wait_until,
+    InstanceGuard, Proc, TempDir,
 };
 use std::io::{BufRead, BufReader, Read};
 use std::os::unix::fs::PermissionsExt;
@@ -115,21 +116,7 @@ fn a_runtime_stopped_and_continued_in_a_realtime_episode_carries_on() {
     );
     wait_served(&inst);
     let mut r = Proc::spawn("policy-runtime", &["run", "--instance", &inst, "--json"]);
-    // Let the episode run a while (stats through a control client of our own).
-    let mut client = quadsim_ipc::ControlClient::create(&inst).unwrap();
-    wait_until("50 steps", Duration::from_secs(60), || {
-        let st = client
-            .request(
-                &shared_types::wire::ControlRequest::stats(),
-                Duration::from_secs(10),
-            )
-            .unwrap();
-        st.stats.steps >= 50
-    });
-    drop(client);
-    r.signal(libc::SIGSTOP);
-    std::thread::sleep(Duration::from_secs(1));
-    r.signal(libc::SIGCONT);
+    stop_runtime_mid_episode(&inst, &r, Duration::from_secs(1));
     let (code, _) = s
         .exit_within(Duration::from_secs(60))
         .expect("episode ends");

@@ -563,9 +563,11 @@ fn train_pieces(
         while !state.finished() && !spent(already + run) {
             let next = state.iterations_done + 1;
             train::run(backend.as_mut(), &folder, &mut state, Some(next), |p| {
+                // Named by its row (θ after that many updates): an iteration's update and the
+                // last row's evaluation both end at `done == total`.
                 (inp.log)(&format!(
-                    "  {name}: iteration {}/{} eval return/step {:+.4}, distance {:.2} m",
-                    p.done, p.total, p.row.eval_return_per_step, p.row.eval_distance_m
+                    "  {name}: θ_{} of {} eval return/step {:+.4}, distance {:.2} m",
+                    p.row.iteration, p.total, p.row.eval_return_per_step, p.row.eval_distance_m
                 ))
             })
             .map_err(err)?;
