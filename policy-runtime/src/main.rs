@@ -436,14 +436,22 @@ fn parse_transport(s: &str) -> Result<Transport> {
         "spin" => Transport::IceoryxSpin,
         "futex" => Transport::IceoryxFutex(Duration::ZERO),
         "uds" => Transport::Uds,
-        other => bail!("unknown transport '{other}' (event, spin, futex, uds)"),
+        other => match other.strip_prefix("futex:").map(str::parse::<u64>) {
+            Some(Ok(us)) => Transport::IceoryxFutex(Duration::from_micros(us)),
+            _ => bail!("unknown transport '{other}' (event, spin, futex, futex:US, uds)"),
+        },
     })
 }
 
 /// One transport measured against an echo process.
 fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySummary> {
     let t = parse_transport(transport)?;
-    let instance = format!("bench-{transport}-{}", std::process::id());
+    // `futex:50` → `futex-50`: instance names are [A-Za-z0-9_-].
+    let instance = format!(
+        "bench-{}-{}",
+        transport.replace(":", "-"),
+        std::process::id()
+    );
     let exe = std::env::current_exe()?;
     let mut cmd = std::process::Command::new(exe);
     cmd.args(["echo", "--transport", transport, "--instance", &instance]);
@@ -468,11 +476,18 @@ fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySu
     Ok(summary)
 }
 
+/// The spin-then-block futex's poll before it sleeps (µs), as `--wait futex:50`. A peer that
+/// answers within it (the echo, or a runtime's action to the waiting server: ~25 µs) is caught
+/// spinning instead of paying a sleeping CPU's wake-up, 60–100 µs on an idle virtual machine.
+const FUTEX_SPIN_US: u64 = 50;
+
 fn bench(iterations: usize, json: bool) -> Result<()> {
     quadsim_ipc::quiet_logging();
     let event = measure("event", iterations, false)?;
     let futex = measure("futex", iterations, false)?;
     let uds = measure("uds", iterations, false)?;
+    // Spin-then-block: each side polls for FUTEX_SPIN_US before it sleeps on the futex.
+    let futex_spin = measure(&format!("futex:{FUTEX_SPIN_US}"), iterations, false)?;
     // Spinning last, pinned: the two processes on different cores (this one stays pinned).
     let spin = measure("spin", iterations, true)?;
     let controller_ns = policy_runtime::bench_steps(200_000)?;
@@ -484,12 +499,15 @@ fn bench(iterations: usize, json: bool) -> Result<()> {
                 "iterations": iterations,
                 "iceoryx2_event": obj(&event),
                 "iceoryx2_futex": obj(&futex),
+                "iceoryx2_futex_spin": obj(&futex_spin),
+                "futex_spin_us": FUTEX_SPIN_US,
                 "iceoryx2_spin": obj(&spin),
                 "uds": obj(&uds),
                 "controller_ns_per_step": controller_ns,
             })
         );
     } else {
+        let futex_spin_name = format!("iceoryx2, futex, {FUTEX_SPIN_US} µs spin");
         println!("round trip, one observation out and one action back, {iterations} samples each:");
         println!(
             "  {:<28} {:>9} {:>9} {:>9} {:>10}",
@@ -498,6 +516,7 @@ fn bench(iterations: usize, json: bool) -> Result<()> {
         for (name, s) in [
             ("iceoryx2, event-driven", &event),
             ("iceoryx2, futex", &futex),
+            (&futex_spin_name, &futex_spin),
             ("iceoryx2, spinning, pinned", &spin),
             ("unix socket (baseline)", &uds),
         ] {
@@ -507,10 +526,11 @@ fn bench(iterations: usize, json: bool) -> Result<()> {
             );
         }
         println!(
-            "  p99 ratio event / socket: {:.2}; futex / socket: {:.2} (p50 {:.2}); spin / socket: {:.2}",
+            "  p99 ratio event / socket: {:.2}; futex / socket: {:.2} (p50 {:.2}); futex with spin / socket: {:.2}; spin / socket: {:.2}",
             event.p99_us / uds.p99_us,
             futex.p99_us / uds.p99_us,
             futex.p50_us / uds.p50_us,
+            futex_spin.p99_us / uds.p99_us,
             spin.p99_us / uds.p99_us
         );
         println!(

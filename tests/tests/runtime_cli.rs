@@ -9,7 +9,13 @@ fn bench_pins_both_processes_and_reports_every_transport() {
         "policy-runtime",
         &["bench", "--iterations", "300", "--json"],
     );
-    for t in ["iceoryx2_event", "iceoryx2_futex", "iceoryx2_spin", "uds"] {
+    for t in [
+        "iceoryx2_event",
+        "iceoryx2_futex",
+        "iceoryx2_futex_spin",
+        "iceoryx2_spin",
+        "uds",
+    ] {
         let p = |k: &str| {
             v[t][k]
                 .as_f64()
