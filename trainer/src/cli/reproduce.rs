@@ -3,7 +3,7 @@
 
 use anyhow::Result;
 use evaluation::reproduce;
-use rollouts::backend::{make_backend, PoolVia};
+use rollouts::backend::PoolVia;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
@@ -89,17 +89,8 @@ pub fn run(
     }
     let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/reproduce-{}", scale.name)));
     let robot_urdf = common.robot_urdf_text()?;
-    let args = common.child_args();
-    let mut backend = |setup: &rollouts::pool::ControllerSetup| {
-        make_backend(via, setup, workers, args.clone(), None)
-    };
-    let started = std::time::Instant::now();
-    let mut log = |line: &str| {
-        eprintln!(
-            "[{:>6.1} min] {line}",
-            started.elapsed().as_secs_f64() / 60.0
-        )
-    };
+    let mut backend = super::backend_factory(via, workers, common.child_args());
+    let mut log = super::minutes_log();
     let path = reproduce::run(reproduce::ReproduceInputs {
         scale,
         out: &out,

@@ -3,7 +3,7 @@
 
 use anyhow::Result;
 use evaluation::study::{self, StudyPlan};
-use rollouts::backend::{make_backend, PoolVia};
+use rollouts::backend::PoolVia;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
 use shared_types::robot::RobotDescription;
@@ -88,18 +88,8 @@ pub fn run(
                 Some(h) => anyhow::bail!("--hours {h}: must be a positive number"),
                 None => None,
             };
-            let child = common.child_args();
-            let (via, workers) = (r.via, r.workers);
-            let mut backend = |setup: &rollouts::pool::ControllerSetup| {
-                make_backend(via, setup, workers, child.clone(), None)
-            };
-            let started = std::time::Instant::now();
-            let mut log = |line: &str| {
-                eprintln!(
-                    "[{:>6.1} min] {line}",
-                    started.elapsed().as_secs_f64() / 60.0
-                )
-            };
+            let mut backend = super::backend_factory(r.via, r.workers, common.child_args());
+            let mut log = super::minutes_log();
             let report = study::run(study::StudyInputs {
                 dir: &r.dir.dir,
                 robot: desc,
