@@ -28,6 +28,7 @@ use rollouts::trace::{self, ReplayError, Trace};
 use shared_types::episode::SimEndpoint;
 use shared_types::robot::RobotDescription;
 use shared_types::scenario::Scenario;
+use sim_server::rt_trace::RealtimeTrace;
 use sim_server::terrain::TerrainModel;
 use sim_server::StepError;
 use std::path::Path;
@@ -156,6 +157,20 @@ pub struct RecordingSetup {
     pub ball_radius_m: Option<f64>,
 }
 
+/// What a recording's static part is made of, from either kind of trace.
+struct EpisodeView<'a> {
+    robot_urdf: &'a str,
+    robot_source: &'a str,
+    spec: &'a shared_types::episode::EpisodeSpec,
+    sim: &'a shared_types::config::SimConfig,
+    samples: Vec<&'a shared_types::sample::SensorSample>,
+    /// The policy's hash (hex), or what stands for it.
+    policy: String,
+    result: &'a shared_types::episode::EpisodeResult,
+    state_hash: u64,
+    quadsim_version: &'a str,
+}
+
 /// The recording-level part of a trace's recording. `file` names the trace in errors,
 /// `description` is free Markdown (where the trace came from).
 pub fn setup(
@@ -164,7 +179,29 @@ pub fn setup(
     description: &str,
 ) -> Result<RecordingSetup, RecordingError> {
     let h = &trace.header;
-    let desc = RobotDescription::from_urdf_str(&h.robot_urdf, &h.robot_source).map_err(|e| {
+    setup_of(
+        &EpisodeView {
+            robot_urdf: &h.robot_urdf,
+            robot_source: &h.robot_source,
+            spec: &h.spec,
+            sim: &h.sim,
+            samples: trace.steps.iter().map(|s| &s.sample).collect(),
+            policy: shared_types::hash::hex(h.policy_hash),
+            result: &trace.result,
+            state_hash: h.state_hash,
+            quadsim_version: &h.quadsim_version,
+        },
+        file,
+        description,
+    )
+}
+
+fn setup_of(
+    e: &EpisodeView<'_>,
+    file: &str,
+    description: &str,
+) -> Result<RecordingSetup, RecordingError> {
+    let desc = RobotDescription::from_urdf_str(e.robot_urdf, e.robot_source).map_err(|e| {
         ReplayError::Inputs {
             file: file.to_string(),
             what: "robot",
@@ -175,44 +212,113 @@ pub fn setup(
         [f64::INFINITY, f64::NEG_INFINITY],
         [f64::INFINITY, f64::NEG_INFINITY],
     );
-    for s in &trace.steps {
-        let p = s.sample.truth.base_pos_f_world;
+    for s in &e.samples {
+        let p = s.truth.base_pos_f_world;
         x = [x[0].min(p[0]), x[1].max(p[0])];
         y = [y[0].min(p[1]), y[1].max(p[1])];
     }
-    if trace.steps.is_empty() {
+    if e.samples.is_empty() {
         (x, y) = ([0.0; 2], [0.0; 2]);
     }
     let m = TERRAIN_MARGIN_M;
     let terrain = terrain_mesh(
-        &h.spec.scenario,
-        h.spec.seed,
-        &h.sim.terrain,
+        &e.spec.scenario,
+        e.spec.seed,
+        &e.sim.terrain,
         [x[0] - m, x[1] + m],
         [y[0] - m, y[1] + m],
     );
     Ok(RecordingSetup {
         info: RecordingInfo {
-            policy_hash: shared_types::hash::hex(h.policy_hash),
-            scenario: h.spec.scenario.name(),
-            seed: h.spec.seed,
-            config_hash: h.sim.hash_hex(),
+            policy_hash: e.policy.clone(),
+            scenario: e.spec.scenario.name(),
+            seed: e.spec.seed,
+            config_hash: e.sim.hash_hex(),
             description: format!(
                 "{description}\n\n{} steps on `{}`, seed {}; {:.3} m forward, fallen {}; \
                  state hash {}; quadsim {}.",
-                trace.steps.len(),
-                h.spec.scenario.name(),
-                h.spec.seed,
-                trace.result.distance_m,
-                trace.result.fallen,
-                shared_types::hash::hex(h.state_hash),
-                h.quadsim_version
+                e.samples.len(),
+                e.spec.scenario.name(),
+                e.spec.seed,
+                e.result.distance_m,
+                e.result.fallen,
+                shared_types::hash::hex(e.state_hash),
+                e.quadsim_version
             ),
         },
         robot: robot_model(&desc),
         terrain,
-        ball_radius_m: h.spec.scenario.ball.map(|b| b.radius_m),
+        ball_radius_m: e.spec.scenario.ball.map(|b| b.radius_m),
     })
+}
+
+/// The robot's kinematics as the frames need them: which `q_joint` entry drives each joint,
+/// and each foot's link.
+struct FrameKinematics {
+    desc: RobotDescription,
+    /// Description joint index → index into `q_joint` (`3 · leg + k`); fixed joints have none.
+    q_index: Vec<Option<usize>>,
+    foot_links: [usize; NUM_FEET],
+}
+
+impl FrameKinematics {
+    fn new(desc: &RobotDescription) -> Self {
+        let mut q_index = vec![None; desc.joints.len()];
+        for (leg, lj) in desc.legs.iter().enumerate() {
+            for (k, &j) in lj.revolute.iter().enumerate() {
+                q_index[j] = Some(3 * leg + k);
+            }
+        }
+        let foot_links = std::array::from_fn(|l| desc.joints[desc.legs[l].foot].child);
+        Self {
+            desc: desc.clone(),
+            q_index,
+            foot_links,
+        }
+    }
+
+    /// The base's and every link's world pose in sample `s` (forward kinematics of its base
+    /// pose and joint angles).
+    fn poses(
+        &self,
+        s: &shared_types::sample::SensorSample,
+    ) -> (nalgebra::Isometry3<f64>, Vec<nalgebra::Isometry3<f64>>) {
+        let base = base_f_world(s);
+        let links = sim_server::robot::link_poses_f_world(&self.desc, &base, |j| {
+            self.q_index[j].map_or(0.0, |i| s.q_joint[i])
+        });
+        (base, links)
+    }
+
+    /// Step `k`'s frame of sample `s` with the links at `link_poses` (of `links`): what the
+    /// sample holds; the policy's actions and foot targets at rest and no ball, for the caller
+    /// to fill in where it knows them.
+    fn frame<'a>(
+        &self,
+        k: usize,
+        s: &shared_types::sample::SensorSample,
+        base: &nalgebra::Isometry3<f64>,
+        links: &[nalgebra::Isometry3<f64>],
+        link_poses: &'a [Pose],
+        start_x_m: f64,
+    ) -> StepFrame<'a> {
+        let v3 = |v: Vector3<f64>| [v.x, v.y, v.z];
+        StepFrame {
+            step: k as u64,
+            time_s: s.time_s,
+            foot_pos_f_world: self.foot_links.map(|i| v3(links[i].translation.vector)),
+            grf_f_world_n: std::array::from_fn(|l| {
+                v3(base.rotation * Vector3::from(s.grf_f_base[l]))
+            }),
+            contact: s.contact.map(|c| c != 0),
+            roll_rad: s.imu.roll_rad,
+            pitch_rad: s.imu.pitch_rad,
+            base_height_m: s.truth.base_height_m,
+            distance_m: s.truth.base_pos_f_world[0] - start_x_m,
+            reward: s.reward,
+            ..StepFrame::at_rest(link_poses)
+        }
+    }
 }
 
 /// Calls `sink` with every step of the trace as a [`StepFrame`], in order (see the module
@@ -235,16 +341,7 @@ pub fn for_each_frame(
         source,
     };
     let first = SimEndpoint::reset(&mut sim, &spec).map_err(|e| sim_err(0, e))?;
-    let desc = sim.description().clone();
-    // Description joint index → index into `q_joint` (`3 · leg + k`); fixed joints have none.
-    let mut q_index = vec![None; desc.joints.len()];
-    for (leg, lj) in desc.legs.iter().enumerate() {
-        for (k, &j) in lj.revolute.iter().enumerate() {
-            q_index[j] = Some(3 * leg + k);
-        }
-    }
-    let foot_links: [usize; NUM_FEET] =
-        std::array::from_fn(|l| desc.joints[desc.legs[l].foot].child);
+    let kin = FrameKinematics::new(sim.description());
     let with_ball = spec.scenario.ball.is_some();
     let start_x_m = first.truth.base_pos_f_world[0];
     let mut prev = first;
@@ -286,31 +383,15 @@ pub fn for_each_frame(
         } else {
             None
         };
-        let base = base_f_world(s);
-        let links = sim_server::robot::link_poses_f_world(&desc, &base, |j| {
-            q_index[j].map_or(0.0, |i| s.q_joint[i])
-        });
+        let (base, links) = kin.poses(s);
         let link_poses: Vec<Pose> = links.iter().map(pose_of).collect();
-        let v3 = |v: Vector3<f64>| [v.x, v.y, v.z];
         let frame = StepFrame {
-            step: k as u64,
-            time_s: s.time_s,
-            link_poses_f_world: &link_poses,
-            foot_pos_f_world: foot_links.map(|i| v3(links[i].translation.vector)),
-            grf_f_world_n: std::array::from_fn(|l| {
-                v3(base.rotation * Vector3::from(s.grf_f_base[l]))
-            }),
-            contact: s.contact.map(|c| c != 0),
             // A base-frame point: drawn with the base where this step left it, as the feet are.
             foot_target_f_world: feet_f_base
-                .map(|p| v3((base * nalgebra::Point3::from(p.to_array())).coords)),
-            roll_rad: s.imu.roll_rad,
-            pitch_rad: s.imu.pitch_rad,
-            base_height_m: s.truth.base_height_m,
-            distance_m: s.truth.base_pos_f_world[0] - start_x_m,
-            reward: s.reward,
+                .map(|p| (base * nalgebra::Point3::from(p.to_array())).coords.into()),
             actions,
             ball_pose_f_world,
+            ..kin.frame(k, s, &base, &links, &link_poses, start_x_m)
         };
         sink(&frame)?;
         prev = *s;
@@ -339,6 +420,91 @@ pub fn write(
     let mut rec = Recorder::create_with(out, &setup.info, &setup.robot, &setup.terrain, &options)?;
     for_each_frame(trace, file, |frame| Ok(rec.log_step(frame)?))?;
     Ok(rec.finish()?)
+}
+
+/// Writes the recording of a realtime trace to `out` (a `.rrd` file): every step from its
+/// sample as in [`write`], with where the servo targets came from on the `servo targets` lane
+/// and the deadline misses as a series and a text log ([`quadsim_viewer::RecorderOptions::realtime`]).
+/// Such a trace holds no policy (it ran in another process), so no actions or foot targets
+/// are drawn. Returns the steps written.
+#[cfg(feature = "rerun")]
+pub fn write_realtime(
+    trace: &RealtimeTrace,
+    file: &str,
+    description: &str,
+    out: &Path,
+) -> Result<u64, RecordingError> {
+    use quadsim_viewer::{Recorder, RecorderOptions, ServoTargets};
+    use sim_server::rt_trace::Applied;
+    if trace.steps.is_empty() {
+        return Err(RecordingError::Empty {
+            file: file.to_string(),
+        });
+    }
+    let h = &trace.header;
+    let setup = setup_of(
+        &EpisodeView {
+            robot_urdf: &h.robot_urdf,
+            robot_source: &h.robot_source,
+            spec: &h.spec,
+            sim: &h.sim,
+            samples: trace.steps.iter().map(|s| &s.sample).collect(),
+            policy: format!("realtime at {} Hz, wait {}", h.rate_hz, h.wait_mode),
+            result: &trace.result,
+            state_hash: h.state_hash,
+            quadsim_version: &h.quadsim_version,
+        },
+        file,
+        description,
+    )?;
+    let options = RecorderOptions {
+        realtime: true,
+        ..RecorderOptions::default()
+    };
+    let mut rec = Recorder::create_with(out, &setup.info, &setup.robot, &setup.terrain, &options)?;
+    let inputs = |what, message: String| {
+        RecordingError::Inputs(ReplayError::Inputs {
+            file: file.to_string(),
+            what,
+            message,
+        })
+    };
+    let desc = RobotDescription::from_urdf_str(&h.robot_urdf, &h.robot_source)
+        .map_err(|e| inputs("robot", e.to_string()))?;
+    let mut sim = sim_server::Sim::new(desc, h.sim.clone())
+        .map_err(|e| inputs("sim config", e.to_string()))?;
+    let first = SimEndpoint::reset(&mut sim, &h.spec).map_err(|source| RecordingError::Sim {
+        file: file.to_string(),
+        step: 0,
+        source,
+    })?;
+    let kin = FrameKinematics::new(sim.description());
+    let start_x_m = first.truth.base_pos_f_world[0];
+    for (k, step) in trace.steps.iter().enumerate() {
+        let (base, links) = kin.poses(&step.sample);
+        let link_poses: Vec<Pose> = links.iter().map(pose_of).collect();
+        rec.log_step(&kin.frame(k, &step.sample, &base, &links, &link_poses, start_x_m))?;
+        rec.log_servo_targets(
+            k as u64,
+            match step.applied {
+                Applied::Own => ServoTargets::Own,
+                Applied::Held { from } => ServoTargets::Held { from },
+                Applied::Stand => ServoTargets::Stand,
+            },
+        )?;
+    }
+    Ok(rec.finish()?)
+}
+
+/// Without the `rerun` feature: refuses, saying how to rebuild.
+#[cfg(not(feature = "rerun"))]
+pub fn write_realtime(
+    _trace: &RealtimeTrace,
+    _file: &str,
+    _description: &str,
+    out: &Path,
+) -> Result<u64, RecordingError> {
+    ensure_available(out).map(|()| 0)
 }
 
 /// Without the `rerun` feature: refuses, saying how to rebuild.

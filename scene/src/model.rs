@@ -328,6 +328,21 @@ pub struct RecordingInfo {
     pub description: String,
 }
 
+/// Where a realtime step's servo targets came from (a realtime trace's record of each step,
+/// shown on its recording's `servo targets` lane).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ServoTargets {
+    /// The step's own action, in time.
+    Own,
+    /// A deadline miss: the action of step `from` held.
+    Held {
+        /// The step whose action was held.
+        from: u64,
+    },
+    /// A deadline miss with no action to hold, or too many in a row: the standing pose.
+    Stand,
+}
+
 /// What happened in one control step. Borrowed, fixed-size data so logging allocates nothing
 /// of its own per step beyond what Rerun's serialisation needs.
 #[derive(Clone, Copy, Debug, PartialEq)]

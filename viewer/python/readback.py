@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Read a quadsim Rerun recording back with rerun-sdk's dataframe API and check it.
 
-    python python/readback.py FILE.rrd --steps 500 --base-xyz X,Y,Z [--ball] [--json]
+    python python/readback.py FILE.rrd --steps 500 --base-xyz X,Y,Z [--ball] [--realtime MISSES] [--json]
 
 Checks, each printed as `ok`/`FAIL`:
   * the file holds one recording of application `quadsim` (and a blueprint);
@@ -11,7 +11,10 @@ Checks, each printed as `ok`/`FAIL`:
     and each scalar entity;
   * the base translation at the last step equals `--base-xyz` rounded to f32, bit for bit
     (Rerun stores translations as f32; the f64 input is rounded to nearest, as Rust's `as f32`);
-  * the recording properties carry the seed and scenario.
+  * the recording properties carry the seed and scenario;
+  * with --realtime MISSES (a realtime trace's recording): no actions or foot targets, and the
+    deadline-miss series has a value on every step, MISSES of them 1, beside the servo-target
+    lane and its text log.
 
 Exit status 0 if every check passed, 1 otherwise, 2 for bad arguments or an unreadable file.
 Needs rerun-sdk (0.36.3 writes what this crate pins; 0.41 reads it too), pyarrow, numpy and
@@ -48,13 +51,25 @@ BASE = "/world/robot/base"
 TRANSLATION = f"{BASE}:Transform3D:translation"
 
 
-def expected_entities(ball: bool) -> list[str]:
+REALTIME_PLOTS = ["/plots/deadline_miss", "/plots/servo_targets", "/plots/deadline_log"]
+
+
+def plots(realtime: bool) -> list[str]:
+    """The plot entities: a realtime recording has no actions (its policy ran elsewhere)."""
+    return [p for p in PLOTS if p != "/plots/actions"] if realtime else PLOTS
+
+
+def expected_entities(ball: bool, realtime: bool) -> list[str]:
     paths = ["/world", "/world/terrain", BASE, "/description"]
     paths += [f"/world/robot/{link}" for link in JOINT_CHILD_LINKS]
     for f in FEET:
-        paths += [f"/world/feet/{f}", f"/world/feet/{f}/grf", f"/world/feet/{f}/target"]
+        paths += [f"/world/feet/{f}", f"/world/feet/{f}/grf"]
+        if not realtime:
+            paths.append(f"/world/feet/{f}/target")
         paths += [f"/plots/contact_state/{f}"]
-    paths += PLOTS
+    paths += plots(realtime)
+    if realtime:
+        paths += REALTIME_PLOTS
     if ball:
         paths.append("/world/ball")
     return paths
@@ -98,6 +113,8 @@ def main() -> int:
     ap.add_argument("--base-xyz", type=parse_xyz, required=True, help="base translation at the last step (m, f64)")
     ap.add_argument("--ball", action="store_true", help="expect a /world/ball entity")
     ap.add_argument("--seed", type=int, default=None, help="expected seed property")
+    ap.add_argument("--realtime", type=int, default=None, metavar="MISSES",
+                    help="a realtime trace's recording with this many deadline misses")
     ap.add_argument("--json", action="store_true", help="print a JSON summary at the end")
     args = ap.parse_args()
 
@@ -125,7 +142,8 @@ def main() -> int:
     schema = store.schema()
     entities = sorted(set(schema.entity_paths()))
     print(f"     {len(entities)} entity paths: {' '.join(entities)}")
-    missing = [p for p in expected_entities(args.ball) if p not in entities]
+    realtime = args.realtime is not None
+    missing = [p for p in expected_entities(args.ball, realtime) if p not in entities]
     c.check("entity paths", not missing, "all expected present" if not missing else f"missing {missing}")
     links = [p for p in entities if p.startswith("/world/robot/") and p.count("/") == 3]
     c.check("12 joint child links", all(f"/world/robot/{l}" in links for l in JOINT_CHILD_LINKS), f"{len(links)} link entities")
@@ -141,7 +159,7 @@ def main() -> int:
         n == args.steps and steps.min() == 0 and steps.max() == args.steps - 1,
         f"{n} distinct steps, {steps.min()} … {steps.max()}",
     )
-    for ent in PLOTS:
+    for ent in plots(realtime):
         t = step_table(store, ent)
         m = len(np.unique(t.column("step").to_numpy()))
         c.check(f"steps of {ent}", m == args.steps, f"{m}")
@@ -158,10 +176,23 @@ def main() -> int:
         f"max |f32 - f64| = {np.max(np.abs(got.astype(np.float64) - args.base_xyz)):.3g} m",
     )
 
-    actions = step_table(store, "/plots/actions")
-    scalar_col = next(name for name in actions.column_names if name.endswith(":scalars"))
-    a_last = actions.column(scalar_col)[actions.num_rows - 1].as_py()
-    c.check("14 actions per step", len(a_last) == 14, f"{len(a_last)} values at the last step")
+    if realtime:
+        absent = [p for p in entities if p == "/plots/actions" or p.endswith("/target")]
+        c.check("no actions or foot targets", not absent, f"{absent}" if absent else "none")
+        miss = step_table(store, "/plots/deadline_miss")
+        col = next(name for name in miss.column_names if name.endswith(":scalars"))
+        values = [v[0] for v in miss.column(col).to_pylist()]
+        c.check("deadline miss on every step", miss.num_rows == args.steps, f"{miss.num_rows}")
+        c.check(
+            "deadline misses",
+            sum(values) == args.realtime and set(values) <= {0.0, 1.0},
+            f"{sum(values):g} steps at 1, want {args.realtime}",
+        )
+    else:
+        actions = step_table(store, "/plots/actions")
+        scalar_col = next(name for name in actions.column_names if name.endswith(":scalars"))
+        a_last = actions.column(scalar_col)[actions.num_rows - 1].as_py()
+        c.check("14 actions per step", len(a_last) == 14, f"{len(a_last)} values at the last step")
 
     # Recording properties (static, under /__properties).
     props = store.reader(index=None, contents="/__properties/**").to_arrow_table()

@@ -38,6 +38,14 @@ pub mod paths {
     pub const CONTACT_STATE: &str = "plots/contact_state";
     /// The 14 raw actions, fourteen series.
     pub const ACTIONS: &str = "plots/actions";
+    /// A realtime recording's lane of where each step's servo targets came from: `own action`,
+    /// `held action`, `standing pose`.
+    pub const SERVO_TARGETS: &str = "plots/servo_targets";
+    /// A realtime recording's deadline misses: 1 on a step whose servos did not get its own
+    /// action, 0 otherwise (one series).
+    pub const DEADLINE_MISS: &str = "plots/deadline_miss";
+    /// A realtime recording's misses as text: one warning where each run of misses begins.
+    pub const DEADLINE_LOG: &str = "plots/deadline_log";
     /// The Markdown description of the recording.
     pub const DESCRIPTION: &str = "description";
     /// Recording property (under `__properties`) holding [`RecordingInfo`](crate::RecordingInfo).

@@ -35,7 +35,7 @@ pub mod recorder;
 pub use layout::{paths, APPLICATION_ID, TIMELINE_SIM_TIME, TIMELINE_STEP};
 pub use model::{
     BallSpec, GeometryRole, LinkGeometry, LinkShape, Pose, RecordingInfo, RobotLink, RobotModel,
-    StepFrame, TerrainMesh, DEFAULT_ACTION_NAMES, FOOT_NAMES, NUM_ACTIONS, NUM_FEET,
+    ServoTargets, StepFrame, TerrainMesh, DEFAULT_ACTION_NAMES, FOOT_NAMES, NUM_ACTIONS, NUM_FEET,
 };
 
 #[cfg(feature = "rerun")]

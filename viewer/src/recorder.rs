@@ -15,14 +15,14 @@ use rerun::{
     AnyValues, Arrows3D, AsComponents, Boxes3D, Color, Cylinders3D, Ellipsoids3D, EntityPath,
     EntityPathPart, FillMode, Mesh3D, Points3D, Quaternion, RecordingStream,
     RecordingStreamBuilder, Scalars, SeriesLines, StateChange, StateConfiguration, TextDocument,
-    Transform3D, TransformAxes3D, ViewCoordinates,
+    TextLog, Transform3D, TransformAxes3D, ViewCoordinates,
 };
 
 use crate::error::RecordError;
 use crate::layout::{paths, APPLICATION_ID, TIMELINE_SIM_TIME, TIMELINE_STEP};
 use crate::model::{
-    BallSpec, GeometryRole, LinkShape, Pose, RecordingInfo, RobotModel, StepFrame, TerrainMesh,
-    DEFAULT_ACTION_NAMES, FOOT_NAMES, NUM_ACTIONS, NUM_FEET,
+    BallSpec, GeometryRole, LinkShape, Pose, RecordingInfo, RobotModel, ServoTargets, StepFrame,
+    TerrainMesh, DEFAULT_ACTION_NAMES, FOOT_NAMES, NUM_ACTIONS, NUM_FEET,
 };
 
 /// How a recording is drawn. `Default` suits quadsim's ~3 kg robot.
@@ -37,6 +37,11 @@ pub struct RecorderOptions {
     pub action_names: [String; NUM_ACTIONS],
     /// Whether to store a default layout (3D view + plots). Without it the viewer guesses one.
     pub blueprint: bool,
+    /// A realtime trace's recording: each step's servo-target source
+    /// ([`Recorder::log_servo_targets`]) on a `servo targets` lane, with the deadline misses as
+    /// a series and a text log, in place of the policy's actions and foot targets, which such
+    /// a trace does not hold (the policy ran in another process).
+    pub realtime: bool,
 }
 
 impl Default for RecorderOptions {
@@ -46,6 +51,7 @@ impl Default for RecorderOptions {
             ball: None,
             action_names: DEFAULT_ACTION_NAMES.map(String::from),
             blueprint: true,
+            realtime: false,
         }
     }
 }
@@ -63,6 +69,18 @@ const GRF_ARROW_RADIUS_M: f32 = 0.004;
 const LINK_AXES_LENGTH_M: f32 = 0.03;
 const STANCE: &str = "stance";
 const SWING: &str = "swing";
+const OWN_RGBA: [u8; 4] = [40, 200, 90, 255];
+const HELD_RGBA: [u8; 4] = [240, 160, 0, 255];
+const STAND_RGBA: [u8; 4] = [220, 40, 40, 255];
+
+/// The `servo targets` lane's value of `t`.
+fn servo_targets_state(t: ServoTargets) -> &'static str {
+    match t {
+        ServoTargets::Own => "own action",
+        ServoTargets::Held { .. } => "held action",
+        ServoTargets::Stand => "standing pose",
+    }
+}
 
 /// Entity paths resolved once at creation, so a step only clones `Arc`s.
 struct StepPaths {
@@ -79,6 +97,9 @@ struct StepPaths {
     grf_norm: EntityPath,
     contact: EntityPath,
     actions: EntityPath,
+    servo_targets: EntityPath,
+    deadline_miss: EntityPath,
+    deadline_log: EntityPath,
 }
 
 /// Writes one episode to a Rerun `.rrd` file.
@@ -148,6 +169,9 @@ pub struct Recorder {
     ball_pending: Option<BallSpec>,
     has_ball: bool,
     last_contact: Option<[bool; NUM_FEET]>,
+    realtime: bool,
+    /// The last servo-target source logged (realtime recordings), to log the lane's changes only.
+    last_targets: Option<ServoTargets>,
     steps_logged: u64,
 }
 
@@ -218,7 +242,7 @@ impl Recorder {
         if options.blueprint {
             // Default, not active: a user's own layout for `quadsim` in the viewer wins; "reset
             // blueprint" brings this one back.
-            builder = builder.with_default_blueprint(blueprint());
+            builder = builder.with_default_blueprint(blueprint(options.realtime));
         }
         let rec = builder.save(&path).map_err(|source| RecordError::Create {
             path: path.clone(),
@@ -246,6 +270,9 @@ impl Recorder {
             grf_norm: path_of(paths::GRF_NORM, &[]),
             contact: path_of(paths::CONTACT, &[]),
             actions: path_of(paths::ACTIONS, &[]),
+            servo_targets: path_of(paths::SERVO_TARGETS, &[]),
+            deadline_miss: path_of(paths::DEADLINE_MISS, &[]),
+            deadline_log: path_of(paths::DEADLINE_LOG, &[]),
         };
         let recorder = Recorder {
             rec,
@@ -255,6 +282,8 @@ impl Recorder {
             ball_pending: options.ball,
             has_ball: options.ball.is_some(),
             last_contact: None,
+            realtime: options.realtime,
+            last_targets: None,
             steps_logged: 0,
         };
         recorder.log_static(info, robot, terrain, options)?;
@@ -392,8 +421,22 @@ impl Recorder {
             paths::CONTACT,
             &contact_names.each_ref().map(String::as_str),
         )?;
-        let action_names: Vec<&str> = options.action_names.iter().map(String::as_str).collect();
-        names(paths::ACTIONS, &action_names)?;
+        if options.realtime {
+            names(paths::DEADLINE_MISS, &["deadline miss"])?;
+            self.put_static(
+                paths::SERVO_TARGETS,
+                &StateConfiguration::new()
+                    .with_values([
+                        servo_targets_state(ServoTargets::Own),
+                        servo_targets_state(ServoTargets::Held { from: 0 }),
+                        servo_targets_state(ServoTargets::Stand),
+                    ])
+                    .with_colors([color(OWN_RGBA), color(HELD_RGBA), color(STAND_RGBA)]),
+            )?;
+        } else {
+            let action_names: Vec<&str> = options.action_names.iter().map(String::as_str).collect();
+            names(paths::ACTIONS, &action_names)?;
+        }
         for ent in &self.paths.contact_state {
             self.put_static(
                 ent.clone(),
@@ -502,12 +545,14 @@ impl Recorder {
                     .with_radii([GRF_ARROW_RADIUS_M])
                     .with_colors([color(GRF_RGBA)]),
             )?;
-            self.put(
-                &self.paths.target[k],
-                &Points3D::new([v3(frame.foot_target_f_world[k])])
-                    .with_radii([TARGET_MARKER_RADIUS_M])
-                    .with_colors([color(TARGET_RGBA)]),
-            )?;
+            if !self.realtime {
+                self.put(
+                    &self.paths.target[k],
+                    &Points3D::new([v3(frame.foot_target_f_world[k])])
+                        .with_radii([TARGET_MARKER_RADIUS_M])
+                        .with_colors([color(TARGET_RGBA)]),
+                )?;
+            }
             // State lanes change only at touchdown and lift-off: log transitions only.
             if self.last_contact.map(|c| c[k]) != Some(frame.contact[k]) {
                 let state = if frame.contact[k] { STANCE } else { SWING };
@@ -531,8 +576,55 @@ impl Recorder {
             &self.paths.contact,
             &Scalars::new(frame.contact.map(|c| if c { 1.0 } else { 0.0 })),
         )?;
-        self.put(&self.paths.actions, &Scalars::new(frame.actions))?;
+        if !self.realtime {
+            self.put(&self.paths.actions, &Scalars::new(frame.actions))?;
+        }
         self.steps_logged += 1;
+        Ok(())
+    }
+
+    /// Logs where step `step`'s servo targets came from (a recording created with
+    /// [`RecorderOptions::realtime`]; call it beside [`log_step`](Recorder::log_step) of the
+    /// same step): the `servo targets` lane where the source changes, the deadline-miss series
+    /// (1 on a miss), and a warning where a run of misses begins.
+    pub fn log_servo_targets(&mut self, step: u64, t: ServoTargets) -> Result<(), RecordError> {
+        if !self.realtime {
+            return Err(RecordError::InvalidStep {
+                path: self.path.clone(),
+                step,
+                reason: "servo targets given to a recording not created as realtime".into(),
+            });
+        }
+        let seq = i64::try_from(step).map_err(|_| RecordError::InvalidStep {
+            path: self.path.clone(),
+            step,
+            reason: "step exceeds i64".into(),
+        })?;
+        self.rec.set_time_sequence(TIMELINE_STEP, seq);
+        let miss = t != ServoTargets::Own;
+        self.put(
+            &self.paths.deadline_miss,
+            &Scalars::new([if miss { 1.0 } else { 0.0 }]),
+        )?;
+        let kind = |t: ServoTargets| servo_targets_state(t);
+        if self.last_targets.map(kind) != Some(kind(t)) {
+            self.put(
+                &self.paths.servo_targets,
+                &StateChange::single(servo_targets_state(t)),
+            )?;
+        }
+        if miss && self.last_targets != Some(t) {
+            let what = match t {
+                ServoTargets::Held { from } => format!("held the action of step {from}"),
+                _ => "the standing pose".to_string(),
+            };
+            self.put(
+                &self.paths.deadline_log,
+                &TextLog::new(format!("step {step}: deadline miss: {what}"))
+                    .with_level(rerun::components::TextLogLevel::WARN),
+            )?;
+        }
+        self.last_targets = Some(t);
         Ok(())
     }
 
@@ -641,7 +733,7 @@ fn description_markdown(info: &RecordingInfo, robot: &RobotModel) -> String {
 /// 0/1 series (`plots/contact`) stays in the data for queries, as four overlapping step lines
 /// would be unreadable. The blueprint tree starts collapsed to give the views room; the
 /// selection panel stays, as it shows the recording's properties.
-fn blueprint() -> Blueprint {
+fn blueprint(realtime: bool) -> Blueprint {
     let series = |name: &str, ent: &str| TimeSeriesView::new(name).with_origin(ent).into();
     let plots = Grid::new([
         series("roll, pitch (rad)", paths::ATTITUDE),
@@ -652,7 +744,13 @@ fn blueprint() -> Blueprint {
         StateTimelineView::new("contact")
             .with_origin(paths::CONTACT_STATE)
             .into(),
-        series("actions (raw)", paths::ACTIONS),
+        if realtime {
+            StateTimelineView::new("servo targets")
+                .with_origin(paths::SERVO_TARGETS)
+                .into()
+        } else {
+            series("actions (raw)", paths::ACTIONS)
+        },
         TextDocumentView::new("recording")
             .with_origin(paths::DESCRIPTION)
             .into(),

@@ -17,7 +17,8 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub csv: Option<PathBuf>,
     /// Also write a Rerun recording of the recorded trace to this .rrd file (needs a trainer
-    /// built with `--features rerun`; view with `rerun FILE.rrd`).
+    /// built with `--features rerun`; view with `rerun FILE.rrd`). A realtime trace's
+    /// recording shows its deadline misses on a `servo targets` lane.
     #[arg(long, value_name = "FILE.rrd")]
     pub rerun: Option<PathBuf>,
 }
@@ -45,15 +46,22 @@ pub fn run(args: ReplayArgs, common: &CommonArgs) -> Result<()> {
     }
     let name = file.display().to_string();
     if rollouts::rt_replay::is_realtime(&file) {
-        if let Some(flag) = [("--csv", csv.is_some()), ("--rerun", rerun.is_some())]
-            .iter()
-            .find_map(|(f, on)| on.then_some(*f))
-        {
-            bail!("replay: {flag} is not available for realtime traces ({name}); drop {flag}");
+        if csv.is_some() {
+            bail!("replay: --csv is not available for realtime traces ({name}); drop --csv");
         }
         let t = rollouts::rt_replay::load(&file)?;
         let r = rollouts::rt_replay::replay(&t, &name)?;
         println!("{name}: {}", rollouts::rt_replay::describe(&r, &t));
+        if let Some(out) = rerun {
+            let n = evaluation::recording::write_realtime(
+                &t,
+                &name,
+                &format!("realtime trace `{name}`"),
+                &out,
+            )
+            .with_context(|| format!("writing the recording {}", out.display()))?;
+            println!("wrote {n} steps to {}", out.display());
+        }
         if verify && !r.identical() {
             bail!("{name}: replay is not bit-identical");
         }
