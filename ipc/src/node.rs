@@ -60,7 +60,9 @@ pub fn remove_stale_resources(instance: &str) -> Result<(u64, u64), CreateError>
     let mut domain = DomainGuard::new(&instance)?;
     let node = create_node(&instance, "quadsim-cleanup")?;
     domain.arm();
-    node.try_cleanup_dead_nodes();
+    // Blocking, a little: a dead node another process is cleaning up at that moment (its
+    // cleaner lock held) is waited for instead of counted as failed.
+    node.blocking_cleanup_dead_nodes(std::time::Duration::from_millis(500));
     let dead_after = count_dead_nodes(&config);
     drop(node);
     drop(domain);

@@ -540,6 +540,16 @@ fn remove_stale_resources_by_hand() {
     let mut child = ChildProc::ready("policy-hold", &name);
     child.kill9();
     assert!(!leftovers(&name).is_empty());
+    // Reaped, the child is dead; its node is listed as dead once its monitor lock is seen
+    // released (once, under load in CI, the cleanup below found it not yet dead).
+    let start = Instant::now();
+    while dead_nodes(&name) != 1 {
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "the killed policy's node is not listed as dead after 5 s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let (cleaned, failed) = quadsim_ipc::remove_stale_resources(&name).expect("cleanup node");
     assert_eq!((cleaned, failed), (1, 0));
     assert_clean(&name);
