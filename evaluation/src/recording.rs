@@ -462,17 +462,7 @@ pub fn write_realtime(
         ..RecorderOptions::default()
     };
     let mut rec = Recorder::create_with(out, &setup.info, &setup.robot, &setup.terrain, &options)?;
-    let inputs = |what, message: String| {
-        RecordingError::Inputs(ReplayError::Inputs {
-            file: file.to_string(),
-            what,
-            message,
-        })
-    };
-    let desc = RobotDescription::from_urdf_str(&h.robot_urdf, &h.robot_source)
-        .map_err(|e| inputs("robot", e.to_string()))?;
-    let mut sim = sim_server::Sim::new(desc, h.sim.clone())
-        .map_err(|e| inputs("sim config", e.to_string()))?;
+    let mut sim = rollouts::rt_replay::rebuild(trace, file)?;
     let first = SimEndpoint::reset(&mut sim, &h.spec).map_err(|source| RecordingError::Sim {
         file: file.to_string(),
         step: 0,

@@ -143,8 +143,8 @@ pub fn miss_runs(steps: &[RealtimeStep]) -> Vec<MissRun> {
     runs
 }
 
-/// Re-runs a realtime trace's episode from its recorded targets and compares it.
-pub fn replay(trace: &RealtimeTrace, file: &str) -> Result<RealtimeReplay, ReplayError> {
+/// The sim a realtime trace's header describes (its robot and config).
+pub fn rebuild(trace: &RealtimeTrace, file: &str) -> Result<Sim, ReplayError> {
     let h = &trace.header;
     let inputs = |what, message: String| ReplayError::Inputs {
         file: file.to_string(),
@@ -153,8 +153,18 @@ pub fn replay(trace: &RealtimeTrace, file: &str) -> Result<RealtimeReplay, Repla
     };
     let robot = RobotDescription::from_urdf_str(&h.robot_urdf, &h.robot_source)
         .map_err(|e| inputs("robot", e.to_string()))?;
-    let mut sim =
-        Sim::new(robot, h.sim.clone()).map_err(|e| inputs("sim config", e.to_string()))?;
+    Sim::new(robot, h.sim.clone()).map_err(|e| inputs("sim config", e.to_string()))
+}
+
+/// Re-runs a realtime trace's episode from its recorded targets and compares it.
+pub fn replay(trace: &RealtimeTrace, file: &str) -> Result<RealtimeReplay, ReplayError> {
+    let h = &trace.header;
+    let inputs = |what, message: String| ReplayError::Inputs {
+        file: file.to_string(),
+        what,
+        message,
+    };
+    let mut sim = rebuild(trace, file)?;
     let mut recorded = Recorded {
         steps: &trace.steps,
         k: 0,
