@@ -122,6 +122,53 @@ fn a_study_in_pieces_ends_with_the_bits_of_one_run() {
         assert!(f.survival.is_some() && f.slope.is_some(), "{f:?}");
         assert!(f.push_added_deg.is_some_and(|(_, n)| n <= 1), "{f:?}");
     }
+    // `verify` reruns the committed units and finds their bits; a changed record it names.
+    let verify = |dir: &Path, only: Option<(evaluate::Subject, evaluate::Run)>| {
+        let mut backend = |s: &ControllerSetup| -> Result<Box<dyn RolloutBackend>, PoolError> {
+            Ok(Box::new(InProcessPool::new(s, 2)?))
+        };
+        let mut log = |_: &str| {};
+        let plan = plan();
+        let sim = plan.sim(&SimConfig::default());
+        let robot = RobotDescription::bundled();
+        let mut inp = evaluate::UnitInputs {
+            dir,
+            plan: &plan,
+            robot: &robot,
+            sim: &sim,
+            backend: &mut backend,
+            log: &mut log,
+        };
+        let chosen = |s, r| only.is_none_or(|o| o == (s, r));
+        evaluate::verify_units(&mut inp, &chosen, None, &mut |_| {}).unwrap()
+    };
+    let checks = verify(parts.path(), None);
+    assert_eq!(checks.len(), 18);
+    for c in &checks {
+        assert!(c.mismatches.is_empty(), "{c:?}");
+        assert_eq!(c.episodes.len() as u64, c.of, "{c:?}");
+    }
+    let subject = evaluate::Subject::Policy(plan().trainings()[1]);
+    let file =
+        evaluate::unit_dir(parts.path(), subject, evaluate::Run::Survival).join("episodes.jsonl");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut record: serde_json::Value = serde_json::from_str(&lines[1]).unwrap();
+    let d = record["result"]["distance_m"].as_f64().unwrap();
+    record["result"]["distance_m"] = serde_json::json!(d + 1e-9);
+    lines[1] = record.to_string();
+    std::fs::write(&file, lines.join("\n") + "\n").unwrap();
+    let checks = verify(parts.path(), Some((subject, evaluate::Run::Survival)));
+    assert_eq!(checks.len(), 1);
+    let m = &checks[0].mismatches;
+    assert_eq!(m.len(), 1, "{m:?}");
+    assert_eq!(m[0].index, Some(0));
+    assert!(
+        m[0].what.starts_with("result.distance_m: committed "),
+        "{m:?}"
+    );
+    std::fs::write(&file, text).unwrap();
+
     let md = study::render(
         &study::report(
             parts.path(),

@@ -9,11 +9,15 @@
 //! impact, is in `push-window.json`, which keeps the committed state small.
 
 use super::{training_dir, StudyError, StudyEvaluation, StudyPlan, Training};
-use crate::eval::{self, EpisodeRecord, EvalInputs, EvalPlan, EvalReport, Experiment, PushRelease};
+use crate::eval::{
+    self, EpisodeRecord, EvalError, EvalInputs, EvalPlan, EvalReport, Experiment, PushRelease,
+    Shard,
+};
 use policy_runtime::PolicyFile;
 use rollouts::backend::BackendFactory;
-use rollouts::pool::ControllerSetup;
+use rollouts::pool::{ControllerSetup, RolloutBackend};
 use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use shared_types::config::SimConfig;
 use shared_types::episode::EpisodeEnd;
 use shared_types::fs::{FileError, FileOp};
@@ -274,6 +278,66 @@ pub struct UnitInputs<'a> {
     pub log: &'a mut dyn FnMut(&str),
 }
 
+/// A subject's policy, its JSON text and its rollout setup: what every unit of the subject runs.
+struct SubjectSetup {
+    file: PolicyFile,
+    json: String,
+    setup: ControllerSetup,
+}
+
+impl SubjectSetup {
+    fn of(inp: &UnitInputs<'_>, subject: Subject) -> Result<Self, StudyError> {
+        let file = subject_policy(inp.dir, inp.plan, subject)?;
+        let json = file.to_json_string().map_err(|e| StudyError::Invalid {
+            path: inp.dir.join(EVALUATIONS_DIR).join(subject.name()),
+            what: e.to_string(),
+        })?;
+        let setup = ControllerSetup {
+            robot: inp.robot.clone(),
+            sim: inp.sim.clone(),
+            obs: file.observation_space,
+            gait: file.gait.clone(),
+            scaling: file.action_scaling.clone(),
+        };
+        Ok(Self { file, json, setup })
+    }
+
+    /// Evaluates one run (the episodes of `shard`, or all), as the unit's files hold it: the
+    /// records without their attitude series, and for the push runs the window peaks.
+    fn evaluate(
+        &self,
+        inp: &UnitInputs<'_>,
+        backend: &mut dyn RolloutBackend,
+        run: Run,
+        shard: Option<Shard>,
+    ) -> Result<(EvalReport, Option<Vec<PushWindow>>), EvalError> {
+        let cycle_s = self.file.gait.cycle_period_s();
+        let plan = EvalPlan {
+            policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(
+                self.json.as_bytes(),
+            )),
+            config_hash: inp.sim.hash_hex(),
+            ..run.plan(&inp.plan.evaluation, cycle_s, inp.sim.control_dt_s)
+        };
+        let inputs = EvalInputs {
+            plan,
+            policy: &self.file,
+            policy_json: &self.json,
+            sim: inp.sim,
+            // Only traces store the URDF's text, and the study writes none.
+            robot_urdf: "",
+            robot_source: &inp.robot.source,
+            shard,
+            trace_dir: None,
+        };
+        let mut report = eval::run(backend, &inputs, &|_| {})?;
+        let windows =
+            matches!(run, Run::Push | Run::PushTwin).then(|| push_windows(&report, cycle_s));
+        strip_series(&mut report.records);
+        Ok((report, windows))
+    }
+}
+
 /// Runs the units not yet done, subject by subject, until `spent()` says the piece's budget is
 /// used up (looked at between units). Returns how many units ran.
 pub fn run_units(inp: UnitInputs<'_>, spent: &dyn Fn(u64) -> bool) -> Result<u64, StudyError> {
@@ -291,57 +355,27 @@ pub fn run_units(inp: UnitInputs<'_>, spent: &dyn Fn(u64) -> bool) -> Result<u64
         if spent(ran) {
             break;
         }
-        let file = subject_policy(inp.dir, inp.plan, subject)?;
-        let json = file.to_json_string().map_err(|e| StudyError::Invalid {
-            path: inp.dir.join(EVALUATIONS_DIR).join(subject.name()),
-            what: e.to_string(),
-        })?;
-        let setup = ControllerSetup {
-            robot: inp.robot.clone(),
-            sim: inp.sim.clone(),
-            obs: file.observation_space,
-            gait: file.gait.clone(),
-            scaling: file.action_scaling.clone(),
-        };
-        let mut backend = (inp.backend)(&setup)?;
-        let cycle_s = file.gait.cycle_period_s();
+        let s = SubjectSetup::of(&inp, subject)?;
+        let mut backend = (inp.backend)(&s.setup)?;
         for run in pending {
             if spent(ran) {
                 return Ok(ran);
             }
             let name = format!("{} {}", subject.name(), run.name());
             (inp.log)(&format!("evaluating {name}"));
-            let plan = EvalPlan {
-                policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(json.as_bytes())),
-                config_hash: inp.sim.hash_hex(),
-                ..run.plan(&inp.plan.evaluation, cycle_s, inp.sim.control_dt_s)
-            };
-            let inputs = EvalInputs {
-                plan,
-                policy: &file,
-                policy_json: &json,
-                sim: inp.sim,
-                // Only traces store the URDF's text, and the study writes none.
-                robot_urdf: "",
-                robot_source: &inp.robot.source,
-                shard: None,
-                trace_dir: None,
-            };
             let err = |source| StudyError::Eval {
                 name: name.clone(),
                 source,
             };
-            let mut report = eval::run(backend.as_mut(), &inputs, &|_| {}).map_err(err)?;
+            let (report, windows) = s.evaluate(&inp, backend.as_mut(), run, None).map_err(err)?;
             let out = unit_dir(inp.dir, subject, run);
             std::fs::create_dir_all(&out).map_err(FileError::of(FileOp::CreateFolder, &out))?;
-            if matches!(run, Run::Push | Run::PushTwin) {
-                let windows = push_windows(&report, cycle_s);
+            if let Some(windows) = windows {
                 let text = serde_json::to_string_pretty(&windows).expect("numbers serialize");
                 let path = out.join(PUSH_WINDOW_FILE);
                 rollouts::container::write_atomic(&path, text.as_bytes())
                     .map_err(|e| err(e.into()))?;
             }
-            strip_series(&mut report.records);
             eval::write(&report, &out).map_err(err)?;
             let s = eval::EvalSummary::of(&report);
             (inp.log)(&format!(
@@ -352,6 +386,163 @@ pub fn run_units(inp: UnitInputs<'_>, spent: &dyn Fn(u64) -> bool) -> Result<u64
         }
     }
     Ok(ran)
+}
+
+/// One episode whose rerun is not what its unit's files hold.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mismatch {
+    /// Episode index (`None`: the unit's plan line, which names the policy and config hashes).
+    pub index: Option<u64>,
+    /// What differs, committed against rerun.
+    pub what: String,
+}
+
+/// A committed unit's episodes run again ([`verify_unit`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnitCheck {
+    /// The subject.
+    pub subject: Subject,
+    /// The run.
+    pub run: Run,
+    /// The episodes run again.
+    pub episodes: Vec<u64>,
+    /// The unit's episodes.
+    pub of: u64,
+    /// What differed; empty when every rerun episode has the committed bits.
+    pub mismatches: Vec<Mismatch>,
+}
+
+/// Runs a committed unit's episodes (those of `shard`, or all) again, with the inputs a study
+/// piece would give them, and compares each with its committed record, field by field of the
+/// JSON (which holds every float exactly, and each episode's final state hash), and for the push
+/// runs with its committed window peaks. The plan line must match too: a different policy or
+/// sim config names itself there, before any episode is compared.
+pub fn verify_unit(
+    inp: &mut UnitInputs<'_>,
+    subject: Subject,
+    run: Run,
+    shard: Option<Shard>,
+) -> Result<UnitCheck, StudyError> {
+    let name = format!("{} {}", subject.name(), run.name());
+    let err = |source| StudyError::Eval {
+        name: name.clone(),
+        source,
+    };
+    let committed = read_unit(inp.dir, subject, run)?;
+    let s = SubjectSetup::of(inp, subject)?;
+    let mut check = UnitCheck {
+        subject,
+        run,
+        episodes: Vec::new(),
+        of: committed.plan.episodes,
+        mismatches: Vec::new(),
+    };
+    let (rerun, windows) = {
+        let mut backend = (inp.backend)(&s.setup)?;
+        s.evaluate(inp, backend.as_mut(), run, shard).map_err(err)?
+    };
+    for (field, a, b) in json_differences(&committed.plan, &rerun.plan) {
+        check.mismatches.push(Mismatch {
+            index: None,
+            what: format!("plan {field}: committed {a}, rerun {b}"),
+        });
+    }
+    if !check.mismatches.is_empty() {
+        return Ok(check);
+    }
+    let committed_windows = match windows {
+        Some(_) => Some(read_push_windows(&unit_dir(inp.dir, subject, run))?),
+        None => None,
+    };
+    for (k, r) in rerun.records.iter().enumerate() {
+        check.episodes.push(r.index);
+        let mut differ = |what: String| {
+            check.mismatches.push(Mismatch {
+                index: Some(r.index),
+                what,
+            })
+        };
+        match committed.records.iter().find(|c| c.index == r.index) {
+            None => differ("not among the committed records".into()),
+            Some(c) => {
+                for (field, a, b) in json_differences(c, r) {
+                    differ(format!("{field}: committed {a}, rerun {b}"));
+                }
+            }
+        }
+        if let (Some(cw), Some(rw)) = (&committed_windows, &windows) {
+            match cw.iter().find(|w| w.index == r.index) {
+                None => differ(format!("not in {PUSH_WINDOW_FILE}")),
+                Some(w) => {
+                    for (field, a, b) in json_differences(w, &rw[k]) {
+                        differ(format!(
+                            "{PUSH_WINDOW_FILE} {field}: committed {a}, rerun {b}"
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    Ok(check)
+}
+
+/// Runs [`verify_unit`] on every committed unit that `chosen` picks, subject by subject in the
+/// order a piece runs them; `each` hears each unit's check as it ends. Units not yet run are
+/// passed over.
+pub fn verify_units(
+    inp: &mut UnitInputs<'_>,
+    chosen: &dyn Fn(Subject, Run) -> bool,
+    shard: Option<Shard>,
+    each: &mut dyn FnMut(&UnitCheck),
+) -> Result<Vec<UnitCheck>, StudyError> {
+    let mut checks = Vec::new();
+    for subject in subjects(inp.plan) {
+        for run in inp.plan.runs() {
+            if chosen(subject, run) && unit_done(inp.dir, subject, run) {
+                let c = verify_unit(inp, subject, run, shard)?;
+                each(&c);
+                checks.push(c);
+            }
+        }
+    }
+    Ok(checks)
+}
+
+/// The leaves where two values' JSON differ: (path, committed, rerun), in document order.
+fn json_differences<T: Serialize>(committed: &T, rerun: &T) -> Vec<(String, String, String)> {
+    fn walk(path: &str, a: &Value, b: &Value, out: &mut Vec<(String, String, String)>) {
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                for (k, va) in x {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    walk(&p, va, y.get(k).unwrap_or(&Value::Null), out);
+                }
+                for (k, vb) in y.iter().filter(|(k, _)| !x.contains_key(*k)) {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    walk(&p, &Value::Null, vb, out);
+                }
+            }
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+                for (i, (va, vb)) in x.iter().zip(y).enumerate() {
+                    walk(&format!("{path}[{i}]"), va, vb, out);
+                }
+            }
+            _ if a != b => out.push((path.to_string(), a.to_string(), b.to_string())),
+            _ => {}
+        }
+    }
+    let to = |v: &T| serde_json::to_value(v).expect("records serialize");
+    let mut out = Vec::new();
+    walk("", &to(committed), &to(rerun), &mut out);
+    out
 }
 
 /// Drops the per-step attitude series (the figures they feed are not the study's).

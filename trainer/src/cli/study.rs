@@ -2,7 +2,8 @@
 //! (the work is [`evaluation::study`]).
 
 use anyhow::Result;
-use evaluation::study::{self, StudyPlan};
+use evaluation::eval::Shard;
+use evaluation::study::{self, evaluate, StudyPlan};
 use rollouts::backend::PoolVia;
 use shared_types::cli::CommonArgs;
 use shared_types::config::SimConfig;
@@ -29,6 +30,9 @@ pub enum StudyAction {
     Status(DirArg),
     /// Rebuild DIR/report.md and its figures from the committed state alone.
     Report(DirArg),
+    /// Run committed evaluation episodes again and compare them with their records, bit for
+    /// bit (every float, and each episode's final state hash); exits non-zero on a difference.
+    Verify(VerifyArgs),
 }
 
 /// The study folder.
@@ -60,6 +64,28 @@ pub struct RunArgs {
     pub via: PoolVia,
 }
 
+/// `trainer study verify`.
+#[derive(clap::Args)]
+pub struct VerifyArgs {
+    #[command(flatten)]
+    pub dir: DirArg,
+    /// Only this subject (`open-loop` or a training's name, e.g. `imu-1001`); default: all.
+    #[arg(long)]
+    pub subject: Option<String>,
+    /// Only this run (survival, adapt, flat, push, push-twin, slope); default: all.
+    #[arg(long)]
+    pub run: Option<String>,
+    /// Which episodes of each unit: those with index ≡ k (mod n); `0/1` reruns every episode.
+    #[arg(long, default_value = "0/10")]
+    pub shard: Shard,
+    /// Rollout workers.
+    #[arg(long, default_value_t = 2)]
+    pub workers: usize,
+    /// Where rollouts run.
+    #[arg(long, value_enum, default_value = "ipc")]
+    pub via: PoolVia,
+}
+
 /// Runs the subcommand.
 pub fn run(
     args: StudyArgs,
@@ -81,6 +107,7 @@ pub fn run(
             println!("wrote {}", path.display());
             Ok(())
         }
+        StudyAction::Verify(v) => verify(v, common, desc, cfg),
         StudyAction::Run(r) => {
             anyhow::ensure!(r.workers > 0, "--workers 0: at least 1 worker is needed");
             let budget = match r.hours {
@@ -113,6 +140,89 @@ pub fn run(
             Ok(())
         }
     }
+}
+
+fn verify(
+    v: VerifyArgs,
+    common: &CommonArgs,
+    desc: RobotDescription,
+    cfg: SimConfig,
+) -> Result<()> {
+    anyhow::ensure!(v.workers > 0, "--workers 0: at least 1 worker is needed");
+    let plan = StudyPlan::load(&v.dir.dir)?;
+    let subjects = evaluate::subjects(&plan);
+    if let Some(name) = &v.subject {
+        anyhow::ensure!(
+            subjects.iter().any(|s| &s.name() == name),
+            "--subject {name}: not a subject of {} (one of: {})",
+            v.dir.dir.join(study::PLAN_FILE).display(),
+            subjects
+                .iter()
+                .map(|s| s.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    if let Some(name) = &v.run {
+        anyhow::ensure!(
+            plan.runs().iter().any(|r| r.name() == name),
+            "--run {name}: not a run of {} (one of: {})",
+            v.dir.dir.join(study::PLAN_FILE).display(),
+            plan.runs()
+                .iter()
+                .map(|r| r.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let sim = plan.sim(&cfg);
+    let mut backend = super::backend_factory(v.via, v.workers, common.child_args());
+    let mut log = |_: &str| {};
+    let mut inp = evaluate::UnitInputs {
+        dir: &v.dir.dir,
+        plan: &plan,
+        robot: &desc,
+        sim: &sim,
+        backend: &mut backend,
+        log: &mut log,
+    };
+    let chosen = |s: evaluate::Subject, r: evaluate::Run| {
+        v.subject.as_ref().is_none_or(|n| &s.name() == n)
+            && v.run.as_ref().is_none_or(|n| r.name() == n)
+    };
+    let checks = evaluate::verify_units(&mut inp, &chosen, Some(v.shard), &mut |c| {
+        println!(
+            "{} {}: {} of {} episodes rerun: {}",
+            c.subject.name(),
+            c.run.name(),
+            c.episodes.len(),
+            c.of,
+            if c.mismatches.is_empty() {
+                "the committed bits".to_string()
+            } else {
+                let n = c.mismatches.len();
+                format!("{n} difference{}", if n == 1 { "" } else { "s" })
+            }
+        );
+        for m in &c.mismatches {
+            match m.index {
+                Some(i) => println!("  episode {i}: {}", m.what),
+                None => println!("  {}", m.what),
+            }
+        }
+    })?;
+    anyhow::ensure!(
+        !checks.is_empty(),
+        "{}: no committed evaluation unit matches (run `trainer study run` first)",
+        v.dir.dir.display()
+    );
+    let bad = checks.iter().filter(|c| !c.mismatches.is_empty()).count();
+    anyhow::ensure!(
+        bad == 0,
+        "{bad} of {} units differ from their committed records",
+        checks.len()
+    );
+    Ok(())
 }
 
 fn print_status(trainings: &[study::TrainingStatus]) {
