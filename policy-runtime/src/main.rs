@@ -69,6 +69,10 @@ enum Command {
         /// Round trips per transport.
         #[arg(long, default_value_t = 20_000)]
         iterations: usize,
+        /// The blocking transports (event, futex, futex with spin, socket) are measured in this
+        /// many interleaved rounds of --iterations / --rounds round trips each, pooled.
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -79,9 +83,15 @@ enum Command {
         /// loop adds.
         #[arg(long)]
         realtime: bool,
-        /// --realtime: SCHED_FIFO, mlockall and a CPU each (pacing and server on 0, runtime on 1).
-        #[arg(long, requires = "realtime")]
+        /// SCHED_FIFO, mlockall and a CPU each: with --realtime, pacing and server on 0, runtime
+        /// on 1; for the round trips, this side on 0 and the echo on 1.
+        #[arg(long)]
         rt: bool,
+        /// The blocking round trips with both sides on core 0: a lockstep exchange is sequential,
+        /// so one core costs it no parallelism, and a wake-up is a context switch on that core
+        /// instead of an interrupt to the other one. (The spinning round trip keeps a core each.)
+        #[arg(long, conflicts_with = "realtime")]
+        same_core: bool,
         /// --realtime: repeats of each loop.
         #[arg(long, default_value_t = 3, requires = "realtime")]
         repeats: usize,
@@ -121,6 +131,9 @@ enum Command {
         instance: String,
         #[arg(long)]
         cpu: Option<usize>,
+        /// SCHED_FIFO and mlockall (on --cpu).
+        #[arg(long)]
+        rt: bool,
     },
 }
 
@@ -214,8 +227,13 @@ fn try_main() -> Result<()> {
             json,
         )?,
         Command::Bench {
-            iterations, json, ..
-        } => bench(iterations, json)?,
+            iterations,
+            rounds,
+            rt,
+            same_core,
+            json,
+            ..
+        } => bench(iterations, rounds, rt, same_core, json)?,
         Command::Pace { run } => realtime::pace(&run)?,
         Command::ServeSim { instance, run } => {
             quadsim_ipc::stop::install_handlers().context("installing signal handlers")?;
@@ -228,8 +246,14 @@ fn try_main() -> Result<()> {
             transport,
             instance,
             cpu,
+            rt,
         } => {
-            if let Some(c) = cpu {
+            if rt {
+                quadsim_ipc::rt::apply(
+                    &quadsim_ipc::rt::RtRequest::full(realtime::RT_PRIORITY, cpu),
+                    |line| eprintln!("policy-runtime echo: {line}"),
+                );
+            } else if let Some(c) = cpu {
                 pin(c)?;
             }
             let t = parse_transport(&transport)?;
@@ -443,8 +467,15 @@ fn parse_transport(s: &str) -> Result<Transport> {
     })
 }
 
-/// One transport measured against an echo process.
-fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySummary> {
+/// One transport's round trips (ns) measured against an echo process.
+/// `echo_cpu`: the echo pinned there (this process pinned itself before); `rt`: the echo under
+/// SCHED_FIFO too.
+fn measure(
+    transport: &str,
+    iterations: usize,
+    echo_cpu: Option<usize>,
+    rt: bool,
+) -> Result<Vec<u64>> {
     let t = parse_transport(transport)?;
     // `futex:50` → `futex-50`: instance names are [A-Za-z0-9_-].
     let instance = format!(
@@ -455,25 +486,27 @@ fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySu
     let exe = std::env::current_exe()?;
     let mut cmd = std::process::Command::new(exe);
     cmd.args(["echo", "--transport", transport, "--instance", &instance]);
-    if pinned {
-        cmd.args(["--cpu", "1"]);
-        pin(0)?;
+    if let Some(cpu) = echo_cpu {
+        cmd.args(["--cpu", &cpu.to_string()]);
+    }
+    if rt {
+        cmd.arg("--rt");
     }
     let mut child = cmd
         .stdin(std::process::Stdio::null())
         .spawn()
         .context("starting the echo process")?;
-    let summary = ipc_bench::measure_with_peer(
+    let samples = ipc_bench::round_trips_with_peer(
         t,
         &Endpoint::for_transport(t, &instance),
         &BenchConfig::new(&instance, iterations),
     );
     let status = child.wait()?;
-    let summary = summary?;
+    let samples = samples?;
     if !status.success() {
         bail!("the {transport} echo process failed ({status})");
     }
-    Ok(summary)
+    Ok(samples)
 }
 
 /// The spin-then-block futex's poll before it sleeps (µs), as `--wait futex:50`. A peer that
@@ -481,57 +514,146 @@ fn measure(transport: &str, iterations: usize, pinned: bool) -> Result<LatencySu
 /// spinning instead of paying a sleeping CPU's wake-up, 60–100 µs on an idle virtual machine.
 const FUTEX_SPIN_US: u64 = 50;
 
-fn bench(iterations: usize, json: bool) -> Result<()> {
+/// The blocking transports `bench` compares, interleaved round by round: (`--wait` name, label,
+/// JSON key).
+fn blocking_transports() -> [(String, String, &'static str); 4] {
+    [
+        (
+            "event".into(),
+            "iceoryx2, event-driven".into(),
+            "iceoryx2_event",
+        ),
+        ("futex".into(), "iceoryx2, futex".into(), "iceoryx2_futex"),
+        (
+            format!("futex:{FUTEX_SPIN_US}"),
+            format!("iceoryx2, futex, {FUTEX_SPIN_US} µs spin"),
+            "iceoryx2_futex_spin",
+        ),
+        ("uds".into(), "unix socket (baseline)".into(), "uds"),
+    ]
+}
+
+fn bench(iterations: usize, rounds: usize, rt: bool, same_core: bool, json: bool) -> Result<()> {
+    anyhow::ensure!(
+        rounds > 0 && iterations >= rounds,
+        "--rounds {rounds}: need 1 ≤ rounds ≤ --iterations ({iterations})"
+    );
+    // This side on core 0 whenever anything is pinned; the blocking transports' echo on core 1
+    // under --rt, on core 0 beside this side with --same-core, anywhere otherwise.
+    let scheduling = if rt {
+        let req = quadsim_ipc::rt::RtRequest::full(realtime::RT_PRIORITY, Some(0));
+        quadsim_ipc::rt::apply(&req, |line| eprintln!("policy-runtime bench: {line}"))
+    } else {
+        if same_core {
+            pin(0)?;
+        }
+        quadsim_ipc::rt::Scheduling::in_force(false)
+    };
+    let echo_cpu = if same_core { Some(0) } else { rt.then_some(1) };
+    let blocking = blocking_transports();
     quadsim_ipc::quiet_logging();
-    let event = measure("event", iterations, false)?;
-    let futex = measure("futex", iterations, false)?;
-    let uds = measure("uds", iterations, false)?;
-    // Spin-then-block: each side polls for FUTEX_SPIN_US before it sleeps on the futex.
-    let futex_spin = measure(&format!("futex:{FUTEX_SPIN_US}"), iterations, false)?;
+    // Round r measures every blocking transport once, starting with the r-th, so that a drift of
+    // the machine's load during the run (a neighbour's build, a training's evaluation phase)
+    // falls on every transport alike; each round's percentiles are kept beside the pooled ones.
+    let per_round = iterations / rounds;
+    let mut pooled: Vec<Vec<u64>> = vec![Vec::with_capacity(per_round * rounds); blocking.len()];
+    let mut round_p99 = vec![Vec::with_capacity(rounds); blocking.len()];
+    for round in 0..rounds {
+        for k in 0..blocking.len() {
+            let t = (round + k) % blocking.len();
+            let n = per_round
+                + if round + 1 == rounds {
+                    iterations % rounds
+                } else {
+                    0
+                };
+            let samples = measure(&blocking[t].0, n, echo_cpu, rt)?;
+            let s = LatencySummary::from_nanos(parse_transport(&blocking[t].0)?, &samples)
+                .context("no round trips recorded")?;
+            round_p99[t].push(s.p99_us);
+            pooled[t].extend(samples);
+        }
+    }
+    let summaries: Vec<LatencySummary> = blocking
+        .iter()
+        .zip(&pooled)
+        .map(|((name, _, _), v)| {
+            LatencySummary::from_nanos(parse_transport(name)?, v).context("no round trips")
+        })
+        .collect::<Result<_>>()?;
     // Spinning last, pinned: the two processes on different cores (this one stays pinned).
-    let spin = measure("spin", iterations, true)?;
+    let spin = LatencySummary::from_nanos(Transport::IceoryxSpin, &{
+        // Two spinning sides need a core each.
+        pin(0)?;
+        measure("spin", iterations, Some(1), rt)?
+    })
+    .context("no round trips recorded")?;
     let controller_ns = policy_runtime::bench_steps(200_000)?;
     let obj = |s: &LatencySummary| serde_json::json!({"p50_us": s.p50_us, "p99_us": s.p99_us, "p999_us": s.p999_us, "max_us": s.max_us});
+    let uds = blocking.len() - 1;
+    let below = |t: usize| {
+        round_p99[t]
+            .iter()
+            .zip(&round_p99[uds])
+            .filter(|(a, b)| a < b)
+            .count()
+    };
     if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "iterations": iterations,
-                "iceoryx2_event": obj(&event),
-                "iceoryx2_futex": obj(&futex),
-                "iceoryx2_futex_spin": obj(&futex_spin),
-                "futex_spin_us": FUTEX_SPIN_US,
-                "iceoryx2_spin": obj(&spin),
-                "uds": obj(&uds),
-                "controller_ns_per_step": controller_ns,
-            })
-        );
+        let mut v = serde_json::json!({
+            "iterations": iterations,
+            "rounds": rounds,
+            "futex_spin_us": FUTEX_SPIN_US,
+            "iceoryx2_spin": obj(&spin),
+            "controller_ns_per_step": controller_ns,
+            "scheduling": sim_server::serve::scheduling_json(&scheduling),
+        });
+        for (t, ((_, _, key), s)) in blocking.iter().zip(&summaries).enumerate() {
+            let mut o = obj(s);
+            o["p99_rounds_us"] = serde_json::json!(round_p99[t]);
+            if t != uds {
+                o["rounds_p99_below_uds"] = serde_json::json!(below(t));
+            }
+            v[*key] = o;
+        }
+        println!("{v}");
     } else {
-        let futex_spin_name = format!("iceoryx2, futex, {FUTEX_SPIN_US} µs spin");
-        println!("round trip, one observation out and one action back, {iterations} samples each:");
         println!(
-            "  {:<28} {:>9} {:>9} {:>9} {:>10}",
+            "round trip, one observation out and one action back, {iterations} samples each \
+             ({rounds} interleaved rounds of the blocking modes), this side {}:",
+            scheduling.describe()
+        );
+        println!(
+            "  {:<28} {:>9} {:>9} {:>9} {:>10}  p99 below the socket's",
             "", "p50 µs", "p99 µs", "p99.9 µs", "max µs"
         );
-        for (name, s) in [
-            ("iceoryx2, event-driven", &event),
-            ("iceoryx2, futex", &futex),
-            (&futex_spin_name, &futex_spin),
-            ("iceoryx2, spinning, pinned", &spin),
-            ("unix socket (baseline)", &uds),
-        ] {
+        let spin_row = ("iceoryx2, spinning, pinned", &spin, String::new());
+        for (name, s, rounds_below) in blocking
+            .iter()
+            .zip(&summaries)
+            .enumerate()
+            .map(|(t, ((_, label, _), s))| {
+                let b = if t == uds {
+                    String::new()
+                } else {
+                    format!("in {} of {rounds} rounds", below(t))
+                };
+                (label.as_str(), s, b)
+            })
+            .chain(std::iter::once(spin_row))
+        {
             println!(
-                "  {name:<28} {:>9.2} {:>9.2} {:>9.2} {:>10.1}",
+                "  {name:<28} {:>9.2} {:>9.2} {:>9.2} {:>10.1}  {rounds_below}",
                 s.p50_us, s.p99_us, s.p999_us, s.max_us
             );
         }
+        let ratio = |t: usize| summaries[t].p99_us / summaries[uds].p99_us;
         println!(
             "  p99 ratio event / socket: {:.2}; futex / socket: {:.2} (p50 {:.2}); futex with spin / socket: {:.2}; spin / socket: {:.2}",
-            event.p99_us / uds.p99_us,
-            futex.p99_us / uds.p99_us,
-            futex.p50_us / uds.p50_us,
-            futex_spin.p99_us / uds.p99_us,
-            spin.p99_us / uds.p99_us
+            ratio(0),
+            ratio(1),
+            summaries[1].p50_us / summaries[uds].p50_us,
+            ratio(2),
+            spin.p99_us / summaries[uds].p99_us
         );
         println!(
             "controller step (imu-force, nonzero θ): {:.2} µs",

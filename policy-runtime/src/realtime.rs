@@ -20,7 +20,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 /// The SCHED_FIFO priority `--rt` asks for.
-const RT_PRIORITY: i32 = 80;
+pub(crate) const RT_PRIORITY: i32 = 80;
 
 /// What one run of either loop is.
 pub struct Shape {

@@ -31,6 +31,58 @@ fn bench_pins_both_processes_and_reports_every_transport() {
     assert!(v["controller_ns_per_step"]
         .as_f64()
         .is_some_and(|ns| ns > 0.0));
+    check_rounds(&v, 5);
+}
+
+/// The blocking transports run in interleaved rounds: each round's p99 is kept, and the count of
+/// rounds whose p99 was below the socket's is those rounds' count.
+fn check_rounds(v: &serde_json::Value, rounds: usize) {
+    assert_eq!(v["rounds"], rounds as u64, "{v}");
+    let per_round = |t: &str| -> Vec<f64> {
+        let r = v[t]["p99_rounds_us"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{t}: {v}"));
+        r.iter().map(|x| x.as_f64().unwrap()).collect()
+    };
+    let uds = per_round("uds");
+    assert_eq!(uds.len(), rounds, "{v}");
+    for t in ["iceoryx2_event", "iceoryx2_futex", "iceoryx2_futex_spin"] {
+        let r = per_round(t);
+        assert_eq!(r.len(), rounds, "{t}: {v}");
+        let below = r.iter().zip(&uds).filter(|(a, b)| a < b).count();
+        assert_eq!(v[t]["rounds_p99_below_uds"], below as u64, "{t}: {v}");
+        // The pooled p99 lies within the rounds' p99s.
+        let p99 = v[t]["p99_us"].as_f64().unwrap();
+        let (lo, hi) = r
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+        assert!(
+            lo * 0.999 <= p99 && p99 <= hi * 1.001,
+            "{t}: {p99} not in [{lo}, {hi}]: {v}"
+        );
+    }
+}
+
+/// `--same-core`: this side and the blocking transports' echo share core 0, which the report's
+/// scheduling names; `--rounds` sets the rounds; 0 rounds is refused.
+#[test]
+fn bench_on_one_core_reports_its_placement_and_rounds() {
+    let v = run_json(
+        "policy-runtime",
+        &[
+            "bench",
+            "--iterations",
+            "300",
+            "--rounds",
+            "3",
+            "--same-core",
+            "--json",
+        ],
+    );
+    check_rounds(&v, 3);
+    assert_eq!(v["scheduling"]["cpus"], serde_json::json!([0]), "{v}");
+    let err = quadsim_tests::run_failing("policy-runtime", &["bench", "--rounds", "0"]);
+    assert!(err.contains("--rounds 0"), "{err}");
 }
 
 /// `policy-runtime run`'s exit 1 cases: no sim-server within `--connect-timeout-s`, a bad

@@ -245,6 +245,17 @@ pub fn measure_with_peer(
     endpoint: &Endpoint,
     config: &BenchConfig,
 ) -> Result<LatencySummary, BenchError> {
+    let samples = round_trips_with_peer(transport, endpoint, config)?;
+    LatencySummary::from_nanos(transport, &samples).ok_or(BenchError::Empty)
+}
+
+/// [`measure_with_peer`]'s round-trip times themselves (ns, in order), for a caller that pools
+/// several runs into one summary.
+pub fn round_trips_with_peer(
+    transport: Transport,
+    endpoint: &Endpoint,
+    config: &BenchConfig,
+) -> Result<Vec<u64>, BenchError> {
     let mut samples = Vec::with_capacity(config.round_trips);
     match (transport, endpoint) {
         (
@@ -274,7 +285,7 @@ pub fn measure_with_peer(
             })
         }
     }
-    LatencySummary::from_nanos(transport, &samples).ok_or(BenchError::Empty)
+    Ok(samples)
 }
 
 /// Runs `warmup + round_trips` steps against `policy`, recording the round trips after the
