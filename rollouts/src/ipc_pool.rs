@@ -73,7 +73,12 @@ impl IpcPool {
         let mut jobs = Vec::new();
         let mut threads = Vec::new();
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), PoolError>>();
-        let policy_wait = policy_wait_mode(n.max(1), cores());
+        let waits = wait_modes(n.max(1), cores());
+        let mut sim_args = sim_args;
+        if !sim_args.iter().any(|a| a == "--wait") {
+            sim_args.extend(["--wait".into(), waits.sim.to_string().into()]);
+        }
+        let policy_wait = waits.policy;
         for k in 0..n.max(1) {
             let (tx, rx) = mpsc::channel::<Batch>();
             let instance =
@@ -129,18 +134,36 @@ pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |c| c.get())
 }
 
-/// How a worker thread waits for its sim-server's observation. Each worker keeps two threads
-/// busy in turn (its sim-server stepping, then this thread computing the action). With a core
-/// for each of them, the controller thread spins through the sim step (≈ 140 µs) instead of
-/// sleeping: a blocked thread's wake-up costs tens of µs per step on a virtual machine
-/// (measured in `trainer bench`, 1 worker on 2 cores: IPC 1.55× the in-process time with event
-/// waits). With fewer cores than busy threads spinning would take the core a sim needs, so it
-/// blocks. The wait mode never changes a result, only how soon it is seen.
-fn policy_wait_mode(workers: usize, cores: usize) -> WaitMode {
+/// How a worker's two busy threads wait for each other: its controller thread for the
+/// observation, its sim-server for the action. A worker keeps them busy in turn (the sim-server
+/// stepping, then the controller computing the action), and both wait on the instance's futex
+/// words: a wake-up is one `FUTEX_WAKE`, with no socket on either side (`trainer bench`: IPC
+/// over in-process 1.15 with futex waits against 1.24 with iceoryx2's event, 2 workers on 2
+/// cores beside a training). With a core for each of the two threads, the controller thread
+/// spins through the sim step (≈ 140 µs) and the sim-server through the controller's few µs
+/// instead of sleeping: a blocked thread's wake-up costs tens of µs per step on a virtual
+/// machine (1 worker on 2 cores: IPC 1.55× the in-process time with event waits). With fewer
+/// cores than busy threads a spin would take the core the other thread needs, so they block at
+/// once. The wait modes never change a result, only how soon it is seen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct WaitModes {
+    /// The controller thread's wait for observations.
+    policy: WaitMode,
+    /// The sim-server's (`serve --wait`), unless the caller's sim args name one.
+    sim: WaitMode,
+}
+
+fn wait_modes(workers: usize, cores: usize) -> WaitModes {
     if 2 * workers <= cores {
-        WaitMode::Hybrid(Duration::from_micros(500))
+        WaitModes {
+            policy: WaitMode::Futex(Duration::from_micros(500)),
+            sim: WaitMode::Futex(Duration::from_micros(50)),
+        }
     } else {
-        WaitMode::Event
+        WaitModes {
+            policy: WaitMode::Futex(Duration::ZERO),
+            sim: WaitMode::Futex(Duration::ZERO),
+        }
     }
 }
 
@@ -343,14 +366,21 @@ impl RolloutBackend for IpcPool {
 mod tests {
     use super::*;
 
-    /// A worker's controller thread spins only when every busy thread has a core of its own.
+    /// A worker's two threads spin before they block only when each has a core of its own.
     #[test]
-    fn controllers_spin_only_with_two_cores_per_worker() {
-        let spin = WaitMode::Hybrid(Duration::from_micros(500));
-        assert_eq!(policy_wait_mode(1, 2), spin);
-        assert_eq!(policy_wait_mode(2, 4), spin);
-        assert_eq!(policy_wait_mode(2, 2), WaitMode::Event);
-        assert_eq!(policy_wait_mode(1, 1), WaitMode::Event);
-        assert_eq!(policy_wait_mode(3, 5), WaitMode::Event);
+    fn workers_spin_only_with_two_cores_per_worker() {
+        let spin = WaitModes {
+            policy: WaitMode::Futex(Duration::from_micros(500)),
+            sim: WaitMode::Futex(Duration::from_micros(50)),
+        };
+        let block = WaitModes {
+            policy: WaitMode::Futex(Duration::ZERO),
+            sim: WaitMode::Futex(Duration::ZERO),
+        };
+        assert_eq!(wait_modes(1, 2), spin);
+        assert_eq!(wait_modes(2, 4), spin);
+        assert_eq!(wait_modes(2, 2), block);
+        assert_eq!(wait_modes(1, 1), block);
+        assert_eq!(wait_modes(3, 5), block);
     }
 }

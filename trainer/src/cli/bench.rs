@@ -14,9 +14,10 @@ use shared_types::robot::RobotDescription;
 /// `trainer bench`.
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// How the sim-servers wait for actions: event, spin or hybrid:US.
-    #[arg(long, default_value = "hybrid:100")]
-    pub sim_wait: quadsim_ipc::WaitMode,
+    /// How the sim-servers wait for actions (event, spin, hybrid:US, futex, futex:US); default:
+    /// the pool's choice, as in training (a futex, spinning first when each worker has two cores).
+    #[arg(long)]
+    pub sim_wait: Option<quadsim_ipc::WaitMode>,
     /// Which pools to time.
     #[arg(long, value_enum, default_value = "both")]
     pub via: BenchVia,
@@ -75,7 +76,9 @@ pub fn run(
     };
     let mut make = |backend: PoolVia, workers: usize| {
         let mut args = common.child_args();
-        args.extend(["--wait".into(), o.sim_wait.to_string().into()]);
+        if let Some(w) = o.sim_wait {
+            args.extend(["--wait".into(), w.to_string().into()]);
+        }
         make_backend(backend, &setup, workers, args, None)
     };
     let r = bench::run(&tasks, o.repeats, backends, &mut make)?;
