@@ -137,9 +137,9 @@ pub fn cores() -> usize {
 /// How a worker's two busy threads wait for each other: its controller thread for the
 /// observation, its sim-server for the action. A worker keeps them busy in turn (the sim-server
 /// stepping, then the controller computing the action), and both wait on the instance's futex
-/// words: a wake-up is one `FUTEX_WAKE`, with no socket on either side (`trainer bench`: IPC
-/// over in-process 1.15 with futex waits against 1.24 with iceoryx2's event, 2 workers on 2
-/// cores beside a training). With a core for each of the two threads, the controller thread
+/// words: a wake-up is one `FUTEX_WAKE`, with no socket on either side (`trainer bench`, 2
+/// workers on 2 cores beside a training, so noisy: IPC over in-process 1.10 and 1.19 with both
+/// sides on the futex, 1.24 with both on iceoryx2's event). With a core for each of the two threads, the controller thread
 /// spins through the sim step (≈ 140 µs) and the sim-server through the controller's few µs
 /// instead of sleeping: a blocked thread's wake-up costs tens of µs per step on a virtual
 /// machine (1 worker on 2 cores: IPC 1.55× the in-process time with event waits). With fewer
