@@ -190,14 +190,35 @@ impl std::fmt::Display for FrictionRange {
     }
 }
 
+/// An error and its causes on one line, `a: b: c`, each cause once: a cause whose text the line
+/// already holds is left out. Many errors name their cause in their own message *and* return it
+/// as their `source()` (`"{path}: {source}"` with `#[source]`), so printing the whole chain, as
+/// `anyhow`'s `{:#}` does, would print such a cause twice.
+pub fn error_line(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+        cause = c.source();
+    }
+    line
+}
+
 /// The end of a binary's `main`: success exits 0; an error is printed with its causes on one
-/// line (`Error: loading the config: c.json: cannot read: No such file or directory`, the
-/// alternate form `{:#}` of an `anyhow::Error`) and exits 1.
-pub fn exit_code<E: std::fmt::Display>(result: Result<(), E>) -> std::process::ExitCode {
+/// line ([`error_line`]: `Error: loading the config: c.json: cannot read: No such file or
+/// directory`) and exits 1.
+pub fn exit_code<E>(result: Result<(), E>) -> std::process::ExitCode
+where
+    E: std::ops::Deref<Target = dyn std::error::Error + Send + Sync + 'static>,
+{
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("Error: {e:#}");
+            eprintln!("Error: {}", error_line(&*e));
             std::process::ExitCode::FAILURE
         }
     }
@@ -206,6 +227,31 @@ pub fn exit_code<E: std::fmt::Display>(result: Result<(), E>) -> std::process::E
 #[cfg(test)]
 mod range_tests {
     use super::*;
+
+    /// A cause named in its error's message is printed once; one not named is appended.
+    #[test]
+    fn an_error_line_names_each_cause_once() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("no such file")]
+        struct Io;
+        #[derive(Debug, thiserror::Error)]
+        #[error("plan.json: {source}")]
+        struct Parse {
+            #[source]
+            source: Io,
+        }
+        #[derive(Debug, thiserror::Error)]
+        #[error("loading the study")]
+        struct Load {
+            #[source]
+            source: Parse,
+        }
+        let e = Load {
+            source: Parse { source: Io },
+        };
+        assert_eq!(error_line(&e), "loading the study: plan.json: no such file");
+        assert_eq!(error_line(&Io), "no such file");
+    }
 
     #[test]
     fn huge_timeouts_and_step_counts_are_range_errors_not_panics() {

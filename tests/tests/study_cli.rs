@@ -116,3 +116,16 @@ fn verify_reruns_a_studys_committed_evaluations_and_names_a_changed_record() {
         "{err}"
     );
 }
+
+/// A bad plan is named with what is wrong in it, once: the parse error is both the message's
+/// tail and its cause, and the printed line holds it a single time.
+#[test]
+fn a_bad_plan_is_named_with_its_error_once() {
+    let tmp = TempDir::new("study-bad-plan");
+    std::fs::write(tmp.join("plan.json"), r#"{"spaces": 3}"#).unwrap();
+    let d = tmp.0.to_str().unwrap();
+    let err = quadsim_tests::run_failing("trainer", &["study", "status", "--dir", d]);
+    let what = "invalid type: integer `3`, expected a sequence";
+    assert!(err.contains("plan.json: ") && err.contains(what), "{err}");
+    assert_eq!(err.matches(what).count(), 1, "{err}");
+}
