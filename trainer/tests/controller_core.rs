@@ -1,7 +1,8 @@
 //! The controller a robot gets is the one that trained: a committed policy exported to the
 //! controller core's blob, read back and run on the sim, gives the host controller's joint
 //! targets and sim state at every step, bit for bit. Also prints the `f32` core's distance
-//! from it (the figure the README's "On the robot" section quotes; a figure, not a bound).
+//! from it (the figures the README's "On the robot" section quotes) and holds the claim they
+//! make: the `f32` core walks as far, within 10 %, and does not fall.
 
 use policy_runtime::PolicyFile;
 use quadsim_controller::blob::MAX_BLOB_LEN;
@@ -115,6 +116,13 @@ fn f32_core_against_f64_figures() {
             wide.len(),
             narrow.len()
         );
-        assert!(d32.is_finite());
+        // What the README's "On the robot" table says of the `f32` core: it walks the whole
+        // episode as the `f64` one does, neither falling, within 10 % of its distance.
+        assert_eq!(wide.len(), 5000, "{name}: the f64 core fell");
+        assert_eq!(narrow.len(), 5000, "{name}: the f32 core fell");
+        assert!(
+            (d32 - d64).abs() <= 0.1 * d64.abs(),
+            "{name}: f32 {d32:.3} m against f64 {d64:.3} m"
+        );
     }
 }
