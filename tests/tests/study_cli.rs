@@ -58,9 +58,19 @@ fn verify_reruns_a_studys_committed_evaluations_and_names_a_changed_record() {
         "{out}{err}"
     );
 
+    let (ok, out, err) = stdout(&["study", "status", "--dir", d]);
+    assert!(ok, "{out}{err}");
+    assert!(
+        out.contains("left: 1 training iterations; then the extension rule (§6), which may continue every training; 6 evaluation units"),
+        "{out}"
+    );
     let (ok, out, err) = stdout(&["study", "run", "--dir", d, "--workers", "1"]);
     assert!(ok, "{out}{err}");
     assert!(out.contains("evaluation units run in this piece"), "{out}");
+    assert!(
+        out.contains("left: 0 training iterations; 0 evaluation units"),
+        "{out}"
+    );
 
     // Every unit of both subjects, every episode.
     let (ok, out, err) = stdout(&["study", "verify", "--dir", d, "--shard", "0/1"]);

@@ -96,7 +96,9 @@ pub fn run(
     match args.action {
         StudyAction::Status(d) => {
             let plan = StudyPlan::load(&d.dir)?;
-            print_status(&study::status(&d.dir, &plan, &cfg, &desc)?);
+            let trainings = study::status(&d.dir, &plan, &cfg, &desc)?;
+            print_status(&trainings);
+            println!("{}", left(&d.dir, &plan, &trainings)?);
             Ok(())
         }
         StudyAction::Report(d) => {
@@ -127,6 +129,8 @@ pub fn run(
                 log: &mut log,
             })?;
             print_status(&report.trainings);
+            let plan = StudyPlan::load(&r.dir.dir)?;
+            println!("{}", left(&r.dir.dir, &plan, &report.trainings)?);
             println!(
                 "{} iterations and {} evaluation units run in this piece; trainings {}",
                 report.iterations_run,
@@ -223,6 +227,50 @@ fn verify(
         checks.len()
     );
     Ok(())
+}
+
+/// The iterations whose median wall time estimates what is left.
+const RECENT_ROWS: usize = 30;
+
+/// What is left of the study, with a time estimate from the wall times its curves recorded (a
+/// clock figure for planning pieces; nothing computed reads it).
+fn left(
+    dir: &std::path::Path,
+    plan: &StudyPlan,
+    trainings: &[study::TrainingStatus],
+) -> Result<String> {
+    let iterations: u64 = trainings
+        .iter()
+        .map(|t| t.iterations.saturating_sub(t.iterations_done))
+        .sum();
+    // Trainings run in plan order, so the last rows in that order are the latest: the rate of
+    // the machine as it is now, not of pieces that ran beside builds.
+    let all: Vec<f64> = trainings
+        .iter()
+        .flat_map(|t| t.curve.iter().skip(1).map(|r| r.wall_s))
+        .filter(|w| *w > 0.0)
+        .collect();
+    let mut walls = all[all.len().saturating_sub(RECENT_ROWS)..].to_vec();
+    walls.sort_by(f64::total_cmp);
+    let per_iteration = walls.get(walls.len() / 2).copied();
+    let units = evaluate::subjects(plan)
+        .into_iter()
+        .flat_map(|s| plan.runs().into_iter().map(move |r| (s, r)))
+        .filter(|&(s, r)| !evaluate::unit_done(dir, s, r))
+        .count();
+    let mut line = format!("left: {iterations} training iterations");
+    if let (Some(w), true) = (per_iteration, iterations > 0) {
+        line += &format!(
+            " (≈ {:.1} h at the median {w:.1} s of the last {} iterations)",
+            iterations as f64 * w / 3600.0,
+            walls.len()
+        );
+    }
+    if plan.extension && study::read_extension(dir)?.is_none() {
+        line += "; then the extension rule (§6), which may continue every training";
+    }
+    line += &format!("; {units} evaluation units");
+    Ok(line)
 }
 
 fn print_status(trainings: &[study::TrainingStatus]) {
