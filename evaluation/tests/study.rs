@@ -253,6 +253,28 @@ fn an_ablation_is_its_own_study_and_the_main_report_compares_it() {
     assert!(r.trainings_done());
     // The open loop and both policies, survival and adaptability each.
     assert_eq!(r.evaluations_run, 6);
+    // Its own report says it has no extension rule (not that it is too short for one).
+    let own = study::render(
+        &study::report(&dir, &SimConfig::default(), &RobotDescription::bundled()).unwrap(),
+    );
+    assert!(
+        own.contains(
+            "This plan has none (`\"extension\": false`): its trainings end at 2 iterations."
+        ),
+        "{own}"
+    );
+    let main_md = study::render(
+        &study::report(
+            main.path(),
+            &SimConfig::default(),
+            &RobotDescription::bundled(),
+        )
+        .unwrap(),
+    );
+    assert!(
+        main_md.contains("The plan's 2 iterations are fewer than two windows of 15"),
+        "{main_md}"
+    );
     let report = study::report(
         main.path(),
         &SimConfig::default(),

@@ -621,6 +621,12 @@ pub struct StudyReport {
     pub iterations: u64,
     /// The extension rule's decision, once taken.
     pub extension: Option<Extension>,
+    /// Whether the plan has the extension rule at all (§8's ablations do not).
+    pub extension_rule: bool,
+    /// The evaluation base seed.
+    pub evaluation_seed: u64,
+    /// Training seeds per space.
+    pub seeds_per_space: usize,
     /// Every subject's evaluation figures so far, open loop first.
     pub evaluations: Vec<(evaluate::Subject, evaluate::SubjectFigures)>,
     /// The claims of §5, once every training's every evaluation has run.
@@ -660,6 +666,9 @@ pub fn report(
         trainings,
         iterations: target_iterations(dir, &plan)?,
         extension: read_extension(dir)?,
+        extension_rule: plan.extension,
+        evaluation_seed: plan.evaluation.seed,
+        seeds_per_space: plan.training_seeds.len(),
         evaluations,
         claims,
         ablations: ablations::ablations(dir, sim, robot)?,
@@ -770,11 +779,19 @@ pub fn render(r: &StudyReport) -> String {
            (training-terrain seeds), not the study's evaluation seeds.\n\n\
            ![return](training.png)\n![distance](training-distance.png)\n";
     if let Some(e) = r.extension.as_ref().filter(|e| e.spaces.is_empty()) {
-        md += &format!(
-            "\n## The extension rule (§6)\n\nThe plan's {} iterations are fewer than two \
-             windows of {EXTENSION_WINDOW}: no extension.\n",
-            e.iterations
-        );
+        md += &if r.extension_rule {
+            format!(
+                "\n## The extension rule (§6)\n\nThe plan's {} iterations are fewer than two \
+                 windows of {EXTENSION_WINDOW}: no extension.\n",
+                e.iterations
+            )
+        } else {
+            format!(
+                "\n## The extension rule (§6)\n\nThis plan has none (`\"extension\": false`): \
+                 its trainings end at {} iterations.\n",
+                e.iterations
+            )
+        };
     }
     if let Some(e) = r.extension.as_ref().filter(|e| !e.spaces.is_empty()) {
         md += &format!(
@@ -809,15 +826,20 @@ pub fn render(r: &StudyReport) -> String {
         .iter()
         .any(|(_, f)| *f != evaluate::SubjectFigures::default())
     {
-        md += &evaluations_table(&r.evaluations);
+        md += &evaluations_table(&r.evaluations, r.evaluation_seed);
     }
     if let Some(c) = &r.claims {
-        md += "\n## The paper's claims (§5), tested as §4 and amendment 2 say\n\nPer comparison: \
-               the difference of the first space's mean minus the second's (or the one space's \
-               mean) with its hierarchical-bootstrap 95 % interval (10⁴ resamples of seeds, then \
-               shared episodes) and two-sided p; the seed-level Mann–Whitney p (5 against 5: at \
-               least 0.008) or sign test; the paired sign-flip p over the shared episodes. A \
-               claim's p is the largest of its comparisons'; Holm over the 19 claims.\n\n";
+        let n = r.seeds_per_space as u64;
+        // The smallest two-sided exact rank p of n seeds against n: 2 / C(2n, n).
+        let min_p = 2.0 / (1..=n).fold(1.0, |c, k| c * (n + k) as f64 / k as f64);
+        md += &format!(
+            "\n## The paper's claims (§5), tested as §4 and amendment 2 say\n\nPer comparison: \
+             the difference of the first space's mean minus the second's (or the one space's \
+             mean) with its hierarchical-bootstrap 95 % interval (10⁴ resamples of seeds, then \
+             shared episodes) and two-sided p; the seed-level Mann–Whitney p ({n} against {n}: \
+             at least {min_p:.3}) or sign test; the paired sign-flip p over the shared episodes. \
+             A claim's p is the largest of its comparisons'; Holm over the 19 claims.\n\n"
+        );
         md += &claims::claims_table(c);
     }
     md += &ablations::render(&r.ablations);
@@ -825,7 +847,7 @@ pub fn render(r: &StudyReport) -> String {
 }
 
 /// The per-subject figures as a Markdown table; `-` where a unit has not run.
-fn evaluations_table(rows: &[(evaluate::Subject, evaluate::SubjectFigures)]) -> String {
+fn evaluations_table(rows: &[(evaluate::Subject, evaluate::SubjectFigures)], seed: u64) -> String {
     let share = |c: Option<(u64, u64)>| {
         c.map_or("-".into(), |(k, n)| {
             let (lo, hi) = crate::stats::wilson_95(k, n);
@@ -854,26 +876,26 @@ fn evaluations_table(rows: &[(evaluate::Subject, evaluate::SubjectFigures)]) -> 
             ]
         })
         .collect();
-    "\n## Evaluations (§1–§3), per subject\n\nThe evaluated policy of a training is its best \
-     iteration (`best.json`); every subject meets the same episode seeds (base 9000) with \
-     randomized dynamics. Shares with Wilson 95 % intervals; these are per-policy figures, \
-     not the per-seed tests of §4.\n\n"
-        .to_string()
-        + &crate::table::markdown_table(
-            &[
-                "subject",
-                "survival (crossed)",
-                "survival mean distance",
-                "stuck",
-                "adaptability (crossed)",
-                "flat roll / pitch RMS",
-                "flat speed",
-                "push added roll / pitch",
-                "push falls",
-                "slope ≥ 2 m",
-            ],
-            &body,
-        )
+    format!(
+        "\n## Evaluations (§1–§3), per subject\n\nThe evaluated policy of a training is its best \
+         iteration (`best.json`); every subject meets the same episode seeds (base {seed}) with \
+         randomized dynamics. Shares with Wilson 95 % intervals; these are per-policy figures, \
+         not the per-seed tests of §4.\n\n"
+    ) + &crate::table::markdown_table(
+        &[
+            "subject",
+            "survival (crossed)",
+            "survival mean distance",
+            "stuck",
+            "adaptability (crossed)",
+            "flat roll / pitch RMS",
+            "flat speed",
+            "push added roll / pitch",
+            "push falls",
+            "slope ≥ 2 m",
+        ],
+        &body,
+    )
 }
 
 #[cfg(test)]
