@@ -33,6 +33,10 @@ pub struct Timed {
     pub simulated_steps: u64,
     /// Simulated control steps per second of wall time (median).
     pub steps_per_s: f64,
+    /// The share of the workers' time spent idle at the batch's end, per repeat: from each
+    /// worker's last episode to the batch's last (a batch waits for its slowest episode, and
+    /// episodes end early on falls). 0 with one worker.
+    pub tail_idle_share: Spread,
 }
 
 /// What `trainer bench` measured.
@@ -75,15 +79,27 @@ pub fn run(
         .into_iter()
         .filter(|(b, _)| backends.contains(b))
         .collect();
-    // wall[c][r]: configuration c, repeat r.
+    // wall[c][r], idle[c][r]: configuration c, repeat r.
     let mut wall = vec![Vec::new(); configs.len()];
+    let mut idle = vec![Vec::new(); configs.len()];
     let mut steps = vec![0u64; configs.len()];
     for _ in 0..repeats.max(1) {
         for (c, &(backend, workers)) in configs.iter().enumerate() {
             let mut b = make(backend, workers)?;
+            let ends = std::sync::Mutex::new(Vec::with_capacity(tasks.len()));
             let started = std::time::Instant::now();
-            let outcomes = b.run_batch(tasks)?;
-            wall[c].push(started.elapsed().as_secs_f64());
+            let outcomes = b.run_batch_observed(tasks, &|_| {
+                if let Ok(mut e) = ends.lock() {
+                    e.push(started.elapsed().as_secs_f64());
+                }
+            })?;
+            let total = started.elapsed().as_secs_f64();
+            wall[c].push(total);
+            idle[c].push(tail_idle_share(
+                ends.into_inner().unwrap_or_default(),
+                workers,
+                total,
+            ));
             steps[c] = outcomes.iter().map(|o| o.result.steps).sum();
         }
     }
@@ -106,8 +122,9 @@ pub fn run(
         timed: configs
             .iter()
             .zip(wall)
+            .zip(idle)
             .zip(&steps)
-            .map(|((&(backend, workers), w), &s)| {
+            .map(|(((&(backend, workers), w), i), &s)| {
                 let iteration_s = Spread::of(w);
                 Timed {
                     backend,
@@ -115,11 +132,26 @@ pub fn run(
                     steps_per_s: s as f64 / iteration_s.median,
                     simulated_steps: s,
                     iteration_s,
+                    tail_idle_share: Spread::of(i),
                 }
             })
             .collect(),
     };
     Ok(report)
+}
+
+/// The idle share of `workers`' time at a batch's end, from the times (s since the batch began)
+/// at which its episodes ended and the batch's wall time `total`. Workers take episodes from
+/// one queue, so a worker that finds it empty has ended its last episode, and every episode
+/// ending after that is another worker's last: the last `workers` ends are the workers' last
+/// episodes, and each worker idles from its own to the batch's end.
+pub fn tail_idle_share(mut ends: Vec<f64>, workers: usize, total: f64) -> f64 {
+    if workers == 0 || total <= 0.0 {
+        return 0.0;
+    }
+    ends.sort_by(f64::total_cmp);
+    let last = &ends[ends.len().saturating_sub(workers)..];
+    last.iter().map(|e| (total - e).max(0.0)).sum::<f64>() / (workers as f64 * total)
 }
 
 impl BenchReport {
@@ -137,14 +169,15 @@ impl BenchReport {
                 PoolVia::Inproc => "in-process",
             };
             out += &format!(
-                "  {name:<10} {} worker{}: {:>7.2} s  {:>8.0} steps/s  (median of {}; {:.2}–{:.2} s)\n",
+                "  {name:<10} {} worker{}: {:>7.2} s  {:>8.0} steps/s  (median of {}; {:.2}–{:.2} s); idle at the end {:.1} %\n",
                 t.workers,
                 if t.workers == 1 { " " } else { "s" },
                 s.median,
                 t.steps_per_s,
                 s.values.len(),
                 s.min,
-                s.max
+                s.max,
+                100.0 * t.tail_idle_share.median
             );
         }
         let line = |name: &str, s: &Spread| {
@@ -168,5 +201,20 @@ impl BenchReport {
             &self.ipc_over_inproc_2_workers,
         );
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tail_idle_share;
+
+    /// Two workers, a 10 s batch: one worker's last episode ends at 8 s, the other's at 10 s,
+    /// so 2 of their 20 worker-seconds are idle; earlier ends do not count.
+    #[test]
+    fn the_tail_is_each_workers_last_episode_to_the_batchs_end() {
+        let share = tail_idle_share(vec![3.0, 10.0, 5.0, 8.0], 2, 10.0);
+        assert!((share - 0.1).abs() < 1e-12, "{share}");
+        assert_eq!(tail_idle_share(vec![4.0, 9.5], 1, 10.0), 0.05);
+        assert_eq!(tail_idle_share(Vec::new(), 2, 10.0), 0.0);
     }
 }

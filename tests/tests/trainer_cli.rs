@@ -94,6 +94,12 @@ fn trainer_bench_times_four_configurations_and_divides_them() {
             close(rate, 800.0 / t["iteration_s"]["median"].as_f64().unwrap()),
             "{t}"
         );
+        // The workers' idle share at the batch's end is a share; one worker waits for no other.
+        let idle = f(&t["tail_idle_share"], "median");
+        assert!((0.0..1.0).contains(&idle), "{t}");
+        if t["workers"] == 1 {
+            assert!(idle < 0.25, "{t}");
+        }
     }
 }
 
