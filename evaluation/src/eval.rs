@@ -849,9 +849,17 @@ pub fn read(dir: &Path) -> Result<EvalReport, EvalError> {
     Ok(EvalReport { plan, records })
 }
 
-/// What is wrong with the episode indices of merged records, if anything: each of
-/// `0..episodes` must appear exactly once. Names the indices (the first few of each kind).
-fn coverage_problem(records: &[EpisodeRecord], episodes: u64) -> Option<String> {
+/// What is wrong with the episode indices of records, if anything: each of `0..episodes` must
+/// appear exactly once. Names the indices (the first few of each kind), and with `merging` the
+/// likely cause among merged shard folders.
+pub fn coverage_problem(records: &[EpisodeRecord], episodes: u64, merging: bool) -> Option<String> {
+    let hint = |h: &str| {
+        if merging {
+            format!(" ({h})")
+        } else {
+            String::new()
+        }
+    };
     let list = |v: &[u64]| {
         let shown: Vec<String> = v.iter().take(8).map(u64::to_string).collect();
         let more = v.len().saturating_sub(8);
@@ -879,16 +887,18 @@ fn coverage_problem(records: &[EpisodeRecord], episodes: u64) -> Option<String> 
     let mut problems = Vec::new();
     if !missing.is_empty() {
         problems.push(format!(
-            "{} of {episodes} episodes missing: {} (a shard folder not given, or not finished)",
+            "{} of {episodes} episodes missing: {}{}",
             missing.len(),
-            list(&missing)
+            list(&missing),
+            hint("a shard folder not given, or not finished")
         ));
     }
     if !twice.is_empty() {
         problems.push(format!(
-            "{} episodes duplicated: {} (a shard folder given twice, or a shard run twice)",
+            "{} episodes duplicated: {}{}",
             twice.len(),
-            list(&twice)
+            list(&twice),
+            hint("a shard folder given twice, or a shard run twice")
         ));
     }
     (!problems.is_empty()).then(|| problems.join("; "))
@@ -918,7 +928,7 @@ pub fn merge(dirs: &[&Path]) -> Result<EvalReport, EvalError> {
         message: "no shard folders given".into(),
     })?;
     m.records.sort_by_key(|r| r.index);
-    if let Some(message) = coverage_problem(&m.records, m.plan.episodes) {
+    if let Some(message) = coverage_problem(&m.records, m.plan.episodes, true) {
         return Err(EvalError::Merge {
             file: "shards".into(),
             message,
@@ -944,28 +954,28 @@ mod tests {
     fn merge_coverage_names_missing_and_duplicated_episodes() {
         let rec = |i| crate::test_support::record(Experiment::Survival, i, 100, 1.0, 100, false);
         let ok: Vec<EpisodeRecord> = (0..4).map(rec).collect();
-        assert_eq!(coverage_problem(&ok, 4), None);
+        assert_eq!(coverage_problem(&ok, 4, true), None);
         let gap: Vec<EpisodeRecord> = [0, 2].into_iter().map(rec).collect();
         assert_eq!(
-            coverage_problem(&gap, 4).unwrap(),
+            coverage_problem(&gap, 4, true).unwrap(),
             "2 of 4 episodes missing: 1, 3 (a shard folder not given, or not finished)"
         );
         let twice: Vec<EpisodeRecord> = [0, 1, 1, 2, 3, 3].into_iter().map(rec).collect();
-        assert!(coverage_problem(&twice, 4)
+        assert!(coverage_problem(&twice, 4, true)
             .unwrap()
             .starts_with("2 episodes duplicated: 1, 3"));
         let both: Vec<EpisodeRecord> = [0, 0, 1].into_iter().map(rec).collect();
-        let e = coverage_problem(&both, 3).unwrap();
+        let e = coverage_problem(&both, 3, true).unwrap();
         assert!(
             e.contains("missing: 2") && e.contains("duplicated: 0"),
             "{e}"
         );
         let beyond: Vec<EpisodeRecord> = [0, 1, 7].into_iter().map(rec).collect();
-        assert!(coverage_problem(&beyond, 3)
+        assert!(coverage_problem(&beyond, 3, true)
             .unwrap()
             .contains("episode 7 is beyond"));
         let many: Vec<EpisodeRecord> = Vec::new();
-        assert!(coverage_problem(&many, 20)
+        assert!(coverage_problem(&many, 20, true)
             .unwrap()
             .contains("7 and 12 more"));
     }

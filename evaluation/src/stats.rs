@@ -46,6 +46,14 @@ fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |c, i| c * (n - i) as f64 / (i + 1) as f64)
 }
 
+/// The smallest two-sided p [`mann_whitney`] can give `na` values against `nb`, when it is
+/// exact (2 / C(na + nb, na): 5 against 5, 2/252 = 0.0079); `None` where it uses the normal
+/// approximation, which has no such floor.
+pub fn smallest_exact_p(na: usize, nb: usize) -> Option<f64> {
+    let splits = binomial(na + nb, na);
+    (splits <= EXACT_SPLITS).then(|| (2.0 / splits).min(1.0))
+}
+
 /// Mann–Whitney U of `a` against `b` (each nonempty, finite values; ties get half credit).
 /// Exact when the pooled sample has at most 2·10⁵ splits (5 against 5: 252, so the smallest
 /// two-sided p is 2/252 = 0.0079), ties included; else the normal approximation with the tie
@@ -335,6 +343,17 @@ pub fn hierarchical_bootstrap(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The floor is what complete separation gives, while the test is exact.
+    #[test]
+    fn the_smallest_exact_p_is_complete_separations() {
+        let a: Vec<f64> = (0..3).map(f64::from).collect();
+        let b: Vec<f64> = (10..13).map(f64::from).collect();
+        assert_eq!(smallest_exact_p(3, 3), Some(mann_whitney(&b, &a).p));
+        assert_eq!(smallest_exact_p(5, 5), Some(2.0 / 252.0));
+        assert_eq!(smallest_exact_p(1, 1), Some(1.0));
+        assert_eq!(smallest_exact_p(11, 11), None);
+    }
 
     #[test]
     fn mann_whitney_exact_matches_the_tables() {

@@ -71,7 +71,7 @@ enum Command {
         iterations: usize,
         /// The blocking transports (event, futex, futex with spin, socket) are measured in this
         /// many interleaved rounds of --iterations / --rounds round trips each, pooled.
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = 5, conflicts_with = "realtime")]
         rounds: usize,
         /// Print one JSON object.
         #[arg(long)]

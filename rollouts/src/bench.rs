@@ -93,12 +93,10 @@ pub fn run(
                     e.push(started.elapsed().as_secs_f64());
                 }
             })?;
-            let total = started.elapsed().as_secs_f64();
-            wall[c].push(total);
+            wall[c].push(started.elapsed().as_secs_f64());
             idle[c].push(tail_idle_share(
                 ends.into_inner().unwrap_or_default(),
                 workers,
-                total,
             ));
             steps[c] = outcomes.iter().map(|o| o.result.steps).sum();
         }
@@ -141,17 +139,23 @@ pub fn run(
 }
 
 /// The idle share of `workers`' time at a batch's end, from the times (s since the batch began)
-/// at which its episodes ended and the batch's wall time `total`. Workers take episodes from
-/// one queue, so a worker that finds it empty has ended its last episode, and every episode
-/// ending after that is another worker's last: the last `workers` ends are the workers' last
-/// episodes, and each worker idles from its own to the batch's end.
-pub fn tail_idle_share(mut ends: Vec<f64>, workers: usize, total: f64) -> f64 {
-    if workers == 0 || total <= 0.0 {
+/// at which its episodes ended: each worker idles from the end of its last episode to the end
+/// of the batch's last, and a worker that got no episode idles throughout. Workers take
+/// episodes from one queue, so a worker that finds it empty has ended its last episode, and
+/// every episode ending after that is another worker's last: the last `workers` ends are the
+/// workers' last episodes. 0 with one worker.
+pub fn tail_idle_share(mut ends: Vec<f64>, workers: usize) -> f64 {
+    ends.sort_by(f64::total_cmp);
+    let Some(&batch_end) = ends.last() else {
+        return 0.0;
+    };
+    if workers == 0 || batch_end <= 0.0 {
         return 0.0;
     }
-    ends.sort_by(f64::total_cmp);
     let last = &ends[ends.len().saturating_sub(workers)..];
-    last.iter().map(|e| (total - e).max(0.0)).sum::<f64>() / (workers as f64 * total)
+    let never_ran = workers - last.len();
+    let idle = last.iter().map(|e| batch_end - e).sum::<f64>() + never_ran as f64 * batch_end;
+    idle / (workers as f64 * batch_end)
 }
 
 impl BenchReport {
@@ -209,12 +213,14 @@ mod tests {
     use super::tail_idle_share;
 
     /// Two workers, a 10 s batch: one worker's last episode ends at 8 s, the other's at 10 s,
-    /// so 2 of their 20 worker-seconds are idle; earlier ends do not count.
+    /// so 2 of their 20 worker-seconds are idle; earlier ends do not count. A worker that got
+    /// no episode idles throughout; one worker never waits.
     #[test]
-    fn the_tail_is_each_workers_last_episode_to_the_batchs_end() {
-        let share = tail_idle_share(vec![3.0, 10.0, 5.0, 8.0], 2, 10.0);
+    fn the_tail_is_each_workers_last_episode_to_the_batchs_last() {
+        let share = tail_idle_share(vec![3.0, 10.0, 5.0, 8.0], 2);
         assert!((share - 0.1).abs() < 1e-12, "{share}");
-        assert_eq!(tail_idle_share(vec![4.0, 9.5], 1, 10.0), 0.05);
-        assert_eq!(tail_idle_share(Vec::new(), 2, 10.0), 0.0);
+        assert_eq!(tail_idle_share(vec![4.0], 2), 0.5);
+        assert_eq!(tail_idle_share(vec![4.0, 9.5], 1), 0.0);
+        assert_eq!(tail_idle_share(Vec::new(), 2), 0.0);
     }
 }

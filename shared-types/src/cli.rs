@@ -191,15 +191,15 @@ impl std::fmt::Display for FrictionRange {
 }
 
 /// An error and its causes on one line, `a: b: c`, each cause once: a cause whose text the line
-/// already holds is left out. Many errors name their cause in their own message *and* return it
-/// as their `source()` (`"{path}: {source}"` with `#[source]`), so printing the whole chain, as
-/// `anyhow`'s `{:#}` does, would print such a cause twice.
+/// already ends with is left out. Many errors end their own message with their cause *and*
+/// return it as their `source()` (`"{path}: {source}"` with `#[source]`), so printing the whole
+/// chain, as `anyhow`'s `{:#}` does, would print such a cause twice.
 pub fn error_line(e: &(dyn std::error::Error + 'static)) -> String {
     let mut line = e.to_string();
     let mut cause = e.source();
     while let Some(c) = cause {
         let text = c.to_string();
-        if !line.contains(&text) {
+        if !line.ends_with(&text) {
             line.push_str(": ");
             line.push_str(&text);
         }
@@ -251,6 +251,17 @@ mod range_tests {
         };
         assert_eq!(error_line(&e), "loading the study: plan.json: no such file");
         assert_eq!(error_line(&Io), "no such file");
+        // A cause's words elsewhere in the message do not hide it.
+        #[derive(Debug, thiserror::Error)]
+        #[error("no such file in the list: retrying")]
+        struct Retry {
+            #[source]
+            source: Io,
+        }
+        assert_eq!(
+            error_line(&Retry { source: Io }),
+            "no such file in the list: retrying: no such file"
+        );
     }
 
     #[test]

@@ -125,6 +125,44 @@ fn verify_reruns_a_studys_committed_evaluations_and_names_a_changed_record() {
         err.contains("1 of 1 units differ from their committed records"),
         "{err}"
     );
+    std::fs::write(&file, &text).unwrap();
+
+    // A shard that holds none of the chosen units' episodes checks nothing: not a pass.
+    let (ok, out, err) = stdout(&[
+        "study", "verify", "--dir", d, "--run", "survival", "--shard", "5/7",
+    ]);
+    assert!(!ok, "{out}");
+    assert!(
+        out.contains(
+            "imu-contacts-11 survival: 0 of 2 episodes rerun: none of its episodes is in shard 5/7"
+        ),
+        "{out}"
+    );
+    assert!(
+        err.contains("--shard 5/7: holds no episode of the 2 units chosen (their episodes: 2, 2)"),
+        "{err}"
+    );
+
+    // A committed record twice: named before any episode runs.
+    let file = dir.join("evaluations/open-loop/push/episodes.jsonl");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let twice = format!("{text}{}\n", text.lines().nth(1).unwrap());
+    std::fs::write(&file, twice).unwrap();
+    let (ok, out, _) = stdout(&[
+        "study",
+        "verify",
+        "--dir",
+        d,
+        "--subject",
+        "open-loop",
+        "--run",
+        "push",
+    ]);
+    assert!(!ok, "{out}");
+    assert!(
+        out.contains("open-loop push: 0 of 1 episodes rerun: 1 difference\n  the committed records: 1 episodes duplicated: 0\n"),
+        "{out}"
+    );
 }
 
 /// A bad plan is named with what is wrong in it, once: the parse error is both the message's

@@ -98,7 +98,7 @@ fn trainer_bench_times_four_configurations_and_divides_them() {
         let idle = f(&t["tail_idle_share"], "median");
         assert!((0.0..1.0).contains(&idle), "{t}");
         if t["workers"] == 1 {
-            assert!(idle < 0.25, "{t}");
+            assert_eq!(idle, 0.0, "{t}");
         }
     }
 }

@@ -302,6 +302,21 @@ impl SubjectSetup {
         Ok(Self { file, json, setup })
     }
 
+    /// The evaluation plan of one of its runs, with the policy's and the sim config's hashes.
+    fn plan(&self, inp: &UnitInputs<'_>, run: Run) -> EvalPlan {
+        EvalPlan {
+            policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(
+                self.json.as_bytes(),
+            )),
+            config_hash: inp.sim.hash_hex(),
+            ..run.plan(
+                &inp.plan.evaluation,
+                self.file.gait.cycle_period_s(),
+                inp.sim.control_dt_s,
+            )
+        }
+    }
+
     /// Evaluates one run (the episodes of `shard`, or all), as the unit's files hold it: the
     /// records without their attitude series, and for the push runs the window peaks.
     fn evaluate(
@@ -312,15 +327,8 @@ impl SubjectSetup {
         shard: Option<Shard>,
     ) -> Result<(EvalReport, Option<Vec<PushWindow>>), EvalError> {
         let cycle_s = self.file.gait.cycle_period_s();
-        let plan = EvalPlan {
-            policy_hash: shared_types::hash::hex(shared_types::hash::of_bytes(
-                self.json.as_bytes(),
-            )),
-            config_hash: inp.sim.hash_hex(),
-            ..run.plan(&inp.plan.evaluation, cycle_s, inp.sim.control_dt_s)
-        };
         let inputs = EvalInputs {
-            plan,
+            plan: self.plan(inp, run),
             policy: &self.file,
             policy_json: &self.json,
             sim: inp.sim,
@@ -388,10 +396,12 @@ pub fn run_units(inp: UnitInputs<'_>, spent: &dyn Fn(u64) -> bool) -> Result<u64
     Ok(ran)
 }
 
-/// One episode whose rerun is not what its unit's files hold.
+/// One thing a unit's files hold that its rerun does not give: a field of an episode's record
+/// or push window, an episode missing or duplicated, or a field of the plan line.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mismatch {
-    /// Episode index (`None`: the unit's plan line, which names the policy and config hashes).
+    /// Episode index (`None`: the unit as a whole: its plan line, which names the policy and
+    /// config hashes, or its set of records).
     pub index: Option<u64>,
     /// What differs, committed against rerun.
     pub what: String,
@@ -404,7 +414,8 @@ pub struct UnitCheck {
     pub subject: Subject,
     /// The run.
     pub run: Run,
-    /// The episodes run again.
+    /// The episodes run again (none when the shard holds none of the unit's, or the plan line
+    /// already differs).
     pub episodes: Vec<u64>,
     /// The unit's episodes.
     pub of: u64,
@@ -413,10 +424,11 @@ pub struct UnitCheck {
 }
 
 /// Runs a committed unit's episodes (those of `shard`, or all) again, with the inputs a study
-/// piece would give them, and compares each with its committed record, field by field of the
-/// JSON (which holds every float exactly, and each episode's final state hash), and for the push
-/// runs with its committed window peaks. The plan line must match too: a different policy or
-/// sim config names itself there, before any episode is compared.
+/// piece would give them, and compares each with its committed record, leaf by leaf of the
+/// JSON (which holds every float exactly, and each episode's final state hash), and for the
+/// push runs with its committed window peaks. First, before any episode runs, the plan line
+/// must be the one a piece would write (a different policy or sim config names itself there)
+/// and the records must hold each of the unit's episodes exactly once.
 pub fn verify_unit(
     inp: &mut UnitInputs<'_>,
     subject: Subject,
@@ -437,19 +449,27 @@ pub fn verify_unit(
         of: committed.plan.episodes,
         mismatches: Vec::new(),
     };
-    let (rerun, windows) = {
-        let mut backend = (inp.backend)(&s.setup)?;
-        s.evaluate(inp, backend.as_mut(), run, shard).map_err(err)?
-    };
-    for (field, a, b) in json_differences(&committed.plan, &rerun.plan) {
+    for (field, a, b) in json_differences(&committed.plan, &s.plan(inp, run)) {
         check.mismatches.push(Mismatch {
             index: None,
             what: format!("plan {field}: committed {a}, rerun {b}"),
         });
     }
+    if let Some(problem) =
+        eval::coverage_problem(&committed.records, committed.plan.episodes, false)
+    {
+        check.mismatches.push(Mismatch {
+            index: None,
+            what: format!("the committed records: {problem}"),
+        });
+    }
     if !check.mismatches.is_empty() {
         return Ok(check);
     }
+    let (rerun, windows) = {
+        let mut backend = (inp.backend)(&s.setup)?;
+        s.evaluate(inp, backend.as_mut(), run, shard).map_err(err)?
+    };
     let committed_windows = match windows {
         Some(_) => Some(read_push_windows(&unit_dir(inp.dir, subject, run))?),
         None => None,
@@ -508,7 +528,9 @@ pub fn verify_units(
     Ok(checks)
 }
 
-/// The leaves where two values' JSON differ: (path, committed, rerun), in document order.
+/// The leaves where two values' JSON differ: (path, committed, rerun), object keys in
+/// alphabetical order (serde_json's map). A key one side lacks compares as `null`; both sides
+/// are always of one type, so a field is never missing from one of them only.
 fn json_differences<T: Serialize>(committed: &T, rerun: &T) -> Vec<(String, String, String)> {
     fn walk(path: &str, a: &Value, b: &Value, out: &mut Vec<(String, String, String)>) {
         match (a, b) {

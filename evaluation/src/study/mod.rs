@@ -829,15 +829,17 @@ pub fn render(r: &StudyReport) -> String {
         md += &evaluations_table(&r.evaluations, r.evaluation_seed);
     }
     if let Some(c) = &r.claims {
-        let n = r.seeds_per_space as u64;
-        // The smallest two-sided exact rank p of n seeds against n: 2 / C(2n, n).
-        let min_p = 2.0 / (1..=n).fold(1.0, |c, k| c * (n + k) as f64 / k as f64);
+        let n = r.seeds_per_space;
+        let floor = match crate::stats::smallest_exact_p(n, n) {
+            Some(p) => format!("at least {p:.3}"),
+            None => "normal approximation".to_string(),
+        };
         md += &format!(
             "\n## The paper's claims (§5), tested as §4 and amendment 2 say\n\nPer comparison: \
              the difference of the first space's mean minus the second's (or the one space's \
              mean) with its hierarchical-bootstrap 95 % interval (10⁴ resamples of seeds, then \
              shared episodes) and two-sided p; the seed-level Mann–Whitney p ({n} against {n}: \
-             at least {min_p:.3}) or sign test; the paired sign-flip p over the shared episodes. \
+             {floor}) or sign test; the paired sign-flip p over the shared episodes. \
              A claim's p is the largest of its comparisons'; Holm over the 19 claims.\n\n"
         );
         md += &claims::claims_table(c);

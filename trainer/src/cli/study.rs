@@ -194,18 +194,24 @@ fn verify(
         v.subject.as_ref().is_none_or(|n| &s.name() == n)
             && v.run.as_ref().is_none_or(|n| r.name() == n)
     };
-    let checks = evaluate::verify_units(&mut inp, &chosen, Some(v.shard), &mut |c| {
+    let shard = v.shard;
+    let checks = evaluate::verify_units(&mut inp, &chosen, Some(shard), &mut |c| {
+        let n = c.mismatches.len();
         println!(
             "{} {}: {} of {} episodes rerun: {}",
             c.subject.name(),
             c.run.name(),
             c.episodes.len(),
             c.of,
-            if c.mismatches.is_empty() {
-                "the committed bits".to_string()
-            } else {
-                let n = c.mismatches.len();
+            if n > 0 {
                 format!("{n} difference{}", if n == 1 { "" } else { "s" })
+            } else if c.episodes.is_empty() {
+                format!(
+                    "none of its episodes is in shard {}/{}",
+                    shard.index, shard.count
+                )
+            } else {
+                "the committed bits".to_string()
             }
         );
         for m in &c.mismatches {
@@ -226,6 +232,18 @@ fn verify(
         "{bad} of {} units differ from their committed records",
         checks.len()
     );
+    anyhow::ensure!(
+        checks.iter().any(|c| !c.episodes.is_empty()),
+        "--shard {}/{}: holds no episode of the {} units chosen (their episodes: {})",
+        shard.index,
+        shard.count,
+        checks.len(),
+        checks
+            .iter()
+            .map(|c| c.of.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     Ok(())
 }
 
@@ -243,12 +261,19 @@ fn left(
         .iter()
         .map(|t| t.iterations.saturating_sub(t.iterations_done))
         .sum();
-    // Trainings run in plan order, so the last rows in that order are the latest: the rate of
-    // the machine as it is now, not of pieces that ran beside builds.
-    let all: Vec<f64> = trainings
+    // Trainings run in plan order to the current target, so the latest rows are those of the
+    // first unfinished training and of the ones before it (after an extension, the later ones
+    // still end in rows from before it): the rate of the machine as it is now, not of pieces
+    // that ran beside builds. A training's final row is an evaluation alone, not an iteration.
+    let current = trainings
         .iter()
-        .flat_map(|t| t.curve.iter().skip(1).map(|r| r.wall_s))
-        .filter(|w| *w > 0.0)
+        .position(|t| !t.finished)
+        .map_or(trainings.len(), |i| i + 1);
+    let all: Vec<f64> = trainings[..current]
+        .iter()
+        .flat_map(|t| t.curve.iter().skip(1))
+        .filter(|r| r.mean_return_per_step.is_finite() && r.wall_s > 0.0)
+        .map(|r| r.wall_s)
         .collect();
     let mut walls = all[all.len().saturating_sub(RECENT_ROWS)..].to_vec();
     walls.sort_by(f64::total_cmp);
