@@ -19,7 +19,9 @@ use crate::checkpoint::{self, CHECKPOINT};
 use crate::search::{self, ArsConfig, DirectionReturns, UpdateStats};
 use policy_runtime::{GaitConfig, LinearPolicy, Normalizer, Policy, PolicyFile, Provenance};
 use rollouts::container::{self, ContainerError};
-use rollouts::pool::{ControllerSetup, PoolError, Record, RolloutBackend, RolloutTask};
+use rollouts::pool::{
+    ControllerSetup, PoolError, Record, RolloutBackend, RolloutOutcome, RolloutTask,
+};
 use rollouts::rollout::{EpisodeResult, EpisodeSpec};
 use serde::{Deserialize, Serialize};
 use shared_types::config::SimConfig;
@@ -401,6 +403,32 @@ pub fn curve_csv(rows: &[CurveRow]) -> String {
     s
 }
 
+/// A curve row's evaluation figures: over the fixed evaluation episodes of one θ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalFigures {
+    /// Mean score per step, as the plan's fall scoring scores an episode.
+    pub return_per_step: f64,
+    /// Mean forward distance (m).
+    pub distance_m: f64,
+    /// Episodes that fell.
+    pub falls: u64,
+}
+
+/// The evaluation figures of the outcomes of [`iteration_tasks`]' evaluation episodes (the
+/// batch's first `eval_episodes`), summed in task order: the same bits at any worker count.
+pub fn evaluation_figures(ars: &ArsConfig, evals: &[RolloutOutcome]) -> EvalFigures {
+    let n = evals.len() as f64;
+    EvalFigures {
+        return_per_step: evals
+            .iter()
+            .map(|o| ars.fall_scoring.score(&o.result, ars.episode_steps))
+            .sum::<f64>()
+            / n,
+        distance_m: evals.iter().map(|o| o.result.distance_m).sum::<f64>() / n,
+        falls: evals.iter().filter(|o| o.result.fallen).count() as u64,
+    }
+}
+
 /// Runs the remaining iterations (and the final evaluation), checkpointing after each.
 /// `stop_after` ends early after that many completed iterations (used to emulate a killed run).
 pub fn run(
@@ -423,15 +451,16 @@ pub fn run(
         let ars = state.plan.ars.clone();
         let score = |r: &EpisodeResult| ars.fall_scoring.score(r, ars.episode_steps);
         let (evals, explored) = outcomes.split_at(ars.eval_episodes);
-        let n_eval = evals.len() as f64;
-        // Summed in task order: the same bits at any worker count.
-        let eval_return = evals.iter().map(|o| score(&o.result)).sum::<f64>() / n_eval;
-        let eval_distance = evals.iter().map(|o| o.result.distance_m).sum::<f64>() / n_eval;
+        let EvalFigures {
+            return_per_step: eval_return,
+            distance_m: eval_distance,
+            falls: eval_falls,
+        } = evaluation_figures(&ars, evals);
         let mut row = CurveRow {
             iteration: state.iterations_done,
             eval_return_per_step: eval_return,
             eval_distance_m: eval_distance,
-            eval_falls: evals.iter().filter(|o| o.result.fallen).count() as u64,
+            eval_falls,
             mean_return_per_step: f64::NAN,
             max_return_per_step: f64::NAN,
             steps,

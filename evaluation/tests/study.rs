@@ -323,3 +323,54 @@ fn an_ablation_is_its_own_study_and_the_main_report_compares_it() {
         "{own}"
     );
 }
+
+/// PLAN.md §7 on the committed state: a committed training's best policy (`best.json`, the θ
+/// and normalizer of its best iteration, also in its checkpoint), evaluated again on the
+/// training's fixed evaluation episodes, gives that iteration's curve row bit for bit: one
+/// training per space, seed 1001, as committed under `docs/study/runs/`.
+#[test]
+fn the_committed_best_policies_reevaluate_to_their_curve_rows_bit_for_bit() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/study");
+    let plan = StudyPlan::load(&root).unwrap();
+    for space in &plan.spaces {
+        let t = study::Training {
+            space: *space,
+            seed: 1001,
+        };
+        let dir = study::training_dir(&root, t);
+        let state = ars::train::load_state(&dir).unwrap();
+        let best = state
+            .best
+            .clone()
+            .expect("a finished training has a best iteration");
+        let file = policy_runtime::PolicyFile::load(&dir.join("best.json")).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&file.theta.values), bits(&best.theta), "{}", t.name());
+        let evaluated = ars::train::TrainState {
+            theta: best.theta.clone(),
+            normalizer: best.normalizer.clone(),
+            ..state.clone()
+        };
+        let (tasks, _) = ars::train::iteration_tasks(&evaluated, false);
+        assert_eq!(tasks.len(), plan.ars.eval_episodes);
+        let setup = state.plan.controller_setup(RobotDescription::bundled());
+        let outcomes = InProcessPool::new(&setup, 2)
+            .unwrap()
+            .run_batch(&tasks)
+            .unwrap();
+        let f = ars::train::evaluation_figures(&state.plan.ars, &outcomes);
+        let row = &state.curve[best.iteration as usize];
+        assert_eq!(row.iteration, best.iteration);
+        assert_eq!(
+            (f.return_per_step.to_bits(), f.distance_m.to_bits(), f.falls),
+            (
+                row.eval_return_per_step.to_bits(),
+                row.eval_distance_m.to_bits(),
+                row.eval_falls
+            ),
+            "{}: iteration {} re-evaluated to {f:?}, its row says {row:?}",
+            t.name(),
+            best.iteration
+        );
+    }
+}
