@@ -4,8 +4,9 @@
 //!   actions; on exit (SIGINT/SIGTERM, or the sim-server going away) prints the loop's latency
 //!   histogram, jitter and deadline misses.
 //! - `bench`: round trip of one observation out and one action back between two processes, over
-//!   iceoryx2 (event-driven and spinning) and a Unix socket baseline, in the same run, and the
-//!   controller's cost per step. Rollout rates are the trainer's to measure (`trainer bench`,
+//!   iceoryx2 (event, futex, futex after a spin, spinning) and a Unix socket baseline, in the
+//!   same run (the blocking ones in interleaved rounds), and the controller's cost per step;
+//!   `bench --realtime`, the real-time loop against its bare pacing floor. Rollout rates are the trainer's to measure (`trainer bench`,
 //!   `trainer rollout --json`): this binary never starts the trainer, only the trainer starts it.
 
 use anyhow::{bail, Context, Result};
@@ -63,8 +64,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Measure round-trip latency (iceoryx2 event, iceoryx2 spin pinned, Unix socket) and the
-    /// rollout rate in process vs over IPC.
+    /// Measure round-trip latency (iceoryx2 event, futex, futex after a 50 µs spin, spin pinned;
+    /// the Unix socket as the baseline) and the controller's cost per step.
     Bench {
         /// Round trips per transport.
         #[arg(long, default_value_t = 20_000)]

@@ -99,9 +99,11 @@ enum Command {
         #[arg(long, default_value_t = 5.0)]
         peer_timeout_s: f64,
         /// event: block on iceoryx2 events; spin: busy-poll (needs a free core); hybrid:US:
-        /// busy-poll that many microseconds, then block. The default, hybrid:100, catches an
-        /// awake policy's answer without a sleep and wake-up (measured: one trainer worker
-        /// 37.5 → 31.8 s per paper-sized iteration) and costs at most 100 µs per step.
+        /// busy-poll that many microseconds, then block on the event; futex, futex:US: the same
+        /// on the instance's futex word, no socket. The default, hybrid:100, catches an awake
+        /// policy's answer without a sleep and wake-up (measured: one trainer worker 37.5 →
+        /// 31.8 s per paper-sized iteration) and costs at most 100 µs per step; the trainer's
+        /// pool passes its own (futex).
         #[arg(long, default_value = "hybrid:100")]
         wait: quadsim_ipc::WaitMode,
         /// Self-driving: run this many episodes without control requests, each as soon as a
