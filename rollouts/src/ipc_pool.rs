@@ -59,12 +59,14 @@ pub struct IpcPool {
 }
 
 impl IpcPool {
-    /// Starts `n` workers; `sim_args` go to every `sim-server` (`--urdf`, `--config`).
+    /// Starts `n` workers; `sim_args` go to every `sim-server` (`--urdf`, `--config`); `pin`
+    /// says whether a worker's two threads may be pinned ([`placement`]).
     pub fn new(
         setup: &ControllerSetup,
         n: usize,
         sim_args: Vec<OsString>,
         crash: Option<CrashInjection>,
+        pin: PinWorkers,
     ) -> Result<Self, PoolError> {
         quadsim_ipc::quiet_logging();
         remove_orphaned_instances();
@@ -79,7 +81,12 @@ impl IpcPool {
             sim_args.extend(["--wait".into(), waits.sim.to_string().into()]);
         }
         let policy_wait = waits.policy;
+        let cpus = quadsim_ipc::rt::allowed_cpus();
         for k in 0..n.max(1) {
+            let cpus = match pin {
+                PinWorkers::Auto => placement(k, n.max(1), &cpus),
+                PinWorkers::Off => None,
+            };
             let (tx, rx) = mpsc::channel::<Batch>();
             let instance =
                 quadsim_ipc::shm::claim_owned_instance(&format!("t-w{k}"), std::process::id());
@@ -101,6 +108,7 @@ impl IpcPool {
                     &restarts,
                     crash,
                     policy_wait,
+                    cpus,
                     ready,
                 )
             }));
@@ -167,6 +175,33 @@ fn wait_modes(workers: usize, cores: usize) -> WaitModes {
     }
 }
 
+/// Whether the pool may pin its workers' threads ([`placement`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PinWorkers {
+    /// Where this process's CPUs are exactly the workers' (see [`placement`]).
+    #[default]
+    Auto,
+    /// Never: the OS places every thread.
+    Off,
+}
+
+/// The CPUs of worker `k`'s controller thread and sim-server, given the CPUs this process may
+/// run on, or `None`: leave them to the OS. Only when the process's CPUs are exactly what the
+/// workers use — two per worker (each thread its own, both spinning first) or one per worker
+/// (the pair shares it: a lockstep exchange is sequential, so the pair loses no parallelism,
+/// and each wake-up is a switch on that core, not an interrupt to another) — so that two
+/// trainers on a larger machine never pin onto the same cores. `trainer bench`, 2 workers on
+/// 2 cores beside a training: IPC over in-process 1.12 and 1.03 pinned, 1.17 and 1.27 not.
+pub fn placement(k: usize, workers: usize, cpus: &[usize]) -> Option<(usize, usize)> {
+    if cpus.len() == 2 * workers {
+        Some((cpus[2 * k], cpus[2 * k + 1]))
+    } else if cpus.len() == workers {
+        Some((cpus[k], cpus[k]))
+    } else {
+        None
+    }
+}
+
 impl Drop for IpcPool {
     fn drop(&mut self) {
         self.jobs.clear();
@@ -187,9 +222,17 @@ fn worker(
     restarts: &AtomicU64,
     crash: Option<CrashInjection>,
     policy_wait: WaitMode,
+    cpus: Option<(usize, usize)>,
     ready: mpsc::Sender<Result<(), PoolError>>,
 ) {
     let fail = |message: String| PoolError::Worker { worker: k, message };
+    let mut sim_args = sim_args.to_vec();
+    if let Some((controller_cpu, sim_cpu)) = cpus {
+        // Best effort: a refused pin leaves the thread where the OS puts it.
+        let _ = quadsim_ipc::rt::pin_to_cpu(controller_cpu);
+        sim_args.extend(["--cpu".into(), sim_cpu.to_string().into()]);
+    }
+    let sim_args = &sim_args[..];
     let mut controller = match setup.controller() {
         Ok(c) => c,
         Err(m) => {
@@ -365,6 +408,16 @@ impl RolloutBackend for IpcPool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Workers are pinned only when the process's CPUs are exactly theirs.
+    #[test]
+    fn workers_are_pinned_only_onto_cpus_that_are_all_theirs() {
+        assert_eq!(placement(0, 1, &[4, 6]), Some((4, 6)));
+        assert_eq!(placement(1, 2, &[0, 1, 2, 3]), Some((2, 3)));
+        assert_eq!(placement(1, 2, &[0, 1]), Some((1, 1)));
+        assert_eq!(placement(0, 2, &[0, 1, 2]), None);
+        assert_eq!(placement(0, 2, &(0..8).collect::<Vec<_>>()), None);
+    }
 
     /// A worker's two threads spin before they block only when each has a core of its own.
     #[test]

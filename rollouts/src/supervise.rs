@@ -136,13 +136,17 @@ impl Drop for ChildGuard {
 
 /// Starts `sim-server serve --instance NAME` with extra arguments (`--urdf`, `--config`).
 pub fn spawn_sim_server(instance: &str, sim_args: &[OsString]) -> std::io::Result<ChildGuard> {
-    // Serve options (`--wait`) follow the subcommand; `--urdf`/`--config` are global.
+    // Serve options (`--wait`, `--cpu`) follow the subcommand; `--urdf`/`--config` are global.
     let (global, serve): (Vec<&OsString>, Vec<&OsString>) = {
         let mut g = Vec::new();
         let mut s = Vec::new();
         let mut it = sim_args.iter();
         while let Some(a) = it.next() {
-            let target = if a == "--wait" { &mut s } else { &mut g };
+            let target = if a == "--wait" || a == "--cpu" {
+                &mut s
+            } else {
+                &mut g
+            };
             target.push(a);
             if let Some(v) = it.next() {
                 target.push(v);

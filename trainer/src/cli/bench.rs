@@ -4,7 +4,7 @@
 use anyhow::Result;
 use ars::search::ArsConfig;
 use ars::train::{self, TrainPlan, TrainState};
-use rollouts::backend::make_backend;
+use rollouts::backend::make_backend_with;
 use rollouts::backend::PoolVia;
 use rollouts::bench;
 use shared_types::cli::CommonArgs;
@@ -18,6 +18,10 @@ pub struct BenchArgs {
     /// the pool's choice, as in training (a futex, spinning first when each worker has two cores).
     #[arg(long)]
     pub sim_wait: Option<quadsim_ipc::WaitMode>,
+    /// Never pin the IPC pool's workers (by default it pins each worker's controller thread
+    /// and sim-server where this process's CPUs are exactly the workers').
+    #[arg(long)]
+    pub no_pin: bool,
     /// Which pools to time.
     #[arg(long, value_enum, default_value = "both")]
     pub via: BenchVia,
@@ -79,7 +83,12 @@ pub fn run(
         if let Some(w) = o.sim_wait {
             args.extend(["--wait".into(), w.to_string().into()]);
         }
-        make_backend(backend, &setup, workers, args, None)
+        let pin = if o.no_pin {
+            rollouts::ipc_pool::PinWorkers::Off
+        } else {
+            rollouts::ipc_pool::PinWorkers::Auto
+        };
+        make_backend_with(backend, &setup, workers, args, None, pin)
     };
     let r = bench::run(&tasks, o.repeats, backends, &mut make)?;
     if o.json {
