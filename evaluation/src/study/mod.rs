@@ -596,7 +596,10 @@ pub fn status(
                     source,
                 })?;
                 let best = state.best.as_ref().map(|b| b.iteration);
-                (state.iterations_done, state.finished(), state.curve, best)
+                // Finished to the study's target: a training the extension rule continues is
+                // not, though its checkpoint's own plan (the old target) is.
+                let finished = state.finished() && state.iterations_done >= tp.iterations;
+                (state.iterations_done, finished, state.curve, best)
             } else {
                 (0, false, Vec::new(), None)
             };

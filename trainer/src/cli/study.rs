@@ -261,20 +261,26 @@ fn left(
         .iter()
         .map(|t| t.iterations.saturating_sub(t.iterations_done))
         .sum();
-    // Trainings run in plan order to the current target, so the latest rows are those of the
-    // first unfinished training and of the ones before it (after an extension, the later ones
-    // still end in rows from before it): the rate of the machine as it is now, not of pieces
-    // that ran beside builds. A training's final row is an evaluation alone, not an iteration.
-    let current = trainings
-        .iter()
-        .position(|t| !t.finished)
-        .map_or(trainings.len(), |i| i + 1);
-    let all: Vec<f64> = trainings[..current]
-        .iter()
-        .flat_map(|t| t.curve.iter().skip(1))
-        .filter(|r| r.mean_return_per_step.is_finite() && r.wall_s > 0.0)
-        .map(|r| r.wall_s)
-        .collect();
+    // Trainings run in plan order to the current target, so a row is newer than every row of
+    // the trainings after it when its iteration is at least as far as any of them has got
+    // (after an extension, a training's rows up to the old target are older than the later
+    // trainings' rows). Those rows, in plan order, end with the latest: the rate of the
+    // machine as it is now, not of pieces that ran beside builds. A training's final row is an
+    // evaluation alone, not an iteration.
+    let mut later_done = 0;
+    let mut recent: Vec<Vec<f64>> = Vec::with_capacity(trainings.len());
+    for t in trainings.iter().rev() {
+        recent.push(
+            t.curve
+                .iter()
+                .filter(|r| r.iteration >= later_done)
+                .filter(|r| r.mean_return_per_step.is_finite() && r.wall_s > 0.0)
+                .map(|r| r.wall_s)
+                .collect(),
+        );
+        later_done = later_done.max(t.iterations_done);
+    }
+    let all: Vec<f64> = recent.into_iter().rev().flatten().collect();
     let mut walls = all[all.len().saturating_sub(RECENT_ROWS)..].to_vec();
     walls.sort_by(f64::total_cmp);
     let per_iteration = walls.get(walls.len() / 2).copied();
