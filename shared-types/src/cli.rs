@@ -190,27 +190,9 @@ impl std::fmt::Display for FrictionRange {
     }
 }
 
-/// An error and its causes on one line, `a: b: c`, each cause once: a cause whose text the line
-/// already ends with is left out. Many errors end their own message with their cause *and*
-/// return it as their `source()` (`"{path}: {source}"` with `#[source]`), so printing the whole
-/// chain, as `anyhow`'s `{:#}` does, would print such a cause twice.
-pub fn error_line(e: &(dyn std::error::Error + 'static)) -> String {
-    let mut line = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        let text = c.to_string();
-        if !line.ends_with(&text) {
-            line.push_str(": ");
-            line.push_str(&text);
-        }
-        cause = c.source();
-    }
-    line
-}
-
 /// The end of a binary's `main`: success exits 0; an error is printed with its causes on one
-/// line ([`error_line`]: `Error: loading the config: c.json: cannot read: No such file or
-/// directory`) and exits 1.
+/// line ([`crate::fs::error_chain`], each cause once: `Error: loading the config: c.json: cannot
+/// read: No such file or directory`) and exits 1.
 pub fn exit_code<E>(result: Result<(), E>) -> std::process::ExitCode
 where
     E: std::ops::Deref<Target = dyn std::error::Error + Send + Sync + 'static>,
@@ -218,7 +200,7 @@ where
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("Error: {}", error_line(&*e));
+            eprintln!("Error: {}", crate::fs::error_chain(&*e));
             std::process::ExitCode::FAILURE
         }
     }
@@ -230,7 +212,7 @@ mod range_tests {
 
     /// A cause named in its error's message is printed once; one not named is appended.
     #[test]
-    fn an_error_line_names_each_cause_once() {
+    fn an_error_chain_names_each_cause_once() {
         #[derive(Debug, thiserror::Error)]
         #[error("no such file")]
         struct Io;
@@ -249,8 +231,11 @@ mod range_tests {
         let e = Load {
             source: Parse { source: Io },
         };
-        assert_eq!(error_line(&e), "loading the study: plan.json: no such file");
-        assert_eq!(error_line(&Io), "no such file");
+        assert_eq!(
+            crate::fs::error_chain(&e),
+            "loading the study: plan.json: no such file"
+        );
+        assert_eq!(crate::fs::error_chain(&Io), "no such file");
         // A cause's words elsewhere in the message do not hide it.
         #[derive(Debug, thiserror::Error)]
         #[error("no such file in the list: retrying")]
@@ -259,7 +244,7 @@ mod range_tests {
             source: Io,
         }
         assert_eq!(
-            error_line(&Retry { source: Io }),
+            crate::fs::error_chain(&Retry { source: Io }),
             "no such file in the list: retrying: no such file"
         );
     }

@@ -53,7 +53,7 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             // The message and its causes on one line (`a: b: c`).
-            eprintln!("Error: {}", shared_types::cli::error_line(&*e));
+            eprintln!("Error: {}", shared_types::fs::error_chain(&*e));
             match quadsim_ipc::stop::stop_signal() {
                 Some(sig) => std::process::ExitCode::from((128 + sig).clamp(0, 255) as u8),
                 None => std::process::ExitCode::FAILURE,
